@@ -1,0 +1,349 @@
+"""Saturated adaptive backstepping tracking controller (Rezazadegan et al. 2015; spec D, E).
+
+One :class:`AdaptiveController` instance holds the 22 parameter estimates and advances them by one
+forward-Euler adaptation step per :meth:`AdaptiveController.step`. Two torque laws:
+
+* ``"unsaturated"``: part 1, eq. (13) in the linear-in-parameters form of spec D.3;
+* ``"saturated"`` (default): part 2, spec D.5: ``tanh`` feedback, ``(u - tanh ue~)`` damping
+  feedforward, the ``g(e) = e / tanh(e)`` factor on the z cross terms, and ``tanh(e)`` as the
+  adaptation error signal.
+
+Virtual-control time derivatives (spec E): the known part ``K`` by a central difference with step
+``h`` along the known vector field (2 extra evaluations); the v/w partials ``P`` in closed form,
+which is exact because the virtual controls are linear in v and w (``derivative_mode="central"``
+does the spec's 7-evaluation version instead; both agree to ~1e-10).
+
+Pure: no I/O, no clock. Same inputs, same outputs, bit for bit.
+"""
+
+from __future__ import annotations
+
+from dataclasses import asdict, dataclass, fields
+from math import isfinite, sin, tanh
+from typing import Any, Mapping, NamedTuple, Sequence
+
+from .params import STATE_NAMES, ConfigError, VehicleParams
+from .virtual_controls import (
+    ErrorTerms,
+    VirtualControlGains,
+    body_to_ned_rates,
+    virtual_controls,
+    virtual_controls_vw_partials,
+    wrap_angle,
+)
+
+CONTROLLER_KINDS = ("saturated", "unsaturated")
+
+#: Pitch beyond which the model's psi' = r / cos(theta) makes the controller meaningless [rad].
+PITCH_SINGULARITY_GUARD_RAD = 1.40
+
+# Names of the 22 estimates, per channel, in regressor order (spec D.3).
+SURGE_PARAMS = ("m11", "m22", "m33", "d11", "m66")
+PITCH_PARAMS = ("m55", "m33-m11", "d55", "G", "m55*m11/m22", "m55*d22/m22", "m55*m11/m33", "m55*d33/m33", "m66")
+YAW_PARAMS = ("m66", "m11-m22", "d66", "m66*m11/m22", "m66*d22/m22", "m66*m11/m33", "m66*d33/m33", "m11")
+
+
+class ControllerInputError(ValueError):
+    """The controller refuses its input (non-finite value, pitch at the singularity)."""
+
+
+@dataclass(frozen=True)
+class ControllerGains:
+    """Controller gains (spec F). Units: d0 [m/s], c1, c2 [1/s], rho_* [1/s]; the rest dimensionless."""
+
+    d0: float = 0.8  #: surge-error gain of ude [m/s], > 0
+    d1: float = 0.4  #: yaw transformation gain, in (0, 1)
+    d2: float = 0.4  #: pitch transformation gain, in (0, 1)
+    c1: float = 2.0  #: z1 rate [1/s], > 0
+    c2: float = 2.0  #: z2 rate [1/s], > 0
+    rho_u: float = 5.0  #: surge feedback gain (paper rho1) [1/s], > 0
+    rho_q: float = 5.0  #: pitch feedback gain (paper rho3) [1/s], > 0
+    rho_r: float = 5.0  #: yaw feedback gain (paper rho2) [1/s], > 0
+    gamma_a: float = 1e-3  #: adaptation gain: Gamma_i = gamma_a * theta_hat_i(0)^2, >= 0
+    box_lo: float = 0.1  #: projection box lower bound, fraction of |theta_i|, > 0
+    box_hi: float = 4.0  #: projection box upper bound, fraction of |theta_i|, > box_lo
+    fd_step_s: float = 1e-4  #: central-difference step along the known vector field [s], > 0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not isfinite(v):
+                raise ConfigError(f"{f.name}: expected a finite number, got {v!r}")
+            object.__setattr__(self, f.name, float(v))
+        for name in ("d0", "c1", "c2", "rho_u", "rho_q", "rho_r", "box_lo", "fd_step_s"):
+            if getattr(self, name) <= 0.0:
+                raise ConfigError(f"{name}: must be > 0, got {getattr(self, name)!r}")
+        for name in ("d1", "d2"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ConfigError(f"{name}: must be in (0, 1), got {getattr(self, name)!r}")
+        if self.gamma_a < 0.0:
+            raise ConfigError(f"gamma_a: must be >= 0, got {self.gamma_a!r}")
+        if self.box_hi <= self.box_lo:
+            raise ConfigError(f"box_hi: must be > box_lo ({self.box_lo}), got {self.box_hi!r}")
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], where: str = "gains") -> "ControllerGains":
+        """Build from a mapping; missing keys take the defaults, unknown keys are refused."""
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+        names = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - names)
+        if unknown:
+            raise ConfigError(f"{where}.{unknown[0]}: unknown gain (expected one of {', '.join(sorted(names))})")
+        try:
+            return cls(**dict(data))
+        except ConfigError as exc:
+            raise ConfigError(f"{where}.{exc}") from None
+
+    def to_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+    @property
+    def virtual(self) -> VirtualControlGains:
+        return VirtualControlGains(self.d0, self.d1, self.d2, self.c1, self.c2)
+
+
+def true_parameter_vectors(p: VehicleParams) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
+    """The true (nominal) parameter vectors ``theta_u, theta_q, theta_r`` of spec D.3."""
+    theta_u = (p.m11, p.m22, p.m33, p.d11, p.m66)
+    theta_q = (
+        p.m55, p.m33 - p.m11, p.d55, p.G,
+        p.m55 * p.m11 / p.m22, p.m55 * p.d22 / p.m22, p.m55 * p.m11 / p.m33, p.m55 * p.d33 / p.m33, p.m66,
+    )
+    theta_r = (
+        p.m66, p.m11 - p.m22, p.d66,
+        p.m66 * p.m11 / p.m22, p.m66 * p.d22 / p.m22, p.m66 * p.m11 / p.m33, p.m66 * p.d33 / p.m33, p.m11,
+    )
+    return theta_u, theta_q, theta_r
+
+
+class ReferenceSample(NamedTuple):
+    """Reference state ``sd`` (10, same layout as the plant state) and its exact derivative ``sd_dot``."""
+
+    sd: tuple[float, ...]
+    sd_dot: tuple[float, ...]
+
+
+class ControlOutput(NamedTuple):
+    """One controller step: body force/moments and the error terms it was computed from."""
+
+    tau_u: float  #: surge force [N]
+    tau_q: float  #: pitch moment [N m]
+    tau_r: float  #: yaw moment [N m]
+    errors: ErrorTerms
+    ue_tilde: float  #: surge velocity error minus its virtual control [m/s]
+    qe_tilde: float  #: pitch rate error minus its virtual control [rad/s]
+    re_tilde: float  #: yaw rate error minus its virtual control [rad/s]
+
+
+def _g(e: float) -> float:
+    """g(e) = e / tanh(e), smooth, g(0) = 1 (series below 1e-4 where the ratio loses digits)."""
+    if abs(e) < 1e-4:
+        return 1.0 + e * e / 3.0
+    return e / tanh(e)
+
+
+class _Channel:
+    """Estimates, projection box and adaptation gains of one torque channel (spec D.4)."""
+
+    __slots__ = ("names", "theta_hat", "lo", "hi", "gamma")
+
+    def __init__(self, names, true_values, initial, gains: ControllerGains):
+        self.names = names
+        self.theta_hat = list(initial)
+        self.lo, self.hi = [], []
+        for t in true_values:
+            a, b = gains.box_lo * abs(t), gains.box_hi * abs(t)
+            self.lo.append(a if t > 0 else -b)
+            self.hi.append(b if t > 0 else -a)
+        for name, th, lo, hi in zip(names, self.theta_hat, self.lo, self.hi):
+            if not lo <= th <= hi:
+                raise ConfigError(f"initial estimate {name}={th!r} outside its projection box [{lo}, {hi}]")
+        self.gamma = [gains.gamma_a * th * th for th in self.theta_hat]
+
+    def torque(self, Y: Sequence[float]) -> float:
+        return sum(a * b for a, b in zip(self.theta_hat, Y))
+
+    def adapt(self, Y: Sequence[float], error: float, dt: float) -> bool:
+        """Euler step of ``theta_hat' = Proj(-Gamma Y error)``; returns True if projection acted."""
+        acted = False
+        th, lo, hi = self.theta_hat, self.lo, self.hi
+        for i, (gi, yi) in enumerate(zip(self.gamma, Y)):
+            rate = -gi * yi * error
+            if (th[i] >= hi[i] and rate > 0.0) or (th[i] <= lo[i] and rate < 0.0):
+                acted = True
+                continue
+            val = th[i] + dt * rate
+            if val > hi[i]:
+                val, acted = hi[i], True
+            elif val < lo[i]:
+                val, acted = lo[i], True
+            th[i] = val
+        return acted
+
+
+class AdaptiveController:
+    """The adaptive tracking controller for the underactuated 5-DOF AUV.
+
+    Parameters
+    ----------
+    nominal:
+        What the autopilot believes about the vehicle; sets the projection boxes, and the initial
+        estimates ``estimate_factor * theta`` (sign kept) unless ``initial_estimates`` is given.
+    gains:
+        :class:`ControllerGains` (spec F defaults).
+    kind:
+        ``"saturated"`` (part 2, default) or ``"unsaturated"`` (part 1).
+    estimate_factor:
+        Initial estimate as a fraction of the nominal value (paper: 0.4).
+    derivative_mode:
+        ``"fast"`` (3 virtual-control evaluations, closed-form v/w partials) or ``"central"``
+        (spec E: 7 evaluations, central differences in v and w too).
+    """
+
+    def __init__(
+        self,
+        nominal: VehicleParams,
+        gains: ControllerGains | None = None,
+        kind: str = "saturated",
+        estimate_factor: float = 0.4,
+        initial_estimates: Sequence[Sequence[float]] | None = None,
+        derivative_mode: str = "fast",
+    ):
+        if kind not in CONTROLLER_KINDS:
+            raise ConfigError(f"controller: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
+        if derivative_mode not in ("fast", "central"):
+            raise ConfigError(f"derivative_mode: expected 'fast' or 'central', got {derivative_mode!r}")
+        if not (isfinite(estimate_factor) and estimate_factor > 0):
+            raise ConfigError(f"estimate_factor: must be a finite number > 0, got {estimate_factor!r}")
+        self.nominal = nominal
+        self.gains = gains or ControllerGains()
+        self.kind = kind
+        self.saturated = kind == "saturated"
+        self.derivative_mode = derivative_mode
+        truth = true_parameter_vectors(nominal)
+        if initial_estimates is None:
+            initial_estimates = [[estimate_factor * t for t in vec] for vec in truth]
+        names = (SURGE_PARAMS, PITCH_PARAMS, YAW_PARAMS)
+        self._true = truth
+        self.surge, self.pitch, self.yaw = (
+            _Channel(n, t, i, self.gains) for n, t, i in zip(names, truth, initial_estimates)
+        )
+        self.projection_active = False
+
+    # ----------------------------------------------------------------------------------------------
+    def estimates(self) -> dict[str, tuple[float, ...]]:
+        """Current estimates per channel: ``{"surge": (...5), "pitch": (...9), "yaw": (...8)}``."""
+        return {"surge": tuple(self.surge.theta_hat), "pitch": tuple(self.pitch.theta_hat),
+                "yaw": tuple(self.yaw.theta_hat)}
+
+    def estimate_ratios(self) -> list[float]:
+        """All 22 ``theta_hat / theta_nominal`` ratios (surge, pitch, yaw order)."""
+        out = []
+        for ch, truth in zip((self.surge, self.pitch, self.yaw), self._true):
+            out.extend(h / t for h, t in zip(ch.theta_hat, truth))
+        return out
+
+    # ----------------------------------------------------------------------------------------------
+    def step(self, state: Sequence[float], ref: ReferenceSample, dt: float) -> ControlOutput:
+        """Torques for the measured ``state`` and reference ``ref``; then one adaptation step of ``dt`` [s].
+
+        Raises :class:`ControllerInputError` on a non-finite input or a pitch beyond
+        ``PITCH_SINGULARITY_GUARD_RAD``; the estimates are left untouched in that case.
+        """
+        out, regressors = self.evaluate(state, ref)
+        if dt > 0.0:
+            eu, eq, er = out.ue_tilde, out.qe_tilde, out.re_tilde
+            if self.saturated:
+                eu, eq, er = tanh(eu), tanh(eq), tanh(er)
+            a = self.surge.adapt(regressors[0], eu, dt)
+            b = self.pitch.adapt(regressors[1], eq, dt)
+            c = self.yaw.adapt(regressors[2], er, dt)
+            self.projection_active = a or b or c
+        return out
+
+    def evaluate(self, state: Sequence[float], ref: ReferenceSample):
+        """Torques and regressors ``(Y_u, Y_q, Y_r)`` without adapting (pure in the estimates)."""
+        x, y, z, th, ps, u, v, w, q, r = _checked(state, "state")
+        xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = _checked(ref.sd, "reference")
+        xdd, ydd, zdd, thdd, psdd, uddot, vddot, wddot, qddot, rddot = _checked(ref.sd_dot, "reference rate")
+        for name, val in (("pitch", th), ("reference pitch", thd)):
+            if abs(val) > PITCH_SINGULARITY_GUARD_RAD:
+                raise ControllerInputError(
+                    f"{name} {val:.3f} rad is beyond the singularity guard +-{PITCH_SINGULARITY_GUARD_RAD} rad"
+                )
+        g = self.gains.virtual
+        pse = wrap_angle(ps - psd)
+        e = virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g, True)
+
+        # K: derivative along the known vector field (measured pose rates, exact reference rates,
+        # v' = w' = 0), by a central difference of step h.
+        xdot, ydot, zdot, thdot, psdot = body_to_ned_rates(th, ps, u, v, w, q, r)
+        h = self.gains.fd_step_s
+
+        def along(sign: float):
+            k = sign * h
+            return virtual_controls(
+                x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
+                xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
+                ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
+                pse + k * (psdot - psdd), g,
+            )
+
+        (up, rp, qp), (um, rm, qm) = along(1.0), along(-1.0)
+        inv2h = 0.5 / h
+        K_u, K_r, K_q = (up - um) * inv2h, (rp - rm) * inv2h, (qp - qm) * inv2h
+        if self.derivative_mode == "fast":
+            pvr, pwr, pvq, pwq = virtual_controls_vw_partials(e)
+        else:
+            pvr, pwr, pvq, pwq = self._central_vw_partials(x, y, z, th, ps, v, w, ref.sd, pse, g)
+
+        ue_t = (u - ud) - e.ude
+        qe_t = (q - qd) - e.qde
+        re_t = (r - rd) - e.rde
+        z1, z2 = e.z1, e.z2
+        if self.saturated:
+            tu, tq, tr = tanh(ue_t), tanh(qe_t), tanh(re_t)
+            gu, gq, gr = _g(ue_t), _g(qe_t), _g(re_t)
+            fb_u, fb_q, fb_r = tu, tq, tr
+            damp_u, damp_q, damp_r = u - tu, q - tq, r - tr
+        else:
+            gu = gq = gr = 1.0
+            fb_u, fb_q, fb_r = ue_t, qe_t, re_t
+            damp_u, damp_q, damp_r = ud + e.ude, qd + e.qde, rd + e.rde
+        gn = self.gains
+        Y_u = (-gn.rho_u * fb_u + uddot + K_u - e.B1 * z1 * gu, -v * r, w * q, damp_u, -e.B2 * z2 * gu)
+        Y_q = (
+            -gn.rho_q * fb_q + qddot + K_q, -u * w, damp_q, sin(th),
+            -pvq * u * r, -pvq * v, pwq * u * q, -pwq * w, -e.A2 * z2 * gq,
+        )
+        Y_r = (
+            -gn.rho_r * fb_r + rddot + K_r - e.C2 * z2 * gr, -u * v, damp_r,
+            -pvr * u * r, -pvr * v, pwr * u * q, -pwr * w, -e.A1 * z1 * gr,
+        )
+        tau_u, tau_q, tau_r = self.surge.torque(Y_u), self.pitch.torque(Y_q), self.yaw.torque(Y_r)
+        if not (isfinite(tau_u) and isfinite(tau_q) and isfinite(tau_r)):
+            raise ControllerInputError(f"non-finite torque ({tau_u}, {tau_q}, {tau_r}) from a finite input")
+        return ControlOutput(tau_u, tau_q, tau_r, e, ue_t, qe_t, re_t), (Y_u, Y_q, Y_r)
+
+    @staticmethod
+    def _central_vw_partials(x, y, z, th, ps, v, w, sd, pse, g):
+        xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = sd
+        hv = 1e-4
+        args = (xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g)
+        _, rvp, qvp = virtual_controls(x, y, z, th, ps, v + hv, w, *args)
+        _, rvm, qvm = virtual_controls(x, y, z, th, ps, v - hv, w, *args)
+        _, rwp, qwp = virtual_controls(x, y, z, th, ps, v, w + hv, *args)
+        _, rwm, qwm = virtual_controls(x, y, z, th, ps, v, w - hv, *args)
+        k = 0.5 / hv
+        return (rvp - rvm) * k, (rwp - rwm) * k, (qvp - qvm) * k, (qwp - qwm) * k
+
+
+def _checked(values: Sequence[float], what: str) -> tuple[float, ...]:
+    vals = tuple(values)
+    if len(vals) != 10:
+        raise ControllerInputError(f"{what}: expected 10 values, got {len(vals)}")
+    for i, val in enumerate(vals):
+        if not isfinite(val):
+            raise ControllerInputError(f"{what}.{STATE_NAMES[i]} is not finite ({val!r})")
+    return vals

@@ -1,0 +1,239 @@
+"""Waypoint and setpoint guidance: steers the virtual vehicle so the reference stays feasible (spec F.3).
+
+The guidance never produces a reference directly: it sets the commands ``(U, theta_c, r_c)`` of a
+:class:`~autopilot.core.reference.CommandedReferenceTorques` law once per control step, and the
+virtual vehicle integrates them. Assumption 1 holds by construction (``ud`` held near a cruise speed
+``>= ud_min``; ``vd``, ``wd`` are the model's own small responses), and the reference states stay
+continuous when a leg switches (only the commands jump).
+
+* heading: line of sight along the active leg, ``psi_c = bearing + atan(-e_cross / lookahead)``,
+  ``r_c = sat(k_psi wrap(psi_c - psd), r_max)``;
+* depth: line of sight in the vertical plane,
+  ``theta_c = -atan2(z_leg(along + lookahead) - zd, lookahead)``, clipped to +-theta_max;
+* after the last waypoint, or for a position setpoint, the reference loiters on a circle of
+  ``loiter_radius_m`` around the hold point (an underactuated vehicle cannot hover).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from math import atan, atan2, cos, hypot, sin, sqrt
+from typing import NamedTuple, Sequence
+
+from .controller import ReferenceSample
+from .params import ConfigError, VehicleParams
+from .reference import CommandedReferenceTorques, VirtualVehicle
+from .virtual_controls import wrap_angle
+
+
+class Waypoint(NamedTuple):
+    """A 3-D waypoint in the local NED frame: north, east [m], depth [m, positive down]."""
+
+    north_m: float
+    east_m: float
+    depth_m: float
+    acceptance_radius_m: float = 4.0
+    speed_mps: float | None = None  #: cruise speed from this waypoint on (DO_CHANGE_SPEED); None keeps it
+    seq: int | None = None  #: mission item sequence number it came from
+
+
+@dataclass(frozen=True)
+class GuidanceSettings:
+    """Guidance law settings (SI)."""
+
+    cruise_speed_mps: float = 1.5
+    min_speed_mps: float = 0.3  #: ud_min > 0 of Assumption 1
+    lookahead_m: float = 8.0
+    k_psi: float = 0.5  #: heading error to yaw-rate command [1/s]
+    r_max_radps: float = 0.12
+    theta_max_rad: float = 0.35
+    loiter_radius_m: float = 15.0
+
+    def __post_init__(self) -> None:
+        for name in ("cruise_speed_mps", "min_speed_mps", "lookahead_m", "k_psi", "r_max_radps",
+                     "theta_max_rad", "loiter_radius_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v == v and 0 < v < float("inf")):
+                raise ConfigError(f"guidance.{name}: must be a finite number > 0, got {v!r}")
+        if self.cruise_speed_mps < self.min_speed_mps:
+            raise ConfigError("guidance.cruise_speed_mps: must be >= min_speed_mps")
+
+
+@dataclass
+class _Progress:
+    """Vehicle progress through the waypoint list (what a mission reports)."""
+
+    next_index: int = 0
+    reached: list[int] = field(default_factory=list)
+    missed: list[int] = field(default_factory=list)
+
+
+class WaypointGuidance:
+    """Virtual vehicle steered through 3-D waypoints, or toward a streamed setpoint.
+
+    Parameters
+    ----------
+    nominal:
+        Nominal vehicle parameters (the virtual vehicle's model).
+    start_state:
+        Vehicle state (10, SI) the reference starts from: same pose, ``ud = min_speed``.
+    waypoints:
+        The list to fly; empty means loiter at the start point.
+    """
+
+    def __init__(
+        self,
+        nominal: VehicleParams,
+        start_state: Sequence[float],
+        waypoints: Sequence[Waypoint] = (),
+        settings: GuidanceSettings | None = None,
+        max_step: float = 0.0025,
+    ):
+        self.settings = settings or GuidanceSettings()
+        x, y, z, _, psi = (float(v) for v in start_state[:5])
+        sd0 = (x, y, z, 0.0, psi, self.settings.min_speed_mps, 0.0, 0.0, 0.0, 0.0)
+        self.law = CommandedReferenceTorques(speed_mps=self.settings.cruise_speed_mps)
+        self.vehicle = VirtualVehicle(nominal, sd0, self.law, max_step)
+        self._speed = self.settings.cruise_speed_mps
+        self.set_waypoints(waypoints, start=(x, y, z))
+
+    # --- inputs ------------------------------------------------------------------------------------
+    def set_waypoints(self, waypoints: Sequence[Waypoint], start: Sequence[float] | None = None) -> None:
+        """Fly ``waypoints`` from the current reference position (the first leg starts there)."""
+        self.waypoints = [Waypoint(*w) for w in waypoints]
+        sd = self.vehicle.sd
+        self._leg_start = tuple(start) if start is not None else (sd[0], sd[1], sd[2])
+        self._route_start = self._leg_start
+        self.active = 0
+        self.progress = _Progress()
+        self._hold_point = self._leg_start
+        self._velocity_target: tuple[float, float, float, float | None] | None = None
+        self._apply_speed(0)
+
+    def set_position_target(self, north_m: float, east_m: float, depth_m: float, radius_m: float = 4.0) -> None:
+        """Go to a point, then loiter around it (guided mode)."""
+        self.set_waypoints([Waypoint(north_m, east_m, depth_m, radius_m)])
+
+    def set_velocity_target(self, vn: float, ve: float, vd: float, yaw: float | None = None) -> None:
+        """Follow a NED velocity [m/s] (speed clamped to >= min speed); ``yaw`` [rad] overrides the course."""
+        self.waypoints = []
+        self._velocity_target = (vn, ve, vd, yaw)
+
+    def hold(self) -> None:
+        """Loiter around the current reference position (stream lost, mission paused)."""
+        sd = self.vehicle.sd
+        self.waypoints, self._velocity_target = [], None
+        self._hold_point = (sd[0], sd[1], sd[2])
+
+    # --- outputs -----------------------------------------------------------------------------------
+    @property
+    def finished(self) -> bool:
+        """The reference has passed the last waypoint and is loitering."""
+        return self._velocity_target is None and self.active >= len(self.waypoints)
+
+    def sample(self) -> ReferenceSample:
+        return self.vehicle.sample()
+
+    def step(self, dt: float) -> ReferenceSample:
+        """Update the commands from the current reference, advance it by ``dt`` [s], return the new sample."""
+        self._update_commands()
+        self.vehicle.advance(dt)
+        return self.vehicle.sample()
+
+    def update_vehicle_progress(self, position: Sequence[float]) -> list[tuple[str, int]]:
+        """Check the *vehicle* position (north, east, depth) against the waypoints, in order.
+
+        Returns the new events ``("reached" | "missed", index)``. A waypoint is reached when the
+        vehicle comes inside its acceptance radius; it is missed when the reference has already
+        switched past it and the vehicle has passed the waypoint's plane (along-track beyond the leg
+        end) without coming inside the radius.
+        """
+        events: list[tuple[str, int]] = []
+        pr = self.progress
+        while pr.next_index < len(self.waypoints):
+            i = pr.next_index
+            wp = self.waypoints[i]
+            d = sqrt((position[0] - wp.north_m) ** 2 + (position[1] - wp.east_m) ** 2 + (position[2] - wp.depth_m) ** 2)
+            if d <= wp.acceptance_radius_m:
+                pr.reached.append(i)
+                events.append(("reached", i))
+            elif self.active > i and self._vehicle_past(i, position):
+                pr.missed.append(i)
+                events.append(("missed", i))
+            else:
+                break
+            pr.next_index += 1
+        return events
+
+    def _vehicle_past(self, i: int, position: Sequence[float]) -> bool:
+        a = self._route_start if i == 0 else self.waypoints[i - 1][:3]
+        b = self.waypoints[i]
+        dn, de, dd = b.north_m - a[0], b.east_m - a[1], b.depth_m - a[2]
+        length_sq = dn * dn + de * de + dd * dd
+        if length_sq < 1e-12:
+            return True
+        along = (position[0] - a[0]) * dn + (position[1] - a[1]) * de + (position[2] - a[2]) * dd
+        return along >= length_sq
+
+    # --- guidance law ------------------------------------------------------------------------------
+    def _apply_speed(self, index: int) -> None:
+        for wp in self.waypoints[: index + 1]:
+            if wp.speed_mps is not None:
+                self._speed = wp.speed_mps
+        self.law.speed_mps = max(self.settings.min_speed_mps, self._speed)
+
+    def _update_commands(self) -> None:
+        s = self.settings
+        xd, yd, zd, _, psd = self.vehicle.sd[:5]
+        if self._velocity_target is not None:
+            vn, ve, vdown, yaw = self._velocity_target
+            speed = max(s.min_speed_mps, hypot(vn, ve))
+            psi_c = yaw if yaw is not None else atan2(ve, vn)
+            theta_c = -atan2(vdown, speed)
+            self.law.speed_mps = speed
+            self._set(psi_c, psd, theta_c)
+            return
+        self._advance_leg(xd, yd, zd)
+        if self.active >= len(self.waypoints):
+            self._loiter(xd, yd, zd, psd)
+            return
+        a, b = self._leg_start, self.waypoints[self.active]
+        dn, de = b.north_m - a[0], b.east_m - a[1]
+        length = hypot(dn, de)
+        bearing = atan2(de, dn) if length > 1e-6 else psd
+        cb, sb = cos(bearing), sin(bearing)
+        along = (xd - a[0]) * cb + (yd - a[1]) * sb
+        cross = -(xd - a[0]) * sb + (yd - a[1]) * cb
+        psi_c = bearing + atan(-cross / s.lookahead_m)
+        frac = 1.0 if length < 1e-6 else min(1.0, max(0.0, (along + s.lookahead_m) / length))
+        z_ahead = a[2] + frac * (b.depth_m - a[2])
+        self._set(psi_c, psd, -atan2(z_ahead - zd, s.lookahead_m))
+
+    def _advance_leg(self, xd: float, yd: float, zd: float) -> None:
+        while self.active < len(self.waypoints):
+            a, b = self._leg_start, self.waypoints[self.active]
+            d = sqrt((xd - b.north_m) ** 2 + (yd - b.east_m) ** 2 + (zd - b.depth_m) ** 2)
+            dn, de = b.north_m - a[0], b.east_m - a[1]
+            length = hypot(dn, de)
+            along = ((xd - a[0]) * dn + (yd - a[1]) * de) / length if length > 1e-6 else 0.0
+            if d > b.acceptance_radius_m and (length < 1e-6 or along < length):
+                return
+            self._leg_start = (b.north_m, b.east_m, b.depth_m)
+            self._hold_point = self._leg_start
+            self.active += 1
+            self._apply_speed(self.active)
+
+    def _loiter(self, xd: float, yd: float, zd: float, psd: float) -> None:
+        s = self.settings
+        cn, ce, cz = self._hold_point
+        dist = hypot(cn - xd, ce - yd)
+        to_centre = atan2(ce - yd, cn - xd)
+        # Clockwise circle: tangent heading, turned toward the centre when outside the radius.
+        psi_c = to_centre - 1.5707963267948966 + atan((dist - s.loiter_radius_m) / s.lookahead_m)
+        self._set(psi_c, psd, -atan2(cz - zd, s.lookahead_m))
+
+    def _set(self, psi_c: float, psd: float, theta_c: float) -> None:
+        s = self.settings
+        r_c = s.k_psi * wrap_angle(psi_c - psd)
+        self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
+        self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
