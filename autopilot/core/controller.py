@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
 from math import isfinite, sin, tanh
+from operator import mul
 from typing import Any, Mapping, NamedTuple, Sequence
 
 from .params import STATE_NAMES, ConfigError, VehicleParams
@@ -162,24 +163,19 @@ class _Channel:
         self.gamma = [gains.gamma_a * th * th for th in self.theta_hat]
 
     def torque(self, Y: Sequence[float]) -> float:
-        return sum(a * b for a, b in zip(self.theta_hat, Y))
+        return sum(map(mul, self.theta_hat, Y))
 
     def adapt(self, Y: Sequence[float], error: float, dt: float) -> bool:
-        """Euler step of ``theta_hat' = Proj(-Gamma Y error)``; returns True if projection acted."""
-        acted = False
-        th, lo, hi = self.theta_hat, self.lo, self.hi
-        for i, (gi, yi) in enumerate(zip(self.gamma, Y)):
-            rate = -gi * yi * error
-            if (th[i] >= hi[i] and rate > 0.0) or (th[i] <= lo[i] and rate < 0.0):
-                acted = True
-                continue
-            val = th[i] + dt * rate
-            if val > hi[i]:
-                val, acted = hi[i], True
-            elif val < lo[i]:
-                val, acted = lo[i], True
-            th[i] = val
-        return acted
+        """Euler step of ``theta_hat' = Proj(-Gamma Y error)``; returns True if projection acted.
+
+        For a diagonal Gamma and a box, "zero the rate at a face it points out of" followed by
+        "clip to the box" is the same as clipping the Euler update, which is what this does.
+        """
+        k = -dt * error
+        raw = [t + k * g * y for t, g, y in zip(self.theta_hat, self.gamma, Y)]
+        new = [lo if v < lo else (hi if v > hi else v) for v, lo, hi in zip(raw, self.lo, self.hi)]
+        self.theta_hat = new
+        return new != raw
 
 
 class AdaptiveController:
@@ -276,28 +272,9 @@ class AdaptiveController:
         pse = wrap_angle(ps - psd)
         e = virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g, True)
 
-        # K: derivative along the known vector field (measured pose rates, exact reference rates,
-        # v' = w' = 0), by a central difference of step h.
-        xdot, ydot, zdot, thdot, psdot = body_to_ned_rates(th, ps, u, v, w, q, r)
-        h = self.gains.fd_step_s
-
-        def along(sign: float):
-            k = sign * h
-            return virtual_controls(
-                x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
-                xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
-                ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
-                pse + k * (psdot - psdd), g,
-            )
-
-        (up, rp, qp), (um, rm, qm) = along(1.0), along(-1.0)
-        inv2h = 0.5 / h
-        K_u, K_r, K_q = (up - um) * inv2h, (rp - rm) * inv2h, (qp - qm) * inv2h
-        if self.derivative_mode == "fast":
-            pvr, pwr, pvq, pwq = virtual_controls_vw_partials(e)
-        else:
-            pvr, pwr, pvq, pwq = self._central_vw_partials(x, y, z, th, ps, v, w, ref.sd, pse, g)
-
+        K_u, K_r, K_q, pvr, pwr, pvq, pwq = virtual_control_derivatives(
+            state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode
+        )
         ue_t = (u - ud) - e.ude
         qe_t = (q - qd) - e.qde
         re_t = (r - rd) - e.rde
@@ -326,24 +303,51 @@ class AdaptiveController:
             raise ControllerInputError(f"non-finite torque ({tau_u}, {tau_q}, {tau_r}) from a finite input")
         return ControlOutput(tau_u, tau_q, tau_r, e, ue_t, qe_t, re_t), (Y_u, Y_q, Y_r)
 
-    @staticmethod
-    def _central_vw_partials(x, y, z, th, ps, v, w, sd, pse, g):
-        xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = sd
-        hv = 1e-4
-        args = (xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g)
-        _, rvp, qvp = virtual_controls(x, y, z, th, ps, v + hv, w, *args)
-        _, rvm, qvm = virtual_controls(x, y, z, th, ps, v - hv, w, *args)
-        _, rwp, qwp = virtual_controls(x, y, z, th, ps, v, w + hv, *args)
-        _, rwm, qwm = virtual_controls(x, y, z, th, ps, v, w - hv, *args)
-        k = 0.5 / hv
-        return (rvp - rvm) * k, (rwp - rwm) * k, (qvp - qvm) * k, (qwp - qwm) * k
+
+def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: ErrorTerms, g: VirtualControlGains,
+                                h: float = 1e-4, mode: str = "fast"):
+    """``(K_u, K_r, K_q, P_v,r, P_w,r, P_v,q, P_w,q)`` of spec D.2 / E.
+
+    ``K`` is the derivative of ``(ude, rde, qde)`` along the known vector field (pose rates from the
+    measured velocities, exact reference rates, ``v' = w' = 0``), by a central difference of step
+    ``h`` [s]. ``P`` are the partials in v and w: closed form (``mode="fast"``) or central differences
+    with step 1e-4 (``mode="central"``, the spec's 7-evaluation scheme).
+    """
+    x, y, z, th, ps, u, v, w, q, r = state
+    xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = ref.sd
+    xdd, ydd, zdd, thdd, psdd, uddot, vddot, wddot, qddot, rddot = ref.sd_dot
+    xdot, ydot, zdot, thdot, psdot = body_to_ned_rates(th, ps, u, v, w, q, r)
+
+    def along(k: float):
+        return virtual_controls(
+            x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
+            xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
+            ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
+            pse + k * (psdot - psdd), g,
+        )
+
+    (up, rp, qp), (um, rm, qm) = along(h), along(-h)
+    inv2h = 0.5 / h
+    K = ((up - um) * inv2h, (rp - rm) * inv2h, (qp - qm) * inv2h)
+    if mode == "fast":
+        return K + virtual_controls_vw_partials(e)
+    hv = 1e-4
+    args = (xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g)
+    _, rvp, qvp = virtual_controls(x, y, z, th, ps, v + hv, w, *args)
+    _, rvm, qvm = virtual_controls(x, y, z, th, ps, v - hv, w, *args)
+    _, rwp, qwp = virtual_controls(x, y, z, th, ps, v, w + hv, *args)
+    _, rwm, qwm = virtual_controls(x, y, z, th, ps, v, w - hv, *args)
+    k = 0.5 / hv
+    return K + ((rvp - rvm) * k, (rwp - rwm) * k, (qvp - qvm) * k, (qwp - qwm) * k)
 
 
 def _checked(values: Sequence[float], what: str) -> tuple[float, ...]:
     vals = tuple(values)
     if len(vals) != 10:
         raise ControllerInputError(f"{what}: expected 10 values, got {len(vals)}")
-    for i, val in enumerate(vals):
-        if not isfinite(val):
-            raise ControllerInputError(f"{what}.{STATE_NAMES[i]} is not finite ({val!r})")
+    if not isfinite(sum(vals)):  # one check on the fast path; find the culprit only on failure
+        for name, val in zip(STATE_NAMES, vals):
+            if not isfinite(val):
+                raise ControllerInputError(f"{what}.{name} is not finite ({val!r})")
+        raise ControllerInputError(f"{what}: values too large ({vals!r})")
     return vals

@@ -56,6 +56,7 @@ def run_scenario(
     gains: ControllerGains | None = None,
     record_estimates: bool = True,
     progress=None,
+    derivative_mode: str = "fast",
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units)."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -64,7 +65,7 @@ def run_scenario(
         raise ConfigError(f"rate: must be > 0 Hz, got {rate_hz!r}")
     dt = 1.0 / rate_hz
     steps = int(round(sc.duration_s * rate_hz))
-    ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor)
+    ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode)
     reference = sc.make_reference()
     vehicle = make_plant(plant, sc)
     res = SimResult(sc)

@@ -1,0 +1,128 @@
+"""``auv-sim``: closed-loop simulation runs.
+
+    auv-sim run --scenario NAME|FILE.yaml [--controller saturated|unsaturated] [--plant fmu|python]
+                [--loop in-process|daemon] [--duration S] [--estimate-factor F] [--rate HZ]
+                [--out DIR] [--no-plot]
+    auv-sim scenarios
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from autopilot.core.controller import CONTROLLER_KINDS, ControllerInputError
+from autopilot.core.params import ConfigError
+
+from .harness import PLANTS, run_scenario, write_timeseries_csv
+from .scenarios import SCENARIOS
+
+LOOPS = ("in-process", "daemon")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="auv-sim", description="Closed-loop AUV simulation runs")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="run one scenario in closed loop")
+    run.add_argument("--scenario", default=None, help="a named scenario (auv-sim scenarios) or a scenario YAML file")
+    run.add_argument("--controller", choices=CONTROLLER_KINDS, default="saturated")
+    run.add_argument("--plant", choices=PLANTS, default="fmu")
+    run.add_argument("--loop", choices=LOOPS, default="in-process")
+    run.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
+    run.add_argument("--estimate-factor", type=float, default=None, help="initial estimates / true values")
+    run.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
+    run.add_argument("--out", default="runs/latest", help="output folder")
+    run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    add_daemon_options(run)
+    sub.add_parser("scenarios", help="list the named scenarios")
+    return p
+
+
+def add_daemon_options(run: argparse.ArgumentParser) -> None:
+    """Options of ``--loop daemon`` (software in the loop); ignored in-process."""
+    try:
+        from autopilot.sim import sil
+    except ImportError:
+        return
+    sil.add_arguments(run)
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    if args.command == "scenarios":
+        width = max(len(n) for n in SCENARIOS)
+        for name, sc in SCENARIOS.items():
+            print(f"{name:<{width}}  {sc.duration_s:>5.0f} s  {sc.description}")
+        return 0
+    try:
+        if args.loop == "daemon":
+            from autopilot.sim import sil
+
+            return sil.run_from_args(args)
+        return run_in_process(args)
+    except (ConfigError, ControllerInputError, FileNotFoundError) as exc:
+        print(f"auv-sim: {exc}", file=sys.stderr)
+        return 2
+
+
+def run_in_process(args) -> int:
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    scenario = args.scenario or "paper"
+    bar = ProgressBar(f"{scenario} ({args.controller}, {args.plant})")
+    res = run_scenario(
+        scenario, controller=args.controller, plant=args.plant, rate_hz=args.rate,
+        duration=args.duration, estimate_factor=args.estimate_factor, progress=bar,
+    )
+    bar.done()
+    write_outputs(res.summary, res, out, plot=not args.no_plot)
+    print_summary(res.summary, out)
+    return 0
+
+
+def write_outputs(summary: dict, res, out: Path, plot: bool = True) -> None:
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_timeseries_csv(res, out / "timeseries.csv")
+    if plot:
+        from .plots import write_plots
+
+        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"])
+
+
+def print_summary(s: dict, out: Path) -> None:
+    def fmt(v):
+        return "never" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
+
+    keys = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "peak_tau_u_N",
+            "peak_tau_q_Nm", "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max", "realtime_factor")
+    for k in keys:
+        print(f"  {k:<24} {fmt(s.get(k))}")
+    for k in ("mission_items_total", "mission_items_reached", "mission_complete"):
+        if k in s:
+            print(f"  {k:<24} {fmt(s[k])}")
+    print(f"wrote {out}/summary.json, timeseries.csv and plots")
+
+
+class ProgressBar:
+    """A one-line terminal progress bar (only drawn on a TTY)."""
+
+    def __init__(self, label: str, stream=sys.stderr):
+        self.label, self.stream = label, stream
+        self.enabled = stream.isatty()
+
+    def __call__(self, k: int, total: int) -> None:
+        if self.enabled and total:
+            frac = k / total
+            n = int(30 * frac)
+            self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%")
+            self.stream.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            self.stream.write(f"\r{self.label} [{'#' * 30}] 100.0%\n")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
