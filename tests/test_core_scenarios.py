@@ -103,3 +103,17 @@ def test_bad_scenario_files_are_refused_naming_the_key(tmp_path, text, key):
     path.write_text(text)
     with pytest.raises(ConfigError, match=key.replace(".", r"\.")):
         get_scenario(str(path))
+
+
+@pytest.mark.parametrize("name", ["paper", "depth_step"])
+def test_reference_does_not_depend_on_its_integration_step(name):
+    """The harness integrates the reference with one RK4 step per period; the spec's 400 Hz agrees."""
+    from autopilot.sim.harness import REFERENCE_MAX_STEP_S
+
+    sc = get_scenario(name)
+    fine, coarse = sc.make_reference(0.0025), sc.make_reference(REFERENCE_MAX_STEP_S)
+    worst = 0.0
+    for _ in range(int(sc.duration_s * 100)):
+        a, b = fine.step(0.01).sd, coarse.step(0.01).sd
+        worst = max(worst, math.dist(a[:3], b[:3]))
+    assert worst < 1e-8  # the schedule switches (150 s, 100 s) are integrated exactly at either step

@@ -49,12 +49,13 @@ def derivatives(
 
 def rk4_step(f: Callable[[float, State], State], t: float, s: State, dt: float) -> State:
     """One classical Runge-Kutta step of ``s' = f(t, s)`` with step ``dt`` [s]."""
+    h2 = 0.5 * dt
     k1 = f(t, s)
-    k2 = f(t + 0.5 * dt, tuple(a + 0.5 * dt * b for a, b in zip(s, k1)))
-    k3 = f(t + 0.5 * dt, tuple(a + 0.5 * dt * b for a, b in zip(s, k2)))
-    k4 = f(t + dt, tuple(a + dt * b for a, b in zip(s, k3)))
+    k2 = f(t + h2, [a + h2 * b for a, b in zip(s, k1)])
+    k3 = f(t + h2, [a + h2 * b for a, b in zip(s, k2)])
+    k4 = f(t + dt, [a + dt * b for a, b in zip(s, k3)])
     h6 = dt / 6.0
-    return tuple(a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4))
+    return tuple([a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)])
 
 
 class PythonPlant:

@@ -19,7 +19,10 @@ from .controller import ReferenceSample
 from .dynamics import State, derivatives, rk4_step, substeps
 from .params import ConfigError, VehicleParams, state_from_sequence
 
-TorqueLaw = Callable[[float, Sequence[float], VehicleParams], tuple[float, float, float]]
+#: ``law(t, sd, params, t_step)``: ``t`` [s] for the continuous terms, ``t_step`` the start of the
+#: integration step, which selects discrete branches (schedule switches), so that a switch at a
+#: step boundary is integrated exactly whatever the step size.
+TorqueLaw = Callable[[float, Sequence[float], VehicleParams, float], tuple[float, float, float]]
 
 
 @dataclass
@@ -34,12 +37,12 @@ class PaperReferenceTorques:
     cruise_speed_mps: float = 5.0
     curve_sign: float = -1.0
 
-    def __call__(self, t: float, sd: Sequence[float], p: VehicleParams) -> tuple[float, float, float]:
+    def __call__(self, t: float, sd: Sequence[float], p: VehicleParams, t_step: float | None = None):
         _, _, _, thd, _, ud, vd, wd, qd, rd = sd
         tau_u = self.cruise_speed_mps * p.d11 - (p.m22 * vd * rd - p.m33 * wd * qd)
         tau_q = -(p.m33 - p.m11) * ud * wd + p.d55 * qd + p.G * sin(thd) - p.m55 * (thd + 0.2 * qd)
         tau_r = -(p.m11 - p.m22) * ud * vd
-        if t >= self.switch_time_s:
+        if (t if t_step is None else t_step) >= self.switch_time_s:
             tau_r += 5.0 * sin(0.0061 * t) + self.curve_sign * 5.0 * cos(0.0061 * t)
         return tau_u, tau_q, tau_r
 
@@ -65,6 +68,7 @@ class CommandedReferenceTorques:
     k_z: float = 0.05  #: depth law gain [1/m]
 
     def pitch_command(self, t: float, zd: float) -> float:
+        """theta_c [rad] at schedule time ``t`` [s] and reference depth ``zd`` [m]."""
         if not self.depth_schedule:
             return self.pitch_rad
         z_cmd = self.depth_schedule[0][1]
@@ -73,9 +77,9 @@ class CommandedReferenceTorques:
                 z_cmd = z
         return -self.theta_max * tanh(self.k_z * (z_cmd - zd))
 
-    def __call__(self, t: float, sd: Sequence[float], p: VehicleParams) -> tuple[float, float, float]:
+    def __call__(self, t: float, sd: Sequence[float], p: VehicleParams, t_step: float | None = None):
         _, _, zd, thd, _, ud, vd, wd, qd, rd = sd
-        theta_c = self.pitch_command(t, zd)
+        theta_c = self.pitch_command(t if t_step is None else t_step, zd)
         tau_u = -p.m22 * vd * rd + p.m33 * wd * qd + p.d11 * ud + p.m11 * self.k_u * (self.speed_mps - ud)
         tau_q = (
             -(p.m33 - p.m11) * ud * wd + p.d55 * qd + p.G * sin(thd)
@@ -97,9 +101,9 @@ class VirtualVehicle:
             raise ConfigError(f"max_step: must be > 0 s, got {max_step!r}")
         self.max_step = max_step
 
-    def rate(self, t: float, sd: Sequence[float]) -> State:
-        """Exact ``sd'`` at ``(t, sd)``."""
-        return derivatives(sd, *self.torques(t, sd, self.params), self.params)
+    def rate(self, t: float, sd: Sequence[float], t_step: float | None = None) -> State:
+        """Exact ``sd'`` at ``(t, sd)`` (discrete branches chosen at ``t_step``, default ``t``)."""
+        return derivatives(sd, *self.torques(t, sd, self.params, t if t_step is None else t_step), self.params)
 
     def sample(self) -> ReferenceSample:
         """Reference state and its derivative at the current time."""
@@ -110,6 +114,7 @@ class VirtualVehicle:
         h = dt / n
         s = self.sd
         for i in range(n):
-            s = rk4_step(self.rate, self.time + i * h, s, h)
+            t0 = self.time + i * h
+            s = rk4_step(lambda t, x: self.rate(t, x, t0), t0, s, h)
         self.sd = s
         self.time += dt

@@ -21,6 +21,12 @@ from .scenarios import Scenario, get_scenario, with_overrides
 
 PLANTS = ("python", "fmu")
 
+#: RK4 step of the reference generator [s]. The reference is a smooth trajectory with time constants
+#: of seconds and its derivative is exact at every sample whatever the step, so one RK4 step per
+#: 100 Hz control period moves it by < 1e-9 m from the 400 Hz integration of spec F (measured in
+#: tests/test_core_scenarios.py) at a quarter of the cost.
+REFERENCE_MAX_STEP_S = 0.01
+
 
 @dataclass
 class SimResult:
@@ -66,7 +72,7 @@ def run_scenario(
     dt = 1.0 / rate_hz
     steps = int(round(sc.duration_s * rate_hz))
     ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode)
-    reference = sc.make_reference()
+    reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
     vehicle = make_plant(plant, sc)
     res = SimResult(sc)
     ref = reference.sample()

@@ -1,0 +1,283 @@
+"""Daemon configuration: one YAML file, validated against a schema at start.
+
+The shipped ``default_config.yaml`` (commented) is the base; a user file overrides it key by key
+(mappings merge, everything else replaces). Any unknown key or bad value raises
+:class:`~autopilot.core.params.ConfigError` naming the key (``failsafe.nav_lost: expected one of
+...``). The result is a typed, frozen :class:`DaemonConfig`.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any, Mapping
+
+import yaml
+
+from autopilot.core.allocation import ActuatorLayout, default_layout
+from autopilot.core.controller import CONTROLLER_KINDS, ControllerGains
+from autopilot.core.guidance import GuidanceSettings
+from autopilot.core.params import ConfigError, VehicleParams
+
+FAILSAFE_ACTIONS = ("zero", "surface", "hold", "return")
+CLOCKS = ("wall", "lockstep")
+
+
+def default_config_text() -> str:
+    return resources.files("autopilot.daemon").joinpath("default_config.yaml").read_text(encoding="utf-8")
+
+
+@dataclass(frozen=True)
+class LoopConfig:
+    rate_hz: float = 100.0
+    clock: str = "wall"
+    realtime_priority: int | None = None
+    cpu_affinity: tuple[int, ...] | None = None
+    overrun_limit: int = 10
+    telemetry_rate_hz: float = 10.0
+
+
+@dataclass(frozen=True)
+class FailsafeConfig:
+    nav_timeout_s: float = 0.5
+    nav_lost: str = "zero"
+    gcs_timeout_s: float = 5.0
+    gcs_lost: str = "continue"
+    setpoint_timeout_s: float = 1.0
+    setpoint_lost: str = "hold"
+    limit_exceeded: str = "surface"
+    controller_error: str = "zero"
+    overrun: str = "hold"
+
+
+@dataclass(frozen=True)
+class LimitsConfig:
+    max_depth_m: float = 100.0
+    max_pitch_rad: float = 0.8
+    max_mission_items: int = 1000
+
+
+@dataclass(frozen=True)
+class DaemonConfig:
+    vehicle: VehicleParams
+    controller_kind: str
+    estimate_factor: float
+    gains: ControllerGains
+    guidance: GuidanceSettings
+    acceptance_radius_m: float
+    actuators: ActuatorLayout
+    loop: LoopConfig
+    can: dict[str, Any]
+    mavlink: dict[str, Any]
+    origin: tuple[float, float]
+    limits: LimitsConfig
+    failsafe: FailsafeConfig
+    state_dir: Path
+    reference_scenario: str | None = None
+    source: str = "default"
+    raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+
+# --- loading -----------------------------------------------------------------------------------------
+def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | None = None) -> DaemonConfig:
+    """Load ``path`` over the shipped defaults, apply ``overrides`` (dotted keys), validate."""
+    data = yaml.safe_load(default_config_text())
+    source = "default"
+    if path is not None:
+        try:
+            with open(path, encoding="utf-8") as fh:
+                user = yaml.safe_load(fh)
+        except OSError as exc:
+            raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+        except yaml.YAMLError as exc:
+            raise ConfigError(f"{path}: not valid YAML ({exc})") from None
+        if user is None:
+            user = {}
+        if not isinstance(user, Mapping):
+            raise ConfigError(f"{path}: expected a mapping at the top level")
+        data = _merge(data, user, "")
+        source = str(path)
+    for dotted, value in (overrides or {}).items():
+        if value is None:
+            continue
+        node = data
+        *parents, leaf = dotted.split(".")
+        for key in parents:
+            node = node.setdefault(key, {})
+        node[leaf] = value
+    return parse_config(data, source)
+
+
+def _merge(base: dict, user: Mapping, where: str) -> dict:
+    out = copy.deepcopy(base)
+    for key, value in user.items():
+        name = f"{where}{key}"
+        if key not in base and key != "actuators" and where == "":
+            raise ConfigError(f"{name}: unknown key (expected one of {', '.join(sorted(base))})")
+        if isinstance(value, Mapping) and isinstance(base.get(key), Mapping):
+            out[key] = _merge(base[key], value, f"{name}.")
+        else:
+            out[key] = copy.deepcopy(value)
+    return out
+
+
+def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfig:
+    known = {"vehicle", "controller", "guidance", "actuators", "loop", "can", "mavlink", "origin", "limits",
+             "failsafe", "state_dir", "reference_scenario"}
+    _no_unknown(data, known, "")
+    ctl = _section(data, "controller", {"kind", "estimate_factor", "gains"})
+    kind = ctl.get("kind", "saturated")
+    if kind not in CONTROLLER_KINDS:
+        raise ConfigError(f"controller.kind: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
+    gui = dict(_section(data, "guidance", None))
+    acceptance = _number(gui.pop("acceptance_radius_m", 4.0), "guidance.acceptance_radius_m", lo=0.0, strict=True)
+    try:
+        guidance = GuidanceSettings(**gui)
+    except TypeError as exc:
+        raise ConfigError(f"guidance: {exc}") from None
+    layout = (ActuatorLayout.from_dict(data["actuators"], "actuators")
+              if data.get("actuators") is not None else default_layout())
+    return DaemonConfig(
+        vehicle=VehicleParams.from_dict(data.get("vehicle", {}), "vehicle"),
+        controller_kind=kind,
+        estimate_factor=_number(ctl.get("estimate_factor", 0.4), "controller.estimate_factor", lo=0.0, strict=True),
+        gains=ControllerGains.from_dict(ctl.get("gains", {}), "controller.gains"),
+        guidance=guidance,
+        acceptance_radius_m=acceptance,
+        actuators=layout,
+        loop=_loop(_section(data, "loop", {f for f in LoopConfig.__dataclass_fields__})),
+        can=_can(_section(data, "can", {"interface", "channel", "bitrate", "fd", "log"})),
+        mavlink=_mavlink(_section(data, "mavlink", {"connect", "system_id", "signing_key"})),
+        origin=_origin(_section(data, "origin", {"lat_deg", "lon_deg"})),
+        limits=_limits(_section(data, "limits", {f for f in LimitsConfig.__dataclass_fields__})),
+        failsafe=_failsafe(_section(data, "failsafe", {f for f in FailsafeConfig.__dataclass_fields__})),
+        state_dir=_state_dir(data.get("state_dir")),
+        reference_scenario=_scenario_name(data.get("reference_scenario")),
+        source=source,
+        raw=dict(data),
+    )
+
+
+# --- sections ----------------------------------------------------------------------------------------
+def _section(data: Mapping, key: str, allowed: set[str] | None) -> Mapping:
+    value = data.get(key) or {}
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{key}: expected a mapping, got {type(value).__name__}")
+    if allowed is not None:
+        _no_unknown(value, allowed, f"{key}.")
+    return value
+
+
+def _no_unknown(value: Mapping, allowed: set[str], where: str) -> None:
+    unknown = sorted(set(value) - allowed)
+    if unknown:
+        raise ConfigError(f"{where}{unknown[0]}: unknown key (expected one of {', '.join(sorted(allowed))})")
+
+
+def _number(value: Any, key: str, lo: float | None = None, hi: float | None = None, strict: bool = False) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{key}: expected a finite number, got {value!r}")
+    if lo is not None and (value <= lo if strict else value < lo):
+        raise ConfigError(f"{key}: must be {'>' if strict else '>='} {lo}, got {value!r}")
+    if hi is not None and value > hi:
+        raise ConfigError(f"{key}: must be <= {hi}, got {value!r}")
+    return float(value)
+
+
+def _integer(value: Any, key: str, lo: int, hi: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not lo <= value <= hi:
+        raise ConfigError(f"{key}: expected an integer in [{lo}, {hi}], got {value!r}")
+    return value
+
+
+def _choice(value: Any, key: str, choices) -> str:
+    if value not in choices:
+        raise ConfigError(f"{key}: expected one of {', '.join(choices)}, got {value!r}")
+    return value
+
+
+def _loop(s: Mapping) -> LoopConfig:
+    prio = s.get("realtime_priority")
+    aff = s.get("cpu_affinity")
+    if aff is not None:
+        if not isinstance(aff, list) or not aff:
+            raise ConfigError(f"loop.cpu_affinity: expected a non-empty list of CPU indices or null, got {aff!r}")
+        aff = tuple(_integer(c, "loop.cpu_affinity", 0, 4095) for c in aff)
+    return LoopConfig(
+        rate_hz=_number(s.get("rate_hz", 100.0), "loop.rate_hz", 10.0, 1000.0),
+        clock=_choice(s.get("clock", "wall"), "loop.clock", CLOCKS),
+        realtime_priority=None if prio is None else _integer(prio, "loop.realtime_priority", 1, 99),
+        cpu_affinity=aff,
+        overrun_limit=_integer(s.get("overrun_limit", 10), "loop.overrun_limit", 1, 100000),
+        telemetry_rate_hz=_number(s.get("telemetry_rate_hz", 10.0), "loop.telemetry_rate_hz", 0.0, 1000.0, strict=True),
+    )
+
+
+def _can(s: Mapping) -> dict[str, Any]:
+    out = dict(s)
+    for key in ("interface", "channel"):
+        if not isinstance(out.get(key), str) or not out[key]:
+            raise ConfigError(f"can.{key}: expected a non-empty string, got {out.get(key)!r}")
+    out["bitrate"] = _integer(out.get("bitrate", 500000), "can.bitrate", 10000, 8000000)
+    if not isinstance(out.get("fd", False), bool):
+        raise ConfigError(f"can.fd: expected true or false, got {out.get('fd')!r}")
+    if out.get("log") is not None and not isinstance(out["log"], str):
+        raise ConfigError(f"can.log: expected a path or null, got {out['log']!r}")
+    return out
+
+
+def _mavlink(s: Mapping) -> dict[str, Any]:
+    out = dict(s)
+    if not isinstance(out.get("connect"), str) or ":" not in out["connect"]:
+        raise ConfigError(f"mavlink.connect: expected a pymavlink connection string, got {out.get('connect')!r}")
+    out["system_id"] = _integer(out.get("system_id", 1), "mavlink.system_id", 1, 255)
+    key = out.get("signing_key")
+    if key is not None and not isinstance(key, str):
+        raise ConfigError(f"mavlink.signing_key: expected a path or null, got {key!r}")
+    return out
+
+
+def _origin(s: Mapping) -> tuple[float, float]:
+    return (_number(s.get("lat_deg", 0.0), "origin.lat_deg", -90.0, 90.0),
+            _number(s.get("lon_deg", 0.0), "origin.lon_deg", -180.0, 180.0))
+
+
+def _limits(s: Mapping) -> LimitsConfig:
+    return LimitsConfig(
+        max_depth_m=_number(s.get("max_depth_m", 100.0), "limits.max_depth_m", 0.0, 11000.0, strict=True),
+        max_pitch_rad=_number(s.get("max_pitch_rad", 0.8), "limits.max_pitch_rad", 0.05, 1.35),
+        max_mission_items=_integer(s.get("max_mission_items", 1000), "limits.max_mission_items", 1, 65535),
+    )
+
+
+def _failsafe(s: Mapping) -> FailsafeConfig:
+    kw: dict[str, Any] = {}
+    for key in ("nav_timeout_s", "gcs_timeout_s", "setpoint_timeout_s"):
+        kw[key] = _number(s.get(key, getattr(FailsafeConfig, key)), f"failsafe.{key}", 0.0, 3600.0, strict=True)
+    for key in ("nav_lost", "setpoint_lost", "limit_exceeded", "controller_error", "overrun"):
+        kw[key] = _choice(s.get(key, getattr(FailsafeConfig, key)), f"failsafe.{key}", FAILSAFE_ACTIONS)
+    kw["gcs_lost"] = _choice(s.get("gcs_lost", "continue"), "failsafe.gcs_lost", ("continue", *FAILSAFE_ACTIONS))
+    return FailsafeConfig(**kw)
+
+
+def _state_dir(value: Any) -> Path:
+    if value is None:
+        base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
+        return Path(base) / "auv-autopilot"
+    if not isinstance(value, str) or not value:
+        raise ConfigError(f"state_dir: expected a path or null, got {value!r}")
+    return Path(value).expanduser()
+
+
+def _scenario_name(value: Any) -> str | None:
+    if value is None:
+        return None
+    from autopilot.sim.scenarios import SCENARIOS
+
+    if value not in SCENARIOS:
+        raise ConfigError(f"reference_scenario: expected one of {', '.join(SCENARIOS)} or null, got {value!r}")
+    return value

@@ -1,0 +1,96 @@
+# AUV autopilot daemon configuration. SI units throughout (m, s, rad, N, N m, kg).
+# This file ships with the package and is the default (`auv-autopilot` with no --config).
+# Every key is optional unless marked; an unknown key or a bad value is refused at start with the
+# key and the reason. Command-line overrides: --mavlink, --can-interface, --can-channel, --state-dir.
+
+# Nominal vehicle parameters: what the autopilot believes (Table A1 of Rezazadegan et al. 2015).
+# The reference generator runs on them and the projection boxes are built around them.
+vehicle:
+  m11: 1116.0    # surge mass incl. added mass [kg]
+  m22: 2133.0    # sway [kg]
+  m33: 2133.0    # heave [kg]
+  m55: 4061.0    # pitch inertia incl. added inertia [kg m^2]
+  m66: 4061.0    # yaw [kg m^2]
+  d11: 25.5      # linear surge damping [kg/s]
+  d22: 138.0     # [kg/s]
+  d33: 138.0     # [kg/s]
+  d55: 490.0     # [kg m^2/s]
+  d66: 490.0     # [kg m^2/s]
+  G: 69.42       # pitch restoring moment rho g nabla GM_L [N m]
+
+controller:
+  kind: saturated          # saturated (paper part 2) | unsaturated (part 1)
+  estimate_factor: 0.4     # initial parameter estimates as a fraction of the nominal values
+  gains:                   # also MAVLink parameters CTL_*; a value set over MAVLink persists and wins
+    d0: 0.8
+    d1: 0.4
+    d2: 0.4
+    c1: 2.0
+    c2: 2.0
+    rho_u: 5.0
+    rho_q: 5.0
+    rho_r: 5.0
+    gamma_a: 0.001
+
+guidance:                  # line-of-sight guidance of the virtual vehicle (GUI_* parameters)
+  cruise_speed_mps: 1.5
+  min_speed_mps: 0.3
+  lookahead_m: 8.0
+  r_max_radps: 0.12
+  theta_max_rad: 0.35
+  loiter_radius_m: 15.0
+  acceptance_radius_m: 4.0  # default for waypoints that give none
+
+# Actuator layout: omit for the default (stern main thruster, vertical and lateral pairs).
+# actuators:
+#   thrusters:
+#     - {name: main, position: [-2.78, 0, 0], direction: [1, 0, 0], min_thrust: -12000, max_thrust: 12000}
+#     ...
+
+loop:
+  rate_hz: 100.0           # fixed control rate [Hz], 10..1000
+  clock: wall              # wall (vehicle) | lockstep (simulation: time advances with the nav ticks)
+  realtime_priority: null  # SCHED_FIFO priority 1..99, or null; refused gracefully if not permitted
+  cpu_affinity: null       # list of CPU indices, or null
+  overrun_limit: 10        # consecutive overruns that trigger the overrun failsafe
+  telemetry_rate_hz: 10.0  # CAN status frame rate
+
+can:
+  interface: socketcan     # any python-can interface: socketcan, socketcand, virtual, ...
+  channel: vcan0
+  bitrate: 500000
+  fd: false
+  log: null                # path of a candump .log / .asc / .blf bus log, or null
+
+mavlink:
+  connect: udpin:127.0.0.1:14550   # pymavlink connection string
+  system_id: 1
+  signing_key: null        # path of a 32-byte key file, or null (no signing)
+
+origin:                    # local NED origin of missions (x north, y east, z depth from here)
+  lat_deg: 0.0
+  lon_deg: 0.0
+
+limits:
+  max_depth_m: 100.0       # deeper than this: refused at upload; exceeded in flight: failsafe
+  max_pitch_rad: 0.8       # exceeded in flight: failsafe
+  max_mission_items: 1000
+
+failsafe:                  # actions: zero (actuators off, the buoyant vehicle floats up),
+                           # surface (controlled ascent where it is), hold (loiter), return (to the
+                           # origin at the surface), continue (only for gcs_lost)
+  nav_timeout_s: 0.5
+  nav_lost: zero           # nav state stale or invalid: nothing to control with
+  gcs_timeout_s: 5.0
+  gcs_lost: continue       # an AUV is usually out of contact under water
+  setpoint_timeout_s: 1.0
+  setpoint_lost: hold
+  limit_exceeded: surface  # depth or pitch limit
+  controller_error: zero   # the controller refused its input
+  overrun: hold
+
+state_dir: null            # where the mission and parameters persist; null: $XDG_STATE_HOME/auv-autopilot
+
+# Optional: a named reference scenario (auv-sim scenarios) flown on mission start instead of the
+# waypoint mission; for trials and software-in-the-loop reproduction of the paper.
+reference_scenario: null

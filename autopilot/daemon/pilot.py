@@ -1,0 +1,350 @@
+"""One control tick of the autopilot: modes, failsafes, guidance, controller, allocation. No I/O.
+
+:class:`Pilot` is what the daemon's fixed-rate loop calls once per tick with what the edges
+gathered (the latest valid nav sample and its age, the ground-station inputs) and the tick's time;
+it returns the actuator commands to send and the status to report. It reads no clock and does no
+I/O, so the same inputs give the same outputs, on a vehicle and in lock-step simulation alike.
+
+Modes (``Mode``) and their transitions:
+
+====================  ========================================================================
+IDLE                  disarmed; actuators at zero. Arming needs a valid, fresh nav state.
+HOLD                  armed; the reference loiters around where it is (entered on arming).
+MISSION               flies the active mission (or the configured reference scenario).
+GUIDED                follows the streamed setpoints (MAVLink OFFBOARD).
+RETURN / SURFACE      to the origin at the surface / straight up where it is.
+FAILSAFE              actuators at zero, armed, until the operator disarms or changes mode
+                      once the cause has cleared.
+====================  ========================================================================
+
+Failsafes, in priority order, each with its configured action (``zero``, ``surface``, ``hold``,
+``return``; ``continue`` for the ground link): nav state stale or missing; the controller refusing
+its input; depth or pitch limit exceeded; repeated loop overruns; ground link lost; setpoint
+stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite and
+inside the actuator limits, whatever happened upstream.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+from typing import Any, Sequence
+
+from autopilot.core.allocation import allocate
+from autopilot.core.controller import AdaptiveController, ControllerGains, ControllerInputError
+from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
+
+from .config import DaemonConfig
+
+
+class Mode(enum.Enum):
+    IDLE = "IDLE"
+    HOLD = "HOLD"
+    MISSION = "MISSION"
+    GUIDED = "GUIDED"
+    RETURN = "RETURN"
+    SURFACE = "SURFACE"
+    FAILSAFE = "FAILSAFE"
+
+
+ARMED_MODES = (Mode.HOLD, Mode.MISSION, Mode.GUIDED, Mode.RETURN, Mode.SURFACE, Mode.FAILSAFE)
+ACTION_MODE = {"zero": Mode.FAILSAFE, "surface": Mode.SURFACE, "hold": Mode.HOLD, "return": Mode.RETURN}
+
+# Fault bits (CAN status ``Faults``; same values as autopilot.links.can.protocol.FAULT_*).
+FAULT_NAV_STALE = 0x0001
+FAULT_ALLOCATION_SATURATED = 0x0004
+FAULT_LOOP_OVERRUN = 0x0008
+FAULT_CONTROLLER = 0x0100
+FAULT_LIMIT = 0x0200
+FAULT_GCS_LOST = 0x0400
+FAULT_SETPOINT_LOST = 0x0800
+
+
+@dataclass(frozen=True)
+class GroundInputs:
+    """What the ground link offers this tick (a snapshot; ``None`` = not available)."""
+
+    mission_version: int = 0
+    waypoints: tuple[Waypoint, ...] = ()
+    setpoint: Any = None  #: autopilot.links.mavlink.server.Setpoint or None
+    setpoint_age_s: float | None = None
+    gcs_age_s: float | None = None
+
+
+@dataclass(frozen=True)
+class Request:
+    """An operator request queued by the ground link: ``arm``, ``disarm``, ``mode`` or ``start``."""
+
+    kind: str
+    mode: Mode | None = None
+    first_seq: int = 0
+
+
+@dataclass
+class TickOutput:
+    thrusts: tuple[float, ...]
+    fins: tuple[float, ...]
+    tau: tuple[float, float, float]
+    mode: Mode
+    armed: bool
+    faults: int
+    failsafe: str | None
+    events: list[str] = field(default_factory=list)  #: human-readable transitions, for the log
+    reached: list[int] = field(default_factory=list)  #: mission seqs reached this tick
+    current_seq: int | None = None
+    reference: tuple[float, ...] | None = None
+
+
+class Pilot:
+    """Mode logic and the control chain for one vehicle. ``tick`` once per control period."""
+
+    def __init__(self, config: DaemonConfig, params=None):
+        self.config = config
+        self.params = params
+        self.dt = 1.0 / config.loop.rate_hz
+        self.mode = Mode.IDLE
+        self.armed = False
+        self.failsafe: str | None = None  #: cause of the active failsafe
+        self.controller: AdaptiveController | None = None
+        self.guidance = None
+        self.mission_version_flown: int | None = None
+        self._mission_waypoints: tuple[Waypoint, ...] = ()
+        self._controller_error = False
+        self._overruns_in_a_row = 0
+        self._setpoint_seen: Any = None
+        self._current_seq: int | None = None
+        self._n_thrusters = config.actuators.n_thrusters
+        self._n_fins = config.actuators.n_fins
+
+    # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
+    def can_arm(self, nav_ok: bool) -> bool:
+        return nav_ok
+
+    def apply(self, req: Request, state: Sequence[float] | None, inputs: GroundInputs, events: list[str]) -> None:
+        if req.kind == "disarm":
+            if self.armed:
+                events.append(f"disarmed (was {self.mode.value})")
+            self.armed, self.failsafe = False, None
+            self._set_mode(Mode.IDLE, events)
+        elif req.kind == "arm":
+            if not self.armed and state is not None:
+                self.armed = True
+                self._start_flight(state)
+                events.append("armed")
+                self._set_mode(Mode.HOLD, events)
+        elif req.kind == "start" and self.armed and state is not None:
+            self.failsafe = None
+            self._enter_mission(state, inputs, req.first_seq, events)
+        elif req.kind == "mode" and req.mode is not None and state is not None:
+            if req.mode == Mode.IDLE:
+                return self.apply(Request("disarm"), state, inputs, events)
+            if not self.armed:
+                return
+            self.failsafe = None
+            if req.mode == Mode.MISSION:
+                self._enter_mission(state, inputs, 0, events)
+            else:
+                self._enter(req.mode, state, events)
+
+    # --- the tick ----------------------------------------------------------------------------------
+    def tick(self, time_s: float, state: Sequence[float] | None, nav_age_s: float, inputs: GroundInputs,
+             requests: Sequence[Request] = (), overrun: bool = False) -> TickOutput:
+        """One control period at ``time_s`` [s] with the latest valid nav ``state`` (or None)."""
+        events: list[str] = []
+        nav_ok = state is not None and nav_age_s <= self._param("FS_NAV_TMO", self.config.failsafe.nav_timeout_s)
+        for req in requests:
+            self.apply(req, state if nav_ok else None, inputs, events)
+        self._overruns_in_a_row = self._overruns_in_a_row + 1 if overrun else 0
+        faults = 0 if nav_ok else FAULT_NAV_STALE
+        if self.armed:
+            faults |= self._check_failsafes(state if nav_ok else None, nav_ok, inputs, events)
+        reached: list[int] = []
+        tau = (0.0, 0.0, 0.0)
+        reference = None
+        if self.armed and nav_ok and self.mode != Mode.FAILSAFE:
+            self._follow_inputs(state, inputs, events)
+            try:
+                ref = self.guidance.sample()
+                out = self.controller.step(state, ref, self.dt)
+                tau = (out.tau_u, out.tau_q, out.tau_r)
+                reference = ref.sd
+                self.guidance.step(self.dt)
+                self._controller_error = False
+            except ControllerInputError as exc:
+                self._controller_error = True
+                faults |= FAULT_CONTROLLER
+                events.append(f"controller refused its input: {exc}")
+                self._trigger("controller_error", self.config.failsafe.controller_error, state, events)
+                tau = (0.0, 0.0, 0.0)
+            reached = self._mission_progress(state, events)
+        thrusts, fins, saturated = self._allocate(tau, state)
+        if saturated:
+            faults |= FAULT_ALLOCATION_SATURATED
+        return TickOutput(thrusts, fins, tau, self.mode, self.armed, faults, self.failsafe, events, reached,
+                          self._current_seq, reference)
+
+    # --- failsafes ---------------------------------------------------------------------------------
+    def _check_failsafes(self, state, nav_ok: bool, inputs: GroundInputs, events: list[str]) -> int:
+        fs = self.config.failsafe
+        if not nav_ok:
+            self._trigger("nav_lost", fs.nav_lost if fs.nav_lost != "hold" else "zero", None, events)
+            return FAULT_NAV_STALE
+        faults = 0
+        depth_max = self._param("LIM_DEPTH_MAX", self.config.limits.max_depth_m)
+        pitch_max = self._param("LIM_PITCH_MAX", self.config.limits.max_pitch_rad)
+        if state[2] > depth_max or abs(state[3]) > pitch_max:
+            faults |= FAULT_LIMIT
+            self._trigger("limit_exceeded", fs.limit_exceeded, state, events)
+        if self._overruns_in_a_row >= self.config.loop.overrun_limit:
+            faults |= FAULT_LOOP_OVERRUN
+            self._trigger("overrun", fs.overrun, state, events)
+        gcs_tmo = self._param("FS_GCS_TMO", fs.gcs_timeout_s)
+        if fs.gcs_lost != "continue" and inputs.gcs_age_s is not None and inputs.gcs_age_s > gcs_tmo:
+            faults |= FAULT_GCS_LOST
+            self._trigger("gcs_lost", fs.gcs_lost, state, events)
+        sp_tmo = self._param("FS_SP_TMO", fs.setpoint_timeout_s)
+        if self.mode == Mode.GUIDED and (inputs.setpoint_age_s is None or inputs.setpoint_age_s > sp_tmo):
+            faults |= FAULT_SETPOINT_LOST
+            self._trigger("setpoint_lost", fs.setpoint_lost, state, events)
+        return faults
+
+    def _trigger(self, cause: str, action: str, state, events: list[str]) -> None:
+        """Enter the failsafe ``action`` for ``cause``, once (a running failsafe is not re-entered)."""
+        if self.failsafe is not None:
+            return
+        self.failsafe = cause
+        mode = ACTION_MODE[action] if state is not None else Mode.FAILSAFE
+        events.append(f"failsafe {cause}: {action}")
+        if mode == Mode.FAILSAFE:
+            self._set_mode(Mode.FAILSAFE, events)
+        else:
+            self._enter(mode, state, events)
+
+    # --- modes -------------------------------------------------------------------------------------
+    def _set_mode(self, mode: Mode, events: list[str]) -> None:
+        if mode != self.mode:
+            events.append(f"mode {self.mode.value} -> {mode.value}")
+            self.mode = mode
+
+    def _start_flight(self, state: Sequence[float]) -> None:
+        cfg = self.config
+        self.controller = AdaptiveController(cfg.vehicle, self._gains(), cfg.controller_kind, cfg.estimate_factor)
+        self.guidance = WaypointGuidance(cfg.vehicle, state, (), self._guidance_settings())
+        self.guidance.hold()
+
+    def _enter(self, mode: Mode, state: Sequence[float], events: list[str]) -> None:
+        if not isinstance(self.guidance, WaypointGuidance):  # leaving a reference scenario
+            self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings())
+        g = self.guidance
+        if mode == Mode.HOLD:
+            g.hold()
+        elif mode == Mode.RETURN:
+            g.set_waypoints([Waypoint(0.0, 0.0, 0.0, self.config.acceptance_radius_m)])
+        elif mode == Mode.SURFACE:
+            g.set_waypoints([Waypoint(state[0], state[1], 0.0, self.config.acceptance_radius_m)])
+        elif mode == Mode.GUIDED:
+            g.hold()
+            self._setpoint_seen = None
+        self._set_mode(mode, events)
+
+    def _enter_mission(self, state, inputs: GroundInputs, first_seq: int, events: list[str]) -> None:
+        if self.config.reference_scenario is not None:
+            from autopilot.sim.scenarios import get_scenario
+
+            self.guidance = get_scenario(self.config.reference_scenario).make_reference()
+            self._mission_waypoints = ()
+        else:
+            if not isinstance(self.guidance, WaypointGuidance):
+                self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings())
+            wps = tuple(w for w in inputs.waypoints if w.seq is None or w.seq >= first_seq)
+            self._mission_waypoints = wps
+            self.guidance.set_waypoints(wps)
+            self._current_seq = wps[0].seq if wps else None
+        self.mission_version_flown = inputs.mission_version
+        self._set_mode(Mode.MISSION, events)
+        events.append(f"mission started at item {first_seq} ({len(self._mission_waypoints)} waypoints)")
+
+    def _follow_inputs(self, state, inputs: GroundInputs, events: list[str]) -> None:
+        sp = inputs.setpoint
+        if self.mode != Mode.GUIDED or sp is None or sp is self._setpoint_seen:
+            return
+        self._setpoint_seen = sp
+        g = self.guidance
+        if sp.north_m is not None and sp.east_m is not None:
+            depth = sp.depth_m if sp.depth_m is not None else state[2]
+            tgt = getattr(self, "_position_target", None)
+            if tgt != (sp.north_m, sp.east_m, depth):
+                self._position_target = (sp.north_m, sp.east_m, depth)
+                g.set_position_target(sp.north_m, sp.east_m, depth, self.config.acceptance_radius_m)
+        elif sp.vn_mps is not None and sp.ve_mps is not None:
+            g.set_velocity_target(sp.vn_mps, sp.ve_mps, sp.vd_mps or 0.0, sp.yaw_rad)
+        elif sp.yaw_rad is not None:
+            speed = self._param("GUI_CRUISE_SPD", self.config.guidance.cruise_speed_mps)
+            g.set_velocity_target(speed * math.cos(sp.yaw_rad), speed * math.sin(sp.yaw_rad), 0.0, sp.yaw_rad)
+
+    def _mission_progress(self, state, events: list[str]) -> list[int]:
+        if self.mode != Mode.MISSION or not self._mission_waypoints:
+            return []
+        reached = []
+        for kind, i in self.guidance.update_vehicle_progress(state[:3]):
+            seq = self._mission_waypoints[i].seq
+            events.append(f"waypoint {seq} {kind}")
+            if kind == "reached":
+                reached.append(seq if seq is not None else i)
+            nxt = i + 1
+            self._current_seq = self._mission_waypoints[nxt].seq if nxt < len(self._mission_waypoints) else None
+        if self.guidance.progress.next_index >= len(self._mission_waypoints) and self.guidance.finished:
+            events.append("mission complete: holding")
+            self._mission_waypoints = ()
+            self._set_mode(Mode.HOLD, events)
+        return reached
+
+    # --- helpers -----------------------------------------------------------------------------------
+    def _allocate(self, tau, state) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
+        if tau == (0.0, 0.0, 0.0):
+            return (0.0,) * self._n_thrusters, (0.0,) * self._n_fins, False
+        u = state[5] if state is not None else 0.0
+        res = allocate(self.config.actuators, tau, u)
+        thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
+        return thrusts, fins, res.saturated
+
+    def _param(self, name: str, default: float) -> float:
+        if self.params is None:
+            return default
+        try:
+            return float(self.params.get(name))
+        except Exception:  # noqa: BLE001 - a table without this parameter: the config value holds
+            return default
+
+    def _gains(self) -> ControllerGains:
+        g = self.config.gains.to_dict()
+        for key, name in GAIN_PARAMS.items():
+            g[key] = self._param(name, g[key])
+        return ControllerGains(**g)
+
+    def _guidance_settings(self) -> GuidanceSettings:
+        s = self.config.guidance
+        return GuidanceSettings(
+            cruise_speed_mps=self._param("GUI_CRUISE_SPD", s.cruise_speed_mps), min_speed_mps=s.min_speed_mps,
+            lookahead_m=self._param("GUI_LOOKAHEAD", s.lookahead_m), k_psi=s.k_psi,
+            r_max_radps=self._param("GUI_R_MAX", s.r_max_radps),
+            theta_max_rad=self._param("GUI_THETA_MAX", s.theta_max_rad), loiter_radius_m=s.loiter_radius_m,
+        )
+
+
+GAIN_PARAMS = {"d0": "CTL_D0", "d1": "CTL_D1", "d2": "CTL_D2", "c1": "CTL_C1", "c2": "CTL_C2",
+               "rho_u": "CTL_RHO_U", "rho_q": "CTL_RHO_Q", "rho_r": "CTL_RHO_R", "gamma_a": "CTL_GAMMA_A"}
+
+
+def safe_commands(layout, thrusts: Sequence[float], fins: Sequence[float]):
+    """Clip every command into its actuator's limits; anything non-finite becomes zero."""
+    out_t = tuple(_clip(v, t.min_thrust, t.max_thrust) for v, t in zip(thrusts, layout.thrusters))
+    out_f = tuple(_clip(v, -f.max_angle, f.max_angle) for v, f in zip(fins, layout.fins))
+    return out_t, out_f
+
+
+def _clip(v: float, lo: float, hi: float) -> float:
+    if not math.isfinite(v):
+        return 0.0
+    return lo if v < lo else (hi if v > hi else float(v))

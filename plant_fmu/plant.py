@@ -1,0 +1,252 @@
+"""``FmuPlant``: the plant FMU in a standard fmpy co-simulation loop, with PythonPlant's interface.
+
+::
+
+    plant = FmuPlant(VehicleParams(), state0, max_step=0.0025, fmi_version=2)
+    plant.set_inputs((tau_u, tau_q, tau_r), current_ned=(0.2, 0.0, 0.0))
+    state = plant.step(0.01)      # 10-tuple (x, y, z, theta, psi, u, v, w, q, r)
+    plant.close()
+
+Per step it makes exactly one set-real call (the 6 inputs), one doStep and one get-real call (the 10
+outputs). The value references and the ctypes buffers are built once, and the calls go straight to
+the C functions fmpy loaded from the FMU (fmpy's high-level ``setReal``/``getReal`` build new ctypes
+arrays on every call, which costs more than the step itself).
+"""
+
+from __future__ import annotations
+
+import atexit
+import ctypes
+import os
+import shutil
+import threading
+from collections import deque
+from pathlib import Path
+from typing import Sequence
+
+from autopilot.core.params import STATE_NAMES, VehicleParams
+
+from .build import cached_fmu
+
+INPUT_NAMES: tuple[str, ...] = ("tau_u", "tau_q", "tau_r", "current_n", "current_e", "current_d")
+START_NAMES: tuple[str, ...] = tuple(n + "0" for n in STATE_NAMES)
+
+State = tuple[float, ...]
+
+
+class FmuError(RuntimeError):
+    """An FMI call returned Error/Fatal (the FMU's log messages are appended)."""
+
+
+_extract_lock = threading.Lock()
+_extracted: dict[tuple[str, float], tuple[str, object]] = {}
+
+
+def _cleanup() -> None:
+    for d, _ in list(_extracted.values()):
+        shutil.rmtree(d, ignore_errors=True)
+    _extracted.clear()
+
+
+atexit.register(_cleanup)
+
+
+def load_fmu(path: str | os.PathLike[str]) -> tuple[str, object]:
+    """(unzip directory, fmpy model description) of an FMU, extracted once per process and file version."""
+    from fmpy import extract, read_model_description
+
+    p = os.path.abspath(path)
+    key = (p, os.path.getmtime(p))
+    with _extract_lock:
+        if key not in _extracted:
+            md = read_model_description(p)
+            _extracted[key] = (extract(p), md)
+        return _extracted[key]
+
+
+class FmuPlant:
+    """The vehicle simulated by the plant FMU (co-simulation), a drop-in for ``PythonPlant``.
+
+    ``step(dt)`` advances one communication step of ``dt`` [s]; the FMU sub-steps with RK4 exactly as
+    PythonPlant does (``n = max(1, ceil(dt/h - 1e-9))``, ``h = max_step``), so the two agree to
+    round-off. ``fmu_path`` overrides the cached build (see :func:`plant_fmu.build.cached_fmu`).
+    """
+
+    def __init__(
+        self,
+        params: VehicleParams,
+        state0: Sequence[float],
+        max_step: float = 0.0025,
+        fmi_version: int = 2,
+        *,
+        fmu_path: str | os.PathLike[str] | None = None,
+        instance_name: str = "auv",
+    ):
+        from fmpy.fmi2 import FMU2Slave
+        from fmpy.fmi3 import FMU3Slave
+
+        if fmi_version not in (2, 3):
+            raise ValueError(f"fmi_version must be 2 or 3, got {fmi_version!r}")
+        state0 = tuple(float(v) for v in state0)
+        if len(state0) != 10:
+            raise ValueError(f"state0 needs 10 values ({' '.join(STATE_NAMES)}), got {len(state0)}")
+        if not max_step > 0.0:
+            raise ValueError(f"max_step must be > 0 s, got {max_step!r}")
+        self.params = params
+        self.max_step = float(max_step)
+        self.fmi_version = fmi_version
+        self.fmu_path = Path(fmu_path) if fmu_path is not None else cached_fmu(fmi_version)
+        self.tau: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.current_ned: tuple[float, float, float] = (0.0, 0.0, 0.0)
+        self.time = 0.0
+        self.state: State = state0
+        #: the FMU's recent log messages (status, category, text)
+        self.log_messages: deque[tuple[int, str, str]] = deque(maxlen=50)
+        self._closed = True
+
+        unzipdir, md = load_fmu(self.fmu_path)
+        if not md.fmiVersion.startswith(str(fmi_version)):
+            raise ValueError(f"{self.fmu_path} is an FMI {md.fmiVersion} FMU, not FMI {fmi_version}")
+        vr = {v.name: v.valueReference for v in md.modelVariables}
+        common = dict(
+            guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+            instanceName=instance_name,
+        )
+        if fmi_version == 2:
+            from fmpy import calloc, free
+            from fmpy.fmi2 import (
+                fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
+                fmi2CallbackLoggerTYPE,
+            )
+
+            fmu = FMU2Slave(**common)
+            cb = fmi2CallbackFunctions()
+            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
+            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+            try:  # fmpy's proxy formats the variadic FMI 2 logger message
+                from fmpy.logging import addLoggerProxy
+
+                addLoggerProxy(ctypes.byref(cb))
+            except Exception:  # pragma: no cover - without the proxy the message is the raw format
+                pass
+            self._callbacks = cb
+            self._call(fmu.instantiate, callbacks=cb)
+            self._call(fmu.setupExperiment, startTime=0.0)
+        else:
+            fmu = FMU3Slave(**common)
+            self._call(fmu.instantiate, logMessage=self._log3)
+        self._fmu = fmu
+        self._closed = False
+
+        values = {**params.to_dict(), **dict(zip(START_NAMES, state0)), "h": self.max_step}
+        names = list(values)
+        setter = fmu.setReal if fmi_version == 2 else fmu.setFloat64
+        try:
+            self._call(setter, [vr[n] for n in names], [values[n] for n in names])
+            if fmi_version == 2:
+                self._call(fmu.enterInitializationMode)
+            else:
+                self._call(fmu.enterInitializationMode, startTime=0.0)
+            self._call(fmu.exitInitializationMode)
+        except BaseException:
+            self.close()
+            raise
+
+        n_in, n_out = len(INPUT_NAMES), len(STATE_NAMES)
+        self._in_vr = (ctypes.c_uint32 * n_in)(*[vr[n] for n in INPUT_NAMES])
+        self._out_vr = (ctypes.c_uint32 * n_out)(*[vr[n] for n in STATE_NAMES])
+        self._in = (ctypes.c_double * n_in)()
+        self._out = (ctypes.c_double * n_out)()
+        f = fmu._functions
+        c = self._component = fmu.component
+        if fmi_version == 2:
+            self._set, self._get, self._do = f["fmi2SetReal"], f["fmi2GetReal"], f["fmi2DoStep"]
+            self._set_args = (c, self._in_vr, n_in, self._in)
+            self._get_args = (c, self._out_vr, n_out, self._out)
+            self._do_tail: tuple = (1,)  # noSetFMUStatePriorToCurrentPoint
+        else:
+            self._set, self._get, self._do = f["fmi3SetFloat64"], f["fmi3GetFloat64"], f["fmi3DoStep"]
+            self._set_args = (c, self._in_vr, n_in, self._in, n_in)
+            self._get_args = (c, self._out_vr, n_out, self._out, n_out)
+            self._flags = [ctypes.c_bool() for _ in range(3)]
+            self._last = ctypes.c_double()
+            self._do_tail = (True, *[ctypes.byref(b) for b in self._flags], ctypes.byref(self._last))
+        self._read_state()
+
+    # -- logging -----------------------------------------------------------------------------------
+    def _log2(self, env, instance_name, status, category, message):  # noqa: ANN001 - ctypes callback
+        self.log_messages.append((int(status), _s(category), _s(message)))
+
+    def _log3(self, env, status, category, message):  # noqa: ANN001 - ctypes callback
+        self.log_messages.append((int(status), _s(category), _s(message)))
+
+    def _fail(self, what: str, status: int) -> FmuError:
+        log = "; ".join(m for _, _, m in list(self.log_messages)[-3:])
+        return FmuError(f"{what} failed with FMI status {status}" + (f": {log}" if log else ""))
+
+    def _call(self, fn, *args, **kwargs):  # noqa: ANN001
+        from fmpy.fmi1 import FMICallException
+
+        try:
+            return fn(*args, **kwargs)
+        except FMICallException as exc:
+            raise self._fail(getattr(fn, "__name__", "FMI call"), getattr(exc, "status", -1)) from None
+
+    # -- PythonPlant interface ---------------------------------------------------------------------
+    def set_inputs(self, tau: Sequence[float], current_ned: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+        tu, tq, tr = tau
+        cn, ce, cd = current_ned
+        self.tau = (float(tu), float(tq), float(tr))
+        self.current_ned = (float(cn), float(ce), float(cd))
+        self._in[:] = (*self.tau, *self.current_ned)
+
+    def step(self, dt: float) -> State:
+        """Advance one communication step of ``dt`` [s]: one set-inputs, one doStep, one get-outputs."""
+        if self._closed:
+            raise FmuError("step() on a closed FmuPlant")
+        rc = self._set(*self._set_args)
+        if rc > 1:
+            raise self._fail("set inputs", rc)
+        rc = self._do(self._component, self.time, dt, *self._do_tail)
+        if rc > 1:
+            raise self._fail(f"doStep(t={self.time}, dt={dt})", rc)
+        self.time += dt
+        rc = self._get(*self._get_args)
+        if rc > 1:
+            raise self._fail("get outputs", rc)
+        self.state = tuple(self._out)
+        return self.state
+
+    def _read_state(self) -> State:
+        rc = self._get(*self._get_args)
+        if rc > 1:
+            raise self._fail("get outputs", rc)
+        self.state = tuple(self._out)
+        return self.state
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self._fmu.terminate()
+        except Exception:
+            pass
+        self._fmu.freeInstance()
+
+    def __enter__(self) -> "FmuPlant":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __del__(self) -> None:
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+def _s(b: bytes | None) -> str:
+    return b.decode("utf-8", "replace") if b else ""
