@@ -230,10 +230,13 @@ class WaypointGuidance:
         to_centre = atan2(ce - yd, cn - xd)
         # Clockwise circle: tangent heading, turned toward the centre when outside the radius.
         psi_c = to_centre - 1.5707963267948966 + atan((dist - s.loiter_radius_m) / s.lookahead_m)
-        self._set(psi_c, psd, -atan2(cz - zd, s.lookahead_m))
+        # Feed forward the circle's own turn rate U / R, so no steady heading error widens it.
+        r_ff = self.law.speed_mps / s.loiter_radius_m
+        self._set(psi_c, psd, -atan2(cz - zd, s.lookahead_m), r_ff)
 
-    def _set(self, psi_c: float, psd: float, theta_c: float) -> None:
+    def _set(self, psi_c: float, psd: float, theta_c: float, r_ff: float = 0.0) -> None:
+        """Yaw-rate and pitch commands from a heading command ``psi_c`` [rad] and a feed-forward rate."""
         s = self.settings
-        r_c = s.k_psi * wrap_angle(psi_c - psd)
+        r_c = r_ff + s.k_psi * wrap_angle(psi_c - psd)
         self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
         self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))

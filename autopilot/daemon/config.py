@@ -150,7 +150,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
         acceptance_radius_m=acceptance,
         actuators=layout,
         loop=_loop(_section(data, "loop", {f for f in LoopConfig.__dataclass_fields__})),
-        can=_can(_section(data, "can", {"interface", "channel", "bitrate", "fd", "log"})),
+        can=_can(_section(data, "can", None)),
         mavlink=_mavlink(_section(data, "mavlink", {"connect", "system_id", "signing_key"})),
         origin=_origin(_section(data, "origin", {"lat_deg", "lon_deg"})),
         limits=_limits(_section(data, "limits", {f for f in LimitsConfig.__dataclass_fields__})),
@@ -218,15 +218,13 @@ def _loop(s: Mapping) -> LoopConfig:
 
 
 def _can(s: Mapping) -> dict[str, Any]:
-    out = dict(s)
-    for key in ("interface", "channel"):
-        if not isinstance(out.get(key), str) or not out[key]:
-            raise ConfigError(f"can.{key}: expected a non-empty string, got {out.get(key)!r}")
-    out["bitrate"] = _integer(out.get("bitrate", 500000), "can.bitrate", 10000, 8000000)
-    if not isinstance(out.get("fd", False), bool):
-        raise ConfigError(f"can.fd: expected true or false, got {out.get('fd')!r}")
-    if out.get("log") is not None and not isinstance(out["log"], str):
-        raise ConfigError(f"can.log: expected a path or null, got {out['log']!r}")
+    from autopilot.links.can.bus import validate_bus_config
+
+    log = s.get("log")
+    if log is not None and not isinstance(log, str):
+        raise ConfigError(f"can.log: expected a path or null, got {log!r}")
+    out = validate_bus_config({k: v for k, v in s.items() if k != "log"}, "can")
+    out["log"] = log
     return out
 
 

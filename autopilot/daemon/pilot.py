@@ -114,6 +114,8 @@ class Pilot:
         self._overruns_in_a_row = 0
         self._setpoint_seen: Any = None
         self._current_seq: int | None = None
+        self._time = 0.0
+        self._guided_since = 0.0
         self._n_thrusters = config.actuators.n_thrusters
         self._n_fins = config.actuators.n_fins
 
@@ -152,6 +154,7 @@ class Pilot:
              requests: Sequence[Request] = (), overrun: bool = False) -> TickOutput:
         """One control period at ``time_s`` [s] with the latest valid nav ``state`` (or None)."""
         events: list[str] = []
+        self._time = time_s
         nav_ok = state is not None and nav_age_s <= self._param("FS_NAV_TMO", self.config.failsafe.nav_timeout_s)
         for req in requests:
             self.apply(req, state if nav_ok else None, inputs, events)
@@ -204,7 +207,10 @@ class Pilot:
             faults |= FAULT_GCS_LOST
             self._trigger("gcs_lost", fs.gcs_lost, state, events)
         sp_tmo = self._param("FS_SP_TMO", fs.setpoint_timeout_s)
-        if self.mode == Mode.GUIDED and (inputs.setpoint_age_s is None or inputs.setpoint_age_s > sp_tmo):
+        age = inputs.setpoint_age_s
+        if age is None:  # no stream yet: count from entering GUIDED (the stream may start just after)
+            age = self._time - self._guided_since
+        if self.mode == Mode.GUIDED and age > sp_tmo:
             faults |= FAULT_SETPOINT_LOST
             self._trigger("setpoint_lost", fs.setpoint_lost, state, events)
         return faults
@@ -246,6 +252,7 @@ class Pilot:
         elif mode == Mode.GUIDED:
             g.hold()
             self._setpoint_seen = None
+            self._guided_since = self._time
         self._set_mode(mode, events)
 
     def _enter_mission(self, state, inputs: GroundInputs, first_seq: int, events: list[str]) -> None:

@@ -1,0 +1,126 @@
+"""``auv-autopilot --config FILE`` (also ``python -m autopilot``): the autopilot daemon.
+
+Starts with no vehicle on the bus (missing nav data keeps it disarmed and is reported), serves
+MAVLink from the first second, and on SIGTERM / SIGINT sends zero commands and exits 0.
+Exit codes: 0 clean shutdown, 2 invalid configuration or arguments, 3 a link could not be opened.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import signal
+import sys
+from pathlib import Path
+
+from autopilot.core.params import ConfigError
+
+from .config import load_config
+
+log = logging.getLogger("autopilot")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="auv-autopilot", description="AUV autopilot daemon")
+    p.add_argument("--config", help="YAML configuration (default: the shipped default_config.yaml)")
+    p.add_argument("--mavlink", help="pymavlink connection string, e.g. udpin:127.0.0.1:14550")
+    p.add_argument("--can-interface", help="python-can interface (socketcan, socketcand, ...)")
+    p.add_argument("--can-channel", help="CAN channel (can0, vcan0, ...)")
+    p.add_argument("--can-host", help="socketcand host (interface socketcand)")
+    p.add_argument("--can-port", type=int, help="socketcand port (interface socketcand)")
+    p.add_argument("--state-dir", help="where the mission and parameters persist")
+    p.add_argument("--clock", choices=("wall", "lockstep"), help="override loop.clock")
+    p.add_argument("--can-log", help="write a bus log (.log / .asc / .blf)")
+    p.add_argument("--flight-log", help="write a per-tick CSV of mode, reference and demanded forces")
+    p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
+    p.add_argument("--log-level", default="INFO")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    if args.print_config:
+        from .config import default_config_text
+
+        print(default_config_text(), end="")
+        return 0
+    overrides = {"mavlink.connect": args.mavlink, "can.interface": args.can_interface,
+                 "can.channel": args.can_channel, "can.host": args.can_host, "can.port": args.can_port,
+                 "state_dir": args.state_dir, "loop.clock": args.clock, "can.log": args.can_log}
+    try:
+        config = load_config(args.config, overrides)
+    except ConfigError as exc:
+        print(f"auv-autopilot: invalid configuration: {exc}", file=sys.stderr)
+        return 2
+    try:
+        daemon = open_daemon(config, flight_log=args.flight_log)
+    except ConfigError as exc:
+        print(f"auv-autopilot: invalid configuration: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"auv-autopilot: cannot open a link: {exc}", file=sys.stderr)
+        return 3
+
+    def on_signal(signum, _frame):
+        log.info("signal %d: stopping", signum)
+        daemon.stop_event.set()
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    log.info("running: %s, clock %s, %.0f Hz, CAN %s:%s, MAVLink %s, state %s", config.source,
+             config.loop.clock, config.loop.rate_hz, config.can["interface"], config.can["channel"],
+             config.mavlink["connect"], config.state_dir)
+    try:
+        daemon.run()
+    finally:
+        daemon.shutdown()
+        close_daemon(daemon)
+    return 0
+
+
+def open_daemon(config, flight_log=None):
+    """Build the links and the daemon from a validated configuration."""
+    from mission.model import Origin
+
+    from autopilot.links.can.bus import validate_bus_config
+    from autopilot.links.can.link import CanVehicleLink
+    from autopilot.links.mavlink.server import MavlinkServer, ServerConfig, load_signing_key
+    from autopilot.parameters import ParameterStore
+
+    from .ground import DaemonVehicle
+    from .params_table import parameter_table
+    from .runtime import Daemon
+
+    state_dir = Path(config.state_dir)
+    state_dir.mkdir(parents=True, exist_ok=True)
+    params = ParameterStore(state_dir, parameter_table(config))
+    for warning in params.load_warnings:
+        log.warning("%s", warning)
+    bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
+    link = CanVehicleLink(bus_config, log_path=config.can.get("log"))
+    vehicle = DaemonVehicle()
+    key = config.mavlink.get("signing_key")
+    server_config = ServerConfig(
+        connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
+        origin=Origin(config.origin[0], config.origin[1]), max_items=config.limits.max_mission_items,
+        signing_key=load_signing_key(key) if key else None,
+    )
+    server = MavlinkServer(vehicle, server_config, params)
+    try:
+        server.start()
+    except Exception:
+        link.close()
+        raise
+    return Daemon(config, link, server, vehicle, params, flight_log)
+
+
+def close_daemon(daemon) -> None:
+    if daemon.server is not None:
+        daemon.server.stop()
+    daemon.link.close()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,175 @@
+"""The daemon: wires the links to the pilot and runs the fixed-rate loop.
+
+One iteration (``Daemon.iterate``): drain the CAN link (non-blocking), take the ground snapshot and
+the queued operator requests, run one :class:`~autopilot.daemon.pilot.Pilot` tick, send the
+actuator commands (echoing the nav tick), and at the telemetry rate the status group; publish the
+result for MAVLink. Two clocks:
+
+* ``wall``: :class:`~autopilot.daemon.timing.DeadlineScheduler` on the monotonic clock; nav age is
+  measured from reception.
+* ``lockstep``: the loop runs once per nav group the simulator sends; time is ``tick * period``
+  (the simulator's tick), nav age is that time minus the sample's time of validity. Nothing reads
+  the wall clock for control.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import threading
+import time
+
+from autopilot.links.mavlink.vehicle import LoopStats as MavLoopStats
+
+from .config import DaemonConfig
+from .ground import DaemonVehicle, ground_inputs
+from .pilot import Mode, Pilot
+from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings
+
+log = logging.getLogger("autopilot")
+
+NAV_ALL_VALID = 0xFF
+
+
+class Daemon:
+    """The autopilot process core. ``link``: a :class:`~autopilot.links.can.link.VehicleLink`;
+    ``server``: a started :class:`~autopilot.links.mavlink.server.MavlinkServer` or None."""
+
+    def __init__(self, config: DaemonConfig, link, server=None, vehicle: DaemonVehicle | None = None, params=None,
+                 flight_log=None):
+        self.config = config
+        self.link = link
+        self.server = server
+        self.vehicle = vehicle or DaemonVehicle()
+        self.pilot = Pilot(config, params if params is not None else getattr(server, "params", None))
+        self.period = 1.0 / config.loop.rate_hz
+        self.stats = LoopStats()
+        self.stop_event = threading.Event()
+        self._status_every = max(1, int(round(config.loop.rate_hz / config.loop.telemetry_rate_hz)))
+        self._iterations = 0
+        self._last_seq: int | None = None
+        self._last_tick: int | None = None
+        self._last_cmd = None
+        self.flight_log = FlightLog(flight_log) if flight_log else None
+
+    # --- one iteration -------------------------------------------------------------------------------
+    def iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
+        nav = self.link.latest_nav()
+        if lockstep:
+            age = math.inf if nav is None else now_s - nav.time_of_validity_s
+        else:
+            age = self.link.nav_age_s(now_s)
+        state = None
+        if nav is not None and nav.nav_status == NAV_ALL_VALID:
+            state = nav.state
+        elif nav is not None:
+            age = math.inf  # the nav computer says its solution is not valid
+        out = self.pilot.tick(now_s, state, age, ground_inputs(self.server), self.vehicle.take_requests(), overrun)
+        tick = nav.tick if nav is not None else 0
+        controlling = out.armed and out.mode != Mode.FAILSAFE
+        self._last_cmd = (out.thrusts, out.fins, dict(enable=controlling, saturated=bool(out.faults & 0x0004),
+                                                      failsafe=out.failsafe is not None))
+        self.link.send_commands(tick, out.thrusts, out.fins, **self._last_cmd[2])
+        if self.flight_log is not None:
+            self.flight_log.write(tick, now_s, out)
+        self._iterations += 1
+        if self._iterations % self._status_every == 0:
+            s = self.stats
+            self.link.send_status(mode=_can_mode(out.mode), armed=out.armed, faults=out.faults,
+                                  nav_age_s=age, overruns=s.overruns, loop_count=self._iterations,
+                                  exec_time_s=s.exec_s[-1] if s.exec_s else 0.0, exec_time_max_s=s.exec_max_s)
+        for event in out.events:
+            log.info("%s", event)
+            if self.server is not None:
+                self.server.statustext(event[:50])
+        if self.server is not None:
+            for seq in out.reached:
+                self.server.item_reached(seq)
+            if out.current_seq is not None and out.current_seq != self._last_seq:
+                self.server.set_current(out.current_seq)
+            self._last_seq = out.current_seq
+        self.vehicle.publish(nav.state if nav is not None else None, out.mode, out.armed, state is not None
+                             and age <= self.config.failsafe.nav_timeout_s, out.failsafe is not None,
+                             MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
+                                          (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0))
+        self.last_output = out
+
+    # --- loops ---------------------------------------------------------------------------------------
+    def run_wall(self) -> None:
+        for problem in apply_realtime_settings(self.config.loop.realtime_priority, self.config.loop.cpu_affinity):
+            log.warning("%s; running with default scheduling", problem)
+        sched = DeadlineScheduler(self.period)
+        overrun = False
+        while not self.stop_event.is_set():
+            _, jitter = sched.wait()
+            start = time.monotonic()
+            self.link.poll(start)
+            self.iterate(start, overrun)
+            exec_s = time.monotonic() - start
+            overrun = sched.finish()
+            self.stats.record(jitter, exec_s, overrun)
+            if overrun:
+                log.warning("loop overrun: tick took %.2f ms (period %.2f ms)", exec_s * 1e3, self.period * 1e3)
+
+    def run_lockstep(self, idle_timeout_s: float = 0.5) -> None:
+        """Run one iteration per nav group received; wait (bounded) for the next one."""
+        while not self.stop_event.is_set():
+            before = self.link.latest_nav()
+            taken = self.link.poll(0.0, timeout_s=idle_timeout_s)
+            nav = self.link.latest_nav()
+            if not taken or nav is None or nav is before:
+                continue
+            if nav.tick == self._last_tick and self._last_cmd is not None:
+                # The simulator repeated a tick (it resends when an answer is slow): answer it again,
+                # do not run the period twice, so the run stays deterministic.
+                self.link.send_commands(nav.tick, self._last_cmd[0], self._last_cmd[1], **self._last_cmd[2])
+                continue
+            self._last_tick = nav.tick
+            start = time.monotonic()
+            self.iterate(nav.tick * self.period, lockstep=True)
+            self.stats.record(0.0, time.monotonic() - start, False)
+
+    def run(self) -> None:
+        if self.config.loop.clock == "lockstep":
+            self.run_lockstep()
+        else:
+            self.run_wall()
+
+    def shutdown(self) -> None:
+        """Zero commands out, then close the links (SIGTERM / SIGINT path)."""
+        self.stop_event.set()
+        nav = self.link.latest_nav()
+        try:
+            n_t, n_f = self.config.actuators.n_thrusters, self.config.actuators.n_fins
+            self.link.send_commands(nav.tick if nav else 0, (0.0,) * n_t, (0.0,) * n_f, enable=False)
+            self.link.send_status(mode="IDLE", armed=False, faults=0)
+        except Exception as exc:  # noqa: BLE001 - the bus may already be gone; still close the rest
+            log.warning("could not send the final zero commands: %s", exc)
+        if self.flight_log is not None:
+            self.flight_log.close()
+        log.info("shut down: zero commands sent; loop %s", self.stats.summary_ms())
+
+
+class FlightLog:
+    """Per-tick CSV of what the autopilot decided: tick, time, mode, reference, demanded forces."""
+
+    COLUMNS = ["tick", "t", "mode", "armed", "failsafe", "faults",
+               *(f"{n}_d" for n in ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")),
+               "tau_u", "tau_q", "tau_r"]
+
+    def __init__(self, path):
+        self._fh = open(path, "w", encoding="utf-8", buffering=1 << 16)
+        self._fh.write(",".join(self.COLUMNS) + "\n")
+
+    def write(self, tick: int, t: float, out) -> None:
+        ref = out.reference if out.reference is not None else ("",) * 10
+        row = (tick, repr(t), out.mode.value, int(out.armed), out.failsafe or "", out.faults,
+               *(repr(v) if v != "" else "" for v in ref), *(repr(v) for v in out.tau))
+        self._fh.write(",".join(str(v) for v in row) + "\n")
+
+    def close(self) -> None:
+        self._fh.close()
+
+
+def _can_mode(mode: Mode) -> str:
+    return {Mode.GUIDED: "GUIDED", Mode.RETURN: "HOLD", Mode.SURFACE: "HOLD"}.get(mode, mode.value)

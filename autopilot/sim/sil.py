@@ -1,0 +1,427 @@
+"""Software in the loop: the unmodified daemon flown against the plant FMU over a CAN bus.
+
+``auv-sim run --loop daemon [--scenario NAME | --mission FILE] [--realtime] [--fault ...]``:
+
+1. a CAN bus: the loopback socketcand hub (default) or a real one (``--can-interface socketcan
+   --can-channel vcan0``);
+2. the daemon, as a separate process: ``auv-autopilot --config <generated>`` (lock-step clock unless
+   ``--realtime``), MAVLink on a free UDP port of 127.0.0.1, its state in ``OUT/state``;
+3. the bridge (this process): steps ``plant.fmu`` with fmpy, publishes the plant state as nav frame
+   groups, applies the actuator commands it receives through the actuator layout as the FMU's
+   inputs. Lock step: tick ``k`` is sent, the bridge waits for the commands echoing ``k``, steps
+   the plant by one control period, and so on; the run is deterministic.
+4. the mission (``--mission``) is uploaded with ``auv-mission upload`` and started with
+   ``auv-mission start --arm``, over MAVLink, as a user would; a scenario is started the same way
+   (the daemon flies the scenario's reference instead of a waypoint list).
+
+Faults (``--fault KIND@T[:D]``, times in simulation seconds): ``stale_nav`` (the nav source freezes:
+same sample, old time of validity), ``delay_nav`` (nav samples D s old), ``invalid_nav`` (the nav
+source flags its solution invalid), ``corrupt_nav`` (bad checksums), ``bad_pitch`` (a nav glitch at
+the pitch singularity, which the controller must refuse), ``cut_gcs`` (the ground station stops
+sending heartbeats). Over D seconds (default: one control period).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import shutil
+import signal
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+from autopilot.core.allocation import achieved_tau, default_layout
+from autopilot.core.params import STATE_NAMES, ConfigError
+
+FAULT_KINDS = ("stale_nav", "delay_nav", "invalid_nav", "corrupt_nav", "bad_pitch", "cut_gcs")
+
+
+@dataclass(frozen=True)
+class Fault:
+    kind: str
+    start_s: float
+    duration_s: float
+
+    @classmethod
+    def parse(cls, text: str) -> "Fault":
+        try:
+            kind, _, when = text.partition("@")
+            start, _, dur = when.partition(":")
+            f = cls(kind, float(start), float(dur) if dur else 0.0)
+        except ValueError:
+            raise ConfigError(f"--fault {text!r}: expected KIND@T[:D], e.g. stale_nav@30:2") from None
+        if f.kind not in FAULT_KINDS:
+            raise ConfigError(f"--fault {text!r}: unknown kind (one of {', '.join(FAULT_KINDS)})")
+        if not (f.start_s >= 0 and f.duration_s >= 0):
+            raise ConfigError(f"--fault {text!r}: times must be >= 0")
+        return f
+
+    def active(self, t: float, dt: float) -> bool:
+        return self.start_s <= t < self.start_s + max(self.duration_s, dt)
+
+
+def add_arguments(run) -> None:
+    g = run.add_argument_group("software in the loop (--loop daemon)")
+    g.add_argument("--mission", help="mission file (QGC WPL, .plan, YAML) uploaded to the daemon and flown")
+    g.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lock step")
+    g.add_argument("--can-interface", default=None, help="CAN bus for the run (default: the loopback hub)")
+    g.add_argument("--can-channel", default="vcan0")
+    g.add_argument("--fault", action="append", default=[], help="inject a fault: KIND@T[:D] (repeatable)")
+    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="daemon config override, e.g. failsafe.nav_lost=surface (repeatable)")
+
+
+def run_from_args(args) -> int:
+    from .cli import ProgressBar, print_summary
+
+    overrides = {}
+    for item in args.set:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
+        overrides[key] = yaml.safe_load(value)
+    result = run_sil(
+        scenario=args.scenario, mission=args.mission, out=Path(args.out), controller=args.controller,
+        rate_hz=args.rate, duration=args.duration, estimate_factor=args.estimate_factor,
+        realtime=args.realtime, can_interface=args.can_interface, can_channel=args.can_channel,
+        faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot,
+        progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
+    )
+    print_summary(result.summary, Path(args.out))
+    return 0 if result.ok else 1
+
+
+@dataclass
+class SilResult:
+    summary: dict
+    rows: list = field(default_factory=list)  #: per flight tick: (tick, t, state, cmd flags)
+    ok: bool = True
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def daemon_command() -> list[str]:
+    """The console script a vehicle runs, from this interpreter's environment."""
+    exe = Path(sys.executable).with_name("auv-autopilot")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "autopilot"]
+
+
+def mission_command() -> list[str]:
+    exe = Path(sys.executable).with_name("auv-mission")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "mission.cli"]
+
+
+def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controller="saturated", rate_hz=100.0,
+            duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
+            faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None) -> SilResult:
+    """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files."""
+    from autopilot.sim.scenarios import SCENARIOS, get_scenario
+
+    out = Path(out)
+    if out.exists():
+        shutil.rmtree(out / "state", ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    if mission is not None:
+        base = SCENARIOS["box_mission"]
+        sc_name, state0, plant_params = Path(mission).stem, (0.0,) * 10, base.plant
+        nominal, T = base.nominal, duration or 600.0
+        ef = estimate_factor or base.estimate_factor
+        reference_scenario = None
+    else:
+        sc = get_scenario(scenario or "paper")
+        if sc.reference_kind == "waypoints":
+            raise ConfigError("--loop daemon flies waypoint missions from --mission FILE; "
+                              "use a reference scenario (paper, line, helix, ...) with --scenario")
+        sc_name, state0, plant_params, nominal = sc.name, sc.vehicle_initial_state, sc.plant, sc.nominal
+        T, ef, reference_scenario = duration or sc.duration_s, estimate_factor or sc.estimate_factor, sc.name
+    dt = 1.0 / rate_hz
+    steps = int(round(T * rate_hz))
+
+    hub = None
+    if can_interface is None:
+        from autopilot.links.can.hub import start_hub_process
+
+        hub = start_hub_process()
+        bus = {"interface": "socketcand", "channel": can_channel, "host": "127.0.0.1", "port": hub.port}
+    else:
+        bus = {"interface": can_interface, "channel": can_channel}
+    mav_port = free_udp_port()
+    cfg = {
+        "vehicle": nominal.to_dict(),
+        "controller": {"kind": controller, "estimate_factor": ef},
+        "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep"},
+        "can": bus | {"log": str(out / "autopilot_can.log")},
+        "mavlink": {"connect": f"udpin:127.0.0.1:{mav_port}"},
+        "state_dir": str(out / "state"),
+        "reference_scenario": reference_scenario,
+    }
+    for key, value in (overrides or {}).items():
+        node = cfg
+        *parents, leaf = key.split(".")
+        for p in parents:
+            node = node.setdefault(p, {})
+        node[leaf] = value
+    cfg_path = out / "daemon.yaml"
+    cfg_path.write_text(yaml.safe_dump(cfg, sort_keys=False), encoding="utf-8")
+    from autopilot.daemon.config import load_config
+
+    daemon_cfg = load_config(cfg_path)  # refuse a bad override here, with the key, before starting
+    daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
+    daemon = subprocess.Popen(daemon_command() + ["--config", str(cfg_path), "--flight-log",
+                                                  str(out / "flight_log.csv")],
+                              stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    bridge = None
+    try:
+        bridge = Bridge(bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
+        bridge.handshake(daemon, timeout_s=30.0)
+        gcs = GroundStation(mav_port, out / "mavlink.tlog")
+        if mission is not None:
+            _run([*mission_command(), "upload", str(mission), "--connect", f"udpout:127.0.0.1:{mav_port}", "-q"])
+        _run([*mission_command(), "start", "--arm", "--connect", f"udpout:127.0.0.1:{mav_port}", "-q"])
+        wall0 = time.perf_counter()
+        rows = bridge.fly(steps, faults, gcs, progress, stop_when_complete=mission is not None,
+                          mission_timeout_s=mission_timeout_s)
+        wall = time.perf_counter() - wall0
+        if progress is not None:
+            progress.done()
+        gcs_summary = gcs.finish()
+    finally:
+        if bridge is not None:
+            bridge.close()
+        if daemon.poll() is None:
+            daemon.send_signal(signal.SIGTERM)
+            try:
+                daemon.wait(10)
+            except subprocess.TimeoutExpired:
+                daemon.kill()
+        daemon_log.close()
+        if hub is not None:
+            hub.stop()
+    return _finish(out, rows, wall, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode)
+
+
+def _run(cmd: list[str]) -> None:
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    if p.returncode != 0:
+        raise RuntimeError(f"{' '.join(cmd[-4:])}: {p.stderr.strip() or p.stdout.strip()}")
+
+
+class Bridge:
+    """Steps the plant FMU and exchanges nav / command frame groups with the daemon."""
+
+    FIRST_FLIGHT_TICK = 1  # tick 0 is the handshake
+
+    def __init__(self, bus, params, state0, dt, layout, log_path, realtime):
+        from autopilot.links.can.vehicle import CanNavPublisher
+        from plant_fmu.plant import FmuPlant
+
+        self.pub = CanNavPublisher(bus, log_path=log_path)
+        self.plant = FmuPlant(params, state0, max_step=0.0025)
+        self.dt = dt
+        self.layout = layout or default_layout()
+        self.realtime = realtime
+        self.resends = 0
+
+    def handshake(self, daemon, timeout_s: float) -> None:
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            if daemon.poll() is not None:
+                raise RuntimeError(f"the daemon exited with {daemon.returncode} (see daemon.log)")
+            self.pub.send_nav(0, 0.0, self.plant.state)
+            if self.pub.receive_commands(0, timeout_s=0.25) is not None:
+                return
+        raise RuntimeError("the daemon did not answer on the CAN bus")
+
+    def exchange(self, tick: int, tov: float, state, corrupt: bool = False, nav_status=None):
+        from autopilot.links.can.faults import corrupt_checksum
+
+        kw = {} if nav_status is None else {"nav_status": nav_status}
+        if corrupt:
+            self.pub.send_frames(corrupt_checksum(self.pub.nav_frames(tick, tov, state, **kw)))
+        for attempt in range(40):
+            self.pub.send_nav(tick, tov, state, **kw)
+            cmd = self.pub.receive_commands(tick, timeout_s=0.01 if corrupt and attempt == 0 else 0.5)
+            if cmd is not None:
+                return cmd
+            self.resends += 1
+        raise RuntimeError(f"the daemon stopped answering at tick {tick}")
+
+    def fly(self, steps, faults, gcs, progress, stop_when_complete, mission_timeout_s=None):
+        from autopilot.links.can.protocol import NAV_ALL_VALID
+
+        rows = []
+        history = []  # (t, state) for delayed nav
+        frozen = None
+        dt = self.dt
+        t_wall0 = time.monotonic()
+        for k in range(steps):
+            t = k * dt
+            state = self.plant.state
+            history.append((t, state))
+            tov, sent, status, corrupt = t, state, NAV_ALL_VALID, False
+            active = [f for f in faults if f.active(t, dt)]
+            kinds = {f.kind for f in active}
+            if "stale_nav" in kinds:
+                frozen = frozen or (tov, sent)
+                tov, sent = frozen
+            else:
+                frozen = None
+            for f in active:
+                if f.kind == "delay_nav":
+                    lag = int(round(f.duration_s / dt))
+                    tov, sent = history[max(0, len(history) - 1 - lag)]
+            if "invalid_nav" in kinds:
+                status = 0
+            if "bad_pitch" in kinds:
+                sent = sent[:3] + (1.45,) + sent[4:]
+            corrupt = "corrupt_nav" in kinds
+            gcs.set_alive("cut_gcs" not in kinds)
+            gcs.service()
+            if self.realtime:
+                while time.monotonic() < t_wall0 + t:
+                    time.sleep(0.0005)
+                self.pub.send_nav(self.FIRST_FLIGHT_TICK + k, tov, sent, nav_status=status)
+                self.pub.poll()
+                cmd = self.pub.latest_commands()
+            else:
+                cmd = self.exchange(self.FIRST_FLIGHT_TICK + k, tov, sent, corrupt, status)
+            thrusts = cmd.thrusts if cmd is not None else ()
+            fins = cmd.fins if cmd is not None else ()
+            tau = achieved_tau(self.layout, thrusts[: self.layout.n_thrusters], fins[: self.layout.n_fins],
+                               u=state[5]) if cmd is not None else (0.0, 0.0, 0.0)
+            rows.append((self.FIRST_FLIGHT_TICK + k, t, state, tau, cmd.enable if cmd else False,
+                         cmd.failsafe if cmd else False, sorted(kinds)))
+            self.plant.set_inputs(tau)
+            self.plant.step(dt)
+            if progress is not None and k % 100 == 0:
+                progress(k, steps)
+            if stop_when_complete and gcs.mission_complete and k % 100 == 0:
+                break
+            if mission_timeout_s is not None and t > mission_timeout_s:
+                break
+        return rows
+
+    def close(self):
+        self.pub.close()
+        self.plant.close()
+
+
+class GroundStation:
+    """The SIL's MAVLink peer: heartbeats (cut by ``cut_gcs``), mission progress, a .tlog."""
+
+    def __init__(self, port: int, tlog: Path):
+        os.environ.setdefault("MAVLINK20", "1")
+        from pymavlink import mavutil
+
+        self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
+                                               source_component=190)
+        self.conn.setup_logfile(str(tlog))
+        self.alive = True
+        self.reached: list[int] = []
+        self.items_total: int | None = None
+        self.mission_complete = False
+        self._last_hb = 0.0
+        self.service()
+
+    def set_alive(self, alive: bool) -> None:
+        self.alive = alive
+
+    def service(self) -> None:
+        from pymavlink import mavutil
+
+        now = time.monotonic()
+        if self.alive and now - self._last_hb > 0.5:
+            self.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
+                                         0, 0, 0)
+            self._last_hb = now
+        while True:
+            msg = self.conn.recv_match(blocking=False)
+            if msg is None:
+                break
+            kind = msg.get_type()
+            if kind == "MISSION_ITEM_REACHED" and msg.seq not in self.reached:
+                self.reached.append(msg.seq)
+            elif kind == "MISSION_CURRENT":
+                total = getattr(msg, "total", 0)
+                if total:
+                    self.items_total = total
+            elif kind == "STATUSTEXT" and "mission complete" in msg.text:
+                self.mission_complete = True
+
+    def finish(self) -> dict:
+        deadline = time.monotonic() + 0.5
+        while time.monotonic() < deadline:
+            self.service()
+            time.sleep(0.02)
+        self.conn.close()
+        return {"reached": list(self.reached), "total": self.items_total, "complete": self.mission_complete}
+
+
+def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daemon_rc) -> SilResult:
+    from .harness import SimResult, summarize, write_timeseries_csv
+    from .scenarios import SCENARIOS
+
+    log_rows = _read_flight_log(out / "flight_log.csv")
+    res = SimResult(SCENARIOS.get(name) or SCENARIOS["box_mission"])
+    flight = [r for r in rows if r[0] in log_rows and log_rows[r[0]]["ref"] is not None]
+    for tick, t, state, tau, *_ in flight:
+        res.t.append(t)
+        res.states.append(state)
+        res.refs.append(log_rows[tick]["ref"])
+        res.taus.append(log_rows[tick]["tau"])
+    if not res.t:
+        raise RuntimeError("the daemon flew nothing (see daemon.log)")
+    summary = summarize(res, controller, "fmu", "daemon", rate_hz, wall)
+    summary["scenario"] = name
+    summary["wall_time_s"] = wall
+    summary["realtime_factor"] = len(rows) / rate_hz / wall if wall > 0 else None
+    summary["daemon_exit_code"] = daemon_rc
+    failsafe_ticks = [r for r in rows if r[5]]
+    summary["failsafe_first_t_s"] = failsafe_ticks[0][1] if failsafe_ticks else None
+    if mission is not None:
+        from mission import formats
+
+        m = formats.load(mission)
+        summary["mission_items_total"] = gcs["total"] or len(m.items)
+        summary["mission_items_reached"] = len(gcs["reached"])
+        summary["mission_reached_seqs"] = gcs["reached"]
+        summary["mission_complete"] = bool(gcs["complete"])
+    (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
+    write_timeseries_csv(res, out / "timeseries.csv")
+    with open(out / "bridge.csv", "w", encoding="utf-8") as fh:
+        fh.write(",".join(["tick", "t", *STATE_NAMES, "tau_u", "tau_q", "tau_r", "enable", "failsafe", "faults"]) + "\n")
+        for tick, t, state, tau, en, fs, kinds in rows:
+            fh.write(",".join([str(tick), repr(t), *map(repr, state), *map(repr, tau), str(int(en)), str(int(fs)),
+                               "+".join(kinds)]) + "\n")
+    if plot:
+        from .plots import write_plots
+
+        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)")
+    return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
+
+
+def _read_flight_log(path: Path) -> dict[int, dict]:
+    out = {}
+    if not path.exists():
+        return out
+    with open(path, encoding="utf-8") as fh:
+        header = fh.readline().strip().split(",")
+        i_ref = header.index("x_d")
+        i_tau = header.index("tau_u")
+        for line in fh:
+            f = line.rstrip("\n").split(",")
+            ref = None if f[i_ref] == "" else tuple(float(v) for v in f[i_ref:i_ref + 10])
+            out[int(f[0])] = {"ref": ref, "tau": tuple(float(v) for v in f[i_tau:i_tau + 3]), "mode": f[2],
+                              "failsafe": f[4]}
+    return out
