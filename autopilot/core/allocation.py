@@ -318,6 +318,62 @@ def _box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np
     return np.clip(x, lo, hi)
 
 
+class _Linear:
+    """Cached pieces of a fin-less layout (B does not depend on u): the unconstrained solution is
+    linear in tau, ``cmd = K @ tau``, and the wrench is ``B @ cmd``; both in plain floats."""
+
+    __slots__ = ("layout", "K", "B", "lo", "hi", "names")
+
+    def __init__(self, layout: ActuatorLayout):
+        B = layout.effectiveness(0.0)
+        lo, hi = layout.lower(), layout.upper()
+        scale = np.maximum(np.maximum(np.abs(lo), np.abs(hi)), 1e-12)
+        W = np.asarray(layout.weights, dtype=float)
+        A = (W[:, None] * B) * scale[None, :]
+        eps = 1e-14 * max(float(np.sum(A * A)), 1e-30)
+        n = A.shape[1]
+        # z = (A^T A + eps I)^-1 A^T W e_row for each commanded row: the same regularised
+        # least squares the active-set method solves when no limit is active.
+        G = np.linalg.solve(A.T @ A + eps * np.eye(n), A.T)
+        K = scale[:, None] * (G[:, list(TAU_ROWS)] * W[list(TAU_ROWS)][None, :])
+        self.layout = layout
+        self.K = [tuple(float(v) for v in row) for row in K]
+        self.B = [tuple(float(v) for v in row) for row in B]
+        self.lo, self.hi = [float(v) for v in lo], [float(v) for v in hi]
+        self.names = [a.name for a in layout.thrusters]
+
+
+_LINEAR: dict[int, _Linear] = {}
+
+
+def _linear(layout: ActuatorLayout) -> _Linear | None:
+    if layout.fins:
+        return None
+    lin = _LINEAR.get(id(layout))
+    if lin is None or lin.layout is not layout:
+        lin = _LINEAR[id(layout)] = _Linear(layout)
+    return lin
+
+
+def _fast_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
+    """The unconstrained optimum if it is inside every limit (the usual case), else None."""
+    t0, t1, t2 = t
+    cmd = [k0 * t0 + k1 * t1 + k2 * t2 for k0, k1, k2 in lin.K]
+    for c, lo, hi in zip(cmd, lin.lo, lin.hi):
+        if c < lo or c > hi:
+            return None
+    wrench = tuple(sum(b * c for b, c in zip(row, cmd)) for row in lin.B)
+    achieved = (wrench[0], wrench[4], wrench[5])
+    loss = (t0 - achieved[0], t1 - achieved[1], t2 - achieved[2])
+    if any(abs(l_) > 1e-6 * (1.0 + abs(d)) for l_, d in zip(loss, t)):
+        return None
+    at_limit = tuple(nm for nm, c, lo, hi in zip(lin.names, cmd, lin.lo, lin.hi)
+                     if hi > lo and c != 0.0 and (lo != 0 or hi != 0)
+                     and (c <= lo + 1e-9 * (hi - lo) or c >= hi - 1e-9 * (hi - lo)))
+    return AllocationResult(thrust=tuple(cmd), fin_angle=(), demanded=(t0, t1, t2), achieved=achieved,
+                            achieved_wrench=wrench, loss=loss, saturated=False, at_limit=at_limit)
+
+
 def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> AllocationResult:
     """Map ``tau = (tau_u [N], tau_q [N m], tau_r [N m])`` to actuator commands (see module docstring).
 
@@ -325,6 +381,11 @@ def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> Al
     t = [float(v) for v in tau]
     if len(t) != 3 or not all(math.isfinite(v) for v in t):
         raise ValueError(f"tau: expected 3 finite values (tau_u, tau_q, tau_r), got {tau!r}")
+    lin = _linear(layout)
+    if lin is not None:
+        fast = _fast_allocate(lin, t)
+        if fast is not None:
+            return fast
     B = layout.effectiveness(u)
     lo, hi = layout.lower(), layout.upper()
     scale = np.maximum(np.maximum(np.abs(lo), np.abs(hi)), 1e-12)
@@ -369,6 +430,13 @@ def achieved_wrench(layout: ActuatorLayout, thrusts: Sequence[float], fin_angles
             raise ValueError(f"non-zero {kind} command for an actuator the layout does not have")
     th = (th + [0.0] * nt)[:nt]
     fa = (fa + [0.0] * nf)[:nf]
+    lin = _linear(layout)
+    if lin is not None:
+        if not all(math.isfinite(v) for v in th):
+            raise ValueError("non-finite actuator command")
+        if clip:
+            th = [lo if v < lo else (hi if v > hi else v) for v, lo, hi in zip(th, lin.lo, lin.hi)]
+        return tuple(sum(b * c for b, c in zip(row, th)) for row in lin.B)
     cmd = np.array(th + fa, dtype=float)
     if not np.all(np.isfinite(cmd)):
         raise ValueError("non-finite actuator command")

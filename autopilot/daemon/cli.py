@@ -19,6 +19,8 @@ from .config import load_config
 
 log = logging.getLogger("autopilot")
 
+SWITCH_INTERVAL_S = 2e-4
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="auv-autopilot", description="AUV autopilot daemon")
@@ -32,6 +34,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--clock", choices=("wall", "lockstep"), help="override loop.clock")
     p.add_argument("--can-log", help="write a bus log (.log / .asc / .blf)")
     p.add_argument("--flight-log", help="write a per-tick CSV of mode, reference and demanded forces")
+    p.add_argument("--stats-out", help="write the loop statistics (JSON) here at shutdown")
     p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
     p.add_argument("--log-level", default="INFO")
     return p
@@ -67,6 +70,9 @@ def main(argv: list[str] | None = None) -> int:
         log.info("signal %d: stopping", signum)
         daemon.stop_event.set()
 
+    # The control loop shares the interpreter with the MAVLink threads: hand the GIL over quickly so
+    # a tick never waits the default 5 ms for a background thread to yield.
+    sys.setswitchinterval(SWITCH_INTERVAL_S)
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     log.info("running: %s, clock %s, %.0f Hz, CAN %s:%s, MAVLink %s, state %s", config.source,
@@ -77,6 +83,10 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         daemon.shutdown()
         close_daemon(daemon)
+        if args.stats_out:
+            import json
+
+            Path(args.stats_out).write_text(json.dumps(daemon.stats.summary_ms()), encoding="utf-8")
     return 0
 
 
@@ -100,7 +110,7 @@ def open_daemon(config, flight_log=None):
         log.warning("%s", warning)
     bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
     link = CanVehicleLink(bus_config, log_path=config.can.get("log"))
-    vehicle = DaemonVehicle()
+    vehicle = DaemonVehicle(has_builtin_reference=config.reference_scenario is not None)
     key = config.mavlink.get("signing_key")
     server_config = ServerConfig(
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],

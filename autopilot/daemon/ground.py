@@ -34,7 +34,9 @@ FROM_MAVLINK = {VehicleMode.IDLE: Mode.IDLE, VehicleMode.HOLD: Mode.HOLD, Vehicl
 class DaemonVehicle(VehicleInterface):
     """:class:`VehicleInterface` backed by the daemon loop (see module docstring)."""
 
-    def __init__(self) -> None:
+    def __init__(self, has_builtin_reference: bool = False) -> None:
+        #: the daemon flies a configured reference scenario on mission start (no waypoint list needed)
+        self.has_builtin_reference = has_builtin_reference
         self._lock = threading.Lock()
         self._queue: deque[Request] = deque()
         self._telemetry = TelemetrySnapshot(None, VehicleMode.IDLE, False, False)

@@ -236,12 +236,12 @@ class Pilot:
     def _start_flight(self, state: Sequence[float]) -> None:
         cfg = self.config
         self.controller = AdaptiveController(cfg.vehicle, self._gains(), cfg.controller_kind, cfg.estimate_factor)
-        self.guidance = WaypointGuidance(cfg.vehicle, state, (), self._guidance_settings())
+        self.guidance = WaypointGuidance(cfg.vehicle, state, (), self._guidance_settings(), self.dt)
         self.guidance.hold()
 
     def _enter(self, mode: Mode, state: Sequence[float], events: list[str]) -> None:
         if not isinstance(self.guidance, WaypointGuidance):  # leaving a reference scenario
-            self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings())
+            self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings(), self.dt)
         g = self.guidance
         if mode == Mode.HOLD:
             g.hold()
@@ -259,11 +259,11 @@ class Pilot:
         if self.config.reference_scenario is not None:
             from autopilot.sim.scenarios import get_scenario
 
-            self.guidance = get_scenario(self.config.reference_scenario).make_reference()
+            self.guidance = get_scenario(self.config.reference_scenario).make_reference(max_step=self.dt)
             self._mission_waypoints = ()
         else:
             if not isinstance(self.guidance, WaypointGuidance):
-                self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings())
+                self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings(), self.dt)
             wps = tuple(w for w in inputs.waypoints if w.seq is None or w.seq >= first_seq)
             self._mission_waypoints = wps
             self.guidance.set_waypoints(wps)

@@ -28,7 +28,7 @@ from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings
 
 log = logging.getLogger("autopilot")
 
-NAV_ALL_VALID = 0xFF
+from autopilot.links.can.protocol import NAV_ALL_VALID  # noqa: E402
 
 
 class Daemon:

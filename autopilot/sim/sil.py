@@ -161,7 +161,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         "vehicle": nominal.to_dict(),
         "controller": {"kind": controller, "estimate_factor": ef},
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep"},
-        "can": bus | {"log": str(out / "autopilot_can.log")},
+        "can": bus,  # the bridge logs the whole bus (it sends nav, receives commands and status)
         "mavlink": {"connect": f"udpin:127.0.0.1:{mav_port}"},
         "state_dir": str(out / "state"),
         "reference_scenario": reference_scenario,
@@ -178,7 +178,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
 
     daemon_cfg = load_config(cfg_path)  # refuse a bad override here, with the key, before starting
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
-    daemon = subprocess.Popen(daemon_command() + ["--config", str(cfg_path), "--flight-log",
+    prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
+    daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
                                                   str(out / "flight_log.csv")],
                               stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     bridge = None

@@ -1,0 +1,108 @@
+"""python-can bus construction from a configuration mapping.
+
+A bus configuration is a plain mapping (from the daemon's YAML, a test, the simulator)::
+
+    {"interface": "socketcan", "channel": "vcan0"}                      # vehicle / UML guest
+    {"interface": "socketcand", "channel": "vcan0",
+     "host": "127.0.0.1", "port": 29536}                                  # loopback hub
+    {"interface": "pcan", "channel": "PCAN_USBBUS1", "bitrate": 500000}   # any python-can backend
+
+Keys: ``interface`` and ``channel`` (required), ``bitrate`` (int, for backends that set it;
+SocketCAN takes it from ``ip link``), ``fd`` (bool, default false; the protocol uses classic
+frames either way), ``host``/``port`` (socketcand), ``receive_buffer_bytes`` (SocketCAN
+``SO_RCVBUFFORCE`` size, default 4 MiB, so bursts are not dropped by the kernel), ``options``
+(a mapping passed unchanged to :class:`can.Bus`). Unknown keys are refused, naming the key.
+"""
+
+from __future__ import annotations
+
+import socket
+from typing import Any, Mapping
+
+import can
+
+from autopilot.core.params import ConfigError
+
+DEFAULT_RCVBUF = 4 * 1024 * 1024
+_KEYS = ("interface", "channel", "bitrate", "fd", "host", "port", "receive_buffer_bytes", "options")
+
+
+def validate_bus_config(config: Mapping[str, Any], where: str = "can") -> dict[str, Any]:
+    """Check a bus configuration and return a normalised copy. Raises ConfigError naming the key."""
+    if not isinstance(config, Mapping):
+        raise ConfigError(f"{where}: expected a mapping, got {type(config).__name__}")
+    for key in config:
+        if key not in _KEYS:
+            raise ConfigError(f"{where}.{key}: unknown key (expected one of {', '.join(_KEYS)})")
+    out: dict[str, Any] = {}
+    for key in ("interface", "channel"):
+        v = config.get(key)
+        if not isinstance(v, str) or not v:
+            raise ConfigError(f"{where}.{key}: required, a non-empty string")
+        out[key] = v
+    if "bitrate" in config:
+        v = config["bitrate"]
+        if isinstance(v, bool) or not isinstance(v, int) or v <= 0:
+            raise ConfigError(f"{where}.bitrate: expected a positive integer, got {v!r}")
+        out["bitrate"] = v
+    v = config.get("fd", False)
+    if not isinstance(v, bool):
+        raise ConfigError(f"{where}.fd: expected true or false, got {v!r}")
+    out["fd"] = v
+    if "host" in config:
+        if not isinstance(config["host"], str):
+            raise ConfigError(f"{where}.host: expected a string")
+        out["host"] = config["host"]
+    if "port" in config:
+        v = config["port"]
+        if isinstance(v, bool) or not isinstance(v, int) or not 0 < v < 65536:
+            raise ConfigError(f"{where}.port: expected a TCP port 1-65535, got {v!r}")
+        out["port"] = v
+    if out["interface"] == "socketcand":
+        for key in ("host", "port"):
+            if key not in out:
+                raise ConfigError(f"{where}.{key}: required for interface socketcand")
+    v = config.get("receive_buffer_bytes", DEFAULT_RCVBUF)
+    if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+        raise ConfigError(f"{where}.receive_buffer_bytes: expected an integer >= 0, got {v!r}")
+    out["receive_buffer_bytes"] = v
+    opts = config.get("options", {})
+    if not isinstance(opts, Mapping):
+        raise ConfigError(f"{where}.options: expected a mapping")
+    out["options"] = dict(opts)
+    return out
+
+
+def open_bus(config: Mapping[str, Any], can_filters: list[dict] | None = None) -> can.BusABC:
+    """Open a python-can bus for ``config`` (see module docstring) with optional filters."""
+    cfg = validate_bus_config(config)
+    kwargs: dict[str, Any] = dict(interface=cfg["interface"], channel=cfg["channel"])
+    if "bitrate" in cfg:
+        kwargs["bitrate"] = cfg["bitrate"]
+    if cfg["fd"]:
+        kwargs["fd"] = True
+    if cfg["interface"] == "socketcand":
+        # low-latency TCP (TCP_NODELAY + TCP_QUICKACK) where the platform has it (Linux; python-can
+        # would fail on macOS, whose socket module lacks TCP_QUICKACK)
+        kwargs.update(host=cfg["host"], port=cfg["port"], tcp_tune=hasattr(socket, "TCP_QUICKACK"))
+    if can_filters is not None:
+        kwargs["can_filters"] = can_filters
+    kwargs.update(cfg["options"])
+    bus = can.Bus(**kwargs)
+    if cfg["interface"] == "socketcan" and cfg["receive_buffer_bytes"]:
+        set_receive_buffer(bus, cfg["receive_buffer_bytes"])
+    return bus
+
+
+def set_receive_buffer(bus: can.BusABC, nbytes: int) -> int:
+    """Enlarge a SocketCAN bus's kernel receive buffer (SO_RCVBUFFORCE, else SO_RCVBUF).
+
+    Returns the size the kernel reports afterwards (0 if the bus has no socket)."""
+    sock = getattr(bus, "socket", None)
+    if sock is None:
+        return 0
+    try:
+        sock.setsockopt(socket.SOL_SOCKET, getattr(socket, "SO_RCVBUFFORCE", 33), nbytes)
+    except OSError:
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, nbytes)
+    return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)

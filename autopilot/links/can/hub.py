@@ -1,0 +1,376 @@
+"""A loopback CAN hub speaking the socketcand protocol (raw mode), for machines without SocketCAN.
+
+python-can's ``socketcand`` interface is its client, so the daemon and the simulator connect
+with a bus configuration like ``{"interface": "socketcand", "host": "127.0.0.1", "port": P,
+"channel": "vcan0"}`` (see :func:`hub_bus_config`); a real ``socketcand`` on a Linux box serving
+a real ``can0`` replaces the hub unchanged.
+
+What it implements of the socketcand ASCII protocol: greeting ``< hi >``; ``< open CH >`` ->
+``< ok >``; ``< rawmode >`` -> ``< ok >``; ``< echo >`` -> ``< echo >``; in raw mode
+``< send ID DLC B0 B1 ... >`` is delivered to every *other* raw-mode client that opened the same
+channel as ``< frame ID SECONDS.MICROS HEXDATA >`` (like a CAN bus: a sender does not receive
+its own frame). Classic CAN only (DLC 0-8), 11-bit (3 hex digits) and 29-bit (8 digits) ids.
+Malformed commands are answered with ``< error ... >`` and counted.
+
+Bounded buffers: each client's outgoing queue is limited (``max_client_buffer`` bytes, default
+1 MiB, about 30 000 frames, plus a fixed 256 KiB kernel send buffer); frames for a client whose queue is full are dropped for that
+client only and counted (``stats["dropped"]``), as a CAN controller's receive overflow would.
+An incoming line longer than 4 KiB closes that client. Forwarding to a new raw-mode client
+starts 20 ms after its ``< ok >`` (frames are queued meanwhile, not lost), so the ``ok`` and the
+first frames never share one TCP read (python-can's client reads its handshake replies whole).
+
+API: :class:`CanHub` (``start()`` in a thread, ``stop()`` clean shutdown, context manager),
+:func:`start_hub_thread`, :func:`start_hub_process` (a subprocess, for realistic timing),
+:func:`main` (console script ``auv-can-hub --host 127.0.0.1 --port 29536``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import selectors
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+from typing import Sequence
+
+DEFAULT_PORT = 29536  # socketcand's default
+DEFAULT_MAX_CLIENT_BUFFER = 1 << 20
+MAX_LINE = 4096
+RAWMODE_GRACE_S = 0.02
+KERNEL_SNDBUF = 256 * 1024
+
+
+class _Client:
+    __slots__ = ("sock", "inbuf", "outbuf", "channel", "raw", "hold_until", "dropped", "want_write", "addr")
+
+    def __init__(self, sock: socket.socket, addr) -> None:
+        self.sock = sock
+        self.addr = addr
+        self.inbuf = bytearray()
+        self.outbuf = bytearray()
+        self.channel: str | None = None
+        self.raw = False
+        self.hold_until = 0.0
+        self.dropped = 0
+        self.want_write = False
+
+
+def hub_bus_config(port: int, channel: str = "vcan0", host: str = "127.0.0.1") -> dict:
+    """The bus configuration for a client of a hub on ``host:port``."""
+    return {"interface": "socketcand", "channel": channel, "host": host, "port": int(port)}
+
+
+class CanHub:
+    """The hub server. ``port=0`` picks a free port (read :attr:`port` after construction)."""
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 0,
+                 max_client_buffer: int = DEFAULT_MAX_CLIENT_BUFFER) -> None:
+        self.max_client_buffer = int(max_client_buffer)
+        self._listener = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self._listener.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self._listener.bind((host, port))
+        self._listener.listen(64)
+        self._listener.setblocking(False)
+        self.host, self.port = self._listener.getsockname()[:2]
+        self._sel = selectors.DefaultSelector()
+        self._sel.register(self._listener, selectors.EVENT_READ, None)
+        self._wake_r, self._wake_w = socket.socketpair()
+        self._wake_r.setblocking(False)
+        self._sel.register(self._wake_r, selectors.EVENT_READ, "wake")
+        self._clients: dict[int, _Client] = {}
+        self._held: list[_Client] = []
+        self._dirty: set[_Client] = set()
+        self._stop = False
+        self._thread: threading.Thread | None = None
+        self.stats = {"clients": 0, "frames_in": 0, "frames_out": 0, "dropped": 0, "errors": 0}
+
+    # -- lifecycle -----------------------------------------------------------------------------
+    def start(self) -> "CanHub":
+        """Serve in a daemon thread; returns self."""
+        self._thread = threading.Thread(target=self.serve_forever, name="auv-can-hub", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self, timeout: float = 5.0) -> None:
+        """Stop serving, close every connection and the listening socket (idempotent)."""
+        self._stop = True
+        try:
+            self._wake_w.send(b"x")
+        except OSError:
+            pass
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout)
+
+    def __enter__(self) -> "CanHub":
+        return self.start()
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+    # -- main loop -------------------------------------------------------------------------------
+    def serve_forever(self) -> None:
+        try:
+            while not self._stop:
+                timeout = None
+                if self._held:
+                    timeout = max(0.0, min(c.hold_until for c in self._held) - time.monotonic())
+                for key, mask in self._sel.select(timeout):
+                    if key.data is None:
+                        self._accept()
+                    elif key.data == "wake":
+                        try:
+                            self._wake_r.recv(64)
+                        except OSError:
+                            pass
+                    else:
+                        client = key.data
+                        if mask & selectors.EVENT_READ:
+                            self._read(client)
+                        if mask & selectors.EVENT_WRITE and client.sock.fileno() in self._clients:
+                            self._flush(client)
+                if self._held:
+                    now = time.monotonic()
+                    for c in [c for c in self._held if c.hold_until <= now]:
+                        self._held.remove(c)
+                        c.raw = True
+                        if c.sock.fileno() in self._clients:
+                            self._flush(c)
+        finally:
+            self._close_all()
+
+    def _close_all(self) -> None:
+        for c in list(self._clients.values()):
+            self._drop(c)
+        for s in (self._listener, self._wake_r, self._wake_w):
+            try:
+                self._sel.unregister(s)
+            except (KeyError, ValueError, OSError):
+                pass
+            s.close()
+        self._sel.close()
+
+    def _accept(self) -> None:
+        try:
+            sock, addr = self._listener.accept()
+        except (BlockingIOError, OSError):
+            return
+        sock.setblocking(False)
+        sock.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        # a fixed kernel send buffer keeps the per-client bound meaningful (no autotuning to MiBs)
+        sock.setsockopt(socket.SOL_SOCKET, socket.SO_SNDBUF, KERNEL_SNDBUF)
+        c = _Client(sock, addr)
+        self._clients[sock.fileno()] = c
+        self._sel.register(sock, selectors.EVENT_READ, c)
+        self.stats["clients"] += 1
+        self._queue(c, b"< hi >", force=True)
+
+    def _drop(self, c: _Client) -> None:
+        fd = c.sock.fileno()
+        if fd in self._clients:
+            del self._clients[fd]
+            try:
+                self._sel.unregister(c.sock)
+            except (KeyError, ValueError):
+                pass
+        if c in self._held:
+            self._held.remove(c)
+        c.sock.close()
+
+    def _read(self, c: _Client) -> None:
+        try:
+            data = c.sock.recv(65536)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError:
+            data = b""
+        if not data:
+            self._drop(c)
+            return
+        buf = c.inbuf
+        buf += data
+        start = 0
+        while True:
+            end = buf.find(b">", start)
+            if end < 0:
+                break
+            self._command(c, bytes(buf[start:end + 1]))
+            start = end + 1
+            if c.sock.fileno() < 0:
+                break
+        # everything this read produced goes out in one write per receiving client
+        dirty, self._dirty = self._dirty, set()
+        for other in dirty:
+            if other.sock.fileno() in self._clients:
+                self._flush(other)
+        if c.sock.fileno() < 0:
+            return
+        del buf[:start]
+        if len(buf) > MAX_LINE:
+            self.stats["errors"] += 1
+            self._drop(c)
+
+    def _command(self, c: _Client, line: bytes) -> None:
+        lt = line.find(b"<")
+        if lt < 0:
+            self.stats["errors"] += 1
+            return
+        parts = line[lt + 1:-1].split()
+        if not parts:
+            self.stats["errors"] += 1
+            return
+        cmd = parts[0]
+        if cmd == b"send" and c.channel is not None:
+            self._send(c, parts)
+        elif cmd == b"open" and len(parts) == 2:
+            c.channel = parts[1].decode("ascii", "replace")
+            self._queue(c, b"< ok >", force=True)
+        elif cmd == b"rawmode" and c.channel is not None:
+            self._queue(c, b"< ok >", force=True)
+            c.raw = False
+            c.hold_until = time.monotonic() + RAWMODE_GRACE_S
+            self._held.append(c)
+        elif cmd == b"echo":
+            self._queue(c, b"< echo >", force=True)
+        else:
+            self.stats["errors"] += 1
+            self._queue(c, b"< error unsupported command >", force=True)
+
+    def _send(self, c: _Client, parts: list[bytes]) -> None:
+        try:
+            ident = parts[1]
+            if len(ident) not in (3, 8):
+                raise ValueError("id")
+            can_id = int(ident, 16)
+            if (len(ident) == 3 and can_id > 0x7FF) or can_id > 0x1FFFFFFF:
+                raise ValueError("id range")
+            dlc = int(parts[2], 16)
+            data = bytes(int(b, 16) for b in parts[3:])
+            if not 0 <= dlc <= 8 or len(data) != dlc:
+                raise ValueError("dlc")
+        except (IndexError, ValueError):
+            self.stats["errors"] += 1
+            self._queue(c, b"< error malformed send >", force=True)
+            return
+        self.stats["frames_in"] += 1
+        out = b"< frame %s %.6f %s >" % (ident.upper(), time.time(), data.hex().upper().encode())
+        if not data:
+            out = b"< frame %s %.6f  >" % (ident.upper(), time.time())
+        for other in list(self._clients.values()):
+            if other is c or other.channel != c.channel or (not other.raw and other not in self._held):
+                continue
+            self._queue(other, out)
+
+    def _queue(self, c: _Client, payload: bytes, force: bool = False) -> None:
+        if not force and len(c.outbuf) + len(payload) > self.max_client_buffer:
+            self._flush(c)  # make room in the kernel first; drop only if the client really lags
+            if len(c.outbuf) + len(payload) > self.max_client_buffer or c.sock.fileno() not in self._clients:
+                c.dropped += 1
+                self.stats["dropped"] += 1
+                return
+        c.outbuf += payload
+        if force:
+            self._flush(c)  # handshake replies at once
+        else:
+            self.stats["frames_out"] += 1
+            self._dirty.add(c)
+
+    def _flush(self, c: _Client) -> None:
+        if c in self._held:
+            return  # frames wait for the end of the grace period
+        while c.outbuf:
+            try:
+                n = c.sock.send(c.outbuf)
+            except (BlockingIOError, InterruptedError):
+                n = 0
+            except OSError:
+                self._drop(c)
+                return
+            if n == 0:
+                break
+            del c.outbuf[:n]
+        want = bool(c.outbuf)
+        if want != c.want_write and c.sock.fileno() in self._clients:
+            c.want_write = want
+            self._sel.modify(c.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE if want else 0), c)
+
+
+def start_hub_thread(host: str = "127.0.0.1", port: int = 0, **kwargs) -> CanHub:
+    """Start a hub in a daemon thread of this process; ``hub.port``, ``hub.stop()``."""
+    return CanHub(host, port, **kwargs).start()
+
+
+class HubProcess:
+    """A hub in a child process (:func:`start_hub_process`). ``port``, ``stop()``, context manager."""
+
+    def __init__(self, proc: subprocess.Popen, host: str, port: int) -> None:
+        self.proc, self.host, self.port = proc, host, port
+
+    def bus_config(self, channel: str = "vcan0") -> dict:
+        return hub_bus_config(self.port, channel, self.host)
+
+    def stop(self, timeout: float = 5.0) -> int:
+        if self.proc.poll() is None:
+            self.proc.send_signal(signal.SIGTERM)
+            try:
+                self.proc.wait(timeout)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait()
+        if self.proc.stdout:
+            self.proc.stdout.close()
+        return self.proc.returncode
+
+    def __enter__(self) -> "HubProcess":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.stop()
+
+
+def start_hub_process(host: str = "127.0.0.1", port: int = 0, timeout: float = 15.0) -> HubProcess:
+    """Start the hub (``auv-can-hub``'s ``main``) in a child process; returns once it listens."""
+    code = "import sys; from autopilot.links.can.hub import main; sys.exit(main(sys.argv[1:]))"
+    proc = subprocess.Popen([sys.executable, "-c", code, "--host", host, "--port", str(port)],
+                            stdout=subprocess.PIPE, stdin=subprocess.DEVNULL, text=True)
+    deadline = time.monotonic() + timeout
+    lines = []
+    while time.monotonic() < deadline and len(lines) < 50:
+        line = proc.stdout.readline() if proc.stdout else ""
+        if not line:
+            break
+        lines.append(line)
+        if line.startswith("auv-can-hub listening on"):
+            return HubProcess(proc, host, int(line.rsplit(":", 1)[1]))
+    proc.kill()
+    proc.wait()
+    raise RuntimeError(f"auv-can-hub did not start: {''.join(lines)!r}")
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="auv-can-hub", description="Loopback CAN hub speaking the socketcand protocol.")
+    ap.add_argument("--host", default="127.0.0.1", help="address to listen on (default 127.0.0.1)")
+    ap.add_argument("--port", type=int, default=DEFAULT_PORT, help=f"TCP port (default {DEFAULT_PORT}; 0 = any free)")
+    ap.add_argument("--max-client-buffer", type=int, default=DEFAULT_MAX_CLIENT_BUFFER,
+                    help="bytes queued per client before frames to it are dropped")
+    ap.add_argument("-v", "--verbose", action="store_true", help="print statistics on exit")
+    args = ap.parse_args(argv)
+    hub = CanHub(args.host, args.port, args.max_client_buffer)
+
+    def _term(signum, frame):  # noqa: ARG001
+        hub.stop(timeout=0)
+
+    signal.signal(signal.SIGTERM, _term)
+    signal.signal(signal.SIGINT, _term)
+    print(f"auv-can-hub listening on {hub.host}:{hub.port}", flush=True)
+    hub.serve_forever()
+    if args.verbose:
+        print(f"auv-can-hub stopped: {hub.stats}", file=sys.stderr, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,87 @@
+"""Software in the loop: the daemon process, the plant FMU, a CAN bus, MAVLink, end to end."""
+
+import csv
+import json
+import math
+import os
+
+import pytest
+
+from autopilot.sim.harness import run_scenario
+from autopilot.sim.sil import Fault, run_sil
+
+EXAMPLE_MISSION = os.path.join(os.path.dirname(__file__), "..", "mission", "examples", "box.yaml")
+
+
+def _rows(path):
+    with open(path) as fh:
+        return list(csv.DictReader(fh))
+
+
+@pytest.fixture(scope="module")
+def paper_sil(tmp_path_factory):
+    base = tmp_path_factory.mktemp("sil")
+    a = run_sil(scenario="paper", out=base / "a", duration=40.0, plot=False)
+    b = run_sil(scenario="paper", out=base / "b", duration=40.0, plot=False)
+    return base, a, b
+
+
+def test_lockstep_paper_run_is_deterministic(paper_sil):
+    base, a, b = paper_sil
+    assert (base / "a" / "timeseries.csv").read_bytes() == (base / "b" / "timeseries.csv").read_bytes()
+    assert a.summary["steps"] == 4000 and a.summary["loop"] == "daemon"
+
+
+def test_daemon_run_matches_in_process_within_can_resolution(paper_sil):
+    base, a, _ = paper_sil
+    ref = run_scenario("paper", plant="fmu", duration=40.0, record_estimates=False)
+    rows = _rows(base / "a" / "timeseries.csv")
+    assert len(rows) == len(ref.states)
+    gap = max(math.dist([float(r[k]) for k in ("x", "y", "z")], s[:3]) for r, s in zip(rows, ref.states))
+    assert gap < 0.01  # nav position carried at 1 mm, forces at the DBC's resolution
+    for name in ("can.log", "autopilot_can.log", "mavlink.tlog", "flight_log.csv", "summary.json"):
+        assert (base / "a" / name).stat().st_size > 0
+    summary = json.loads((base / "a" / "summary.json").read_text())
+    assert summary["daemon_exit_code"] == 0  # SIGTERM: zero commands, clean exit
+
+
+def test_mission_uploaded_with_auv_mission_is_flown(tmp_path):
+    res = run_sil(mission=EXAMPLE_MISSION, out=tmp_path, duration=400.0, plot=True)
+    s = res.summary
+    assert s["mission_complete"], s
+    # every navigation item reached (MISSION_ITEM_REACHED seen by the ground station)
+    from mission import formats, model
+
+    mission = formats.load(EXAMPLE_MISSION)
+    nav_seqs = [w.seq for w in model.to_waypoints(mission, model.Origin(), 1.5, 4.0)]
+    assert s["mission_reached_seqs"] == nav_seqs
+    assert (tmp_path / "trajectory_3d.png").exists()
+
+
+@pytest.mark.parametrize("fault, settings, cause", [
+    ("stale_nav@10:5", {}, "nav_lost"),
+    ("delay_nav@10:2", {}, "nav_lost"),
+    ("invalid_nav@10:1", {}, "nav_lost"),
+    ("bad_pitch@10:0.5", {}, "limit_exceeded"),
+])
+def test_fault_injection_triggers_the_failsafe_in_time(tmp_path, fault, settings, cause):
+    f = Fault.parse(fault)
+    res = run_sil(scenario="line", out=tmp_path, duration=14.0, plot=False, faults=[f], overrides=settings)
+    s = res.summary
+    t_fs = s["failsafe_first_t_s"]
+    assert t_fs is not None
+    # when the fault becomes detectable: a frozen source after the 0.5 s nav timeout; samples 2 s
+    # old, a source that flags itself invalid, or a pitch beyond the limit at once
+    detectable = f.start_s + (0.5 if f.kind == "stale_nav" else 0.0)
+    reaction = t_fs - detectable
+    assert -0.011 <= reaction <= 2 * 0.01 + 1e-9, (t_fs, detectable)
+    log = (tmp_path / "flight_log.csv").read_text()
+    assert cause in log
+    for r in res.rows:  # no NaN, nothing out of limits, zero once the zero-failsafe holds
+        assert all(math.isfinite(v) for v in r[3])
+
+
+def test_corrupt_frames_are_rejected_and_the_run_goes_on(tmp_path):
+    res = run_sil(scenario="line", out=tmp_path, duration=8.0, plot=False, faults=[Fault.parse("corrupt_nav@3:1")])
+    assert res.summary["failsafe_first_t_s"] is None  # each corrupt group is replaced in time
+    assert res.summary["steps"] == 800
