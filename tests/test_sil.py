@@ -39,7 +39,7 @@ def test_daemon_run_matches_in_process_within_can_resolution(paper_sil):
     assert len(rows) == len(ref.states)
     gap = max(math.dist([float(r[k]) for k in ("x", "y", "z")], s[:3]) for r, s in zip(rows, ref.states))
     assert gap < 0.01  # nav position carried at 1 mm, forces at the DBC's resolution
-    for name in ("can.log", "autopilot_can.log", "mavlink.tlog", "flight_log.csv", "summary.json"):
+    for name in ("can.log", "mavlink.tlog", "flight_log.csv", "summary.json", "bridge.csv"):
         assert (base / "a" / name).stat().st_size > 0
     summary = json.loads((base / "a" / "summary.json").read_text())
     assert summary["daemon_exit_code"] == 0  # SIGTERM: zero commands, clean exit

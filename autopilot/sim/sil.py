@@ -29,6 +29,7 @@ import os
 import shutil
 import signal
 import socket
+import struct
 import subprocess
 import sys
 import time
@@ -327,7 +328,9 @@ class GroundStation:
 
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
                                                source_component=190)
-        self.conn.setup_logfile(str(tlog))
+        # .tlog: 8-byte big-endian microsecond timestamp + the raw message, as MAVProxy writes it
+        # (pymavlink's own setup_logfile is not applied on UDP links); read it with mavlogdump.py.
+        self.tlog = open(tlog, "wb")
         self.alive = True
         self.reached: list[int] = []
         self.items_total: int | None = None
@@ -351,6 +354,8 @@ class GroundStation:
             if msg is None:
                 break
             kind = msg.get_type()
+            if kind != "BAD_DATA":
+                self.tlog.write(struct.pack(">Q", int(time.time() * 1e6) & ~3) + msg.get_msgbuf())
             if kind == "MISSION_ITEM_REACHED" and msg.seq not in self.reached:
                 self.reached.append(msg.seq)
             elif kind == "MISSION_CURRENT":
@@ -365,6 +370,7 @@ class GroundStation:
         while time.monotonic() < deadline:
             self.service()
             time.sleep(0.02)
+        self.tlog.close()
         self.conn.close()
         return {"reached": list(self.reached), "total": self.items_total, "complete": self.mission_complete}
 

@@ -216,6 +216,12 @@ class MavlinkServer:
         self.state_dir = Path(config.state_dir) if config.state_dir is not None else None
         if self.state_dir is not None:
             self.state_dir.mkdir(parents=True, exist_ok=True)
+            for name in list(STORE_FILES.values()) + [ParameterStore.FILE_NAME]:
+                for stale in self.state_dir.glob(f".{name}.*.tmp"):  # a write cut by a crash
+                    try:
+                        stale.unlink()
+                    except OSError:
+                        pass
         self.params = params if params is not None else ParameterStore(self.state_dir)
         self.warnings: list[str] = list(self.params.load_warnings)
         self._lock = threading.RLock()      # mission protocol state

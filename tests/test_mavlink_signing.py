@@ -1,0 +1,111 @@
+"""MAVLink 2 signing: with a key set, unsigned or wrongly signed packets change nothing."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from autopilot.links.mavlink.server import load_signing_key
+from mission import formats
+from mission import model as mm
+from mission.client import MissionClient, MissionError
+from tests.mavlink_fixtures import Gcs, ServerProcess, mavlink, read_state_mission
+
+KEY = bytes(range(32))
+EXAMPLE = Path(mm.__file__).parent / "examples" / "box.yaml"
+
+
+@pytest.fixture(scope="module")
+def signed(tmp_path_factory):
+    d = tmp_path_factory.mktemp("signed")
+    keyfile = d / "key.hex"
+    keyfile.write_text(KEY.hex() + "\n")
+    with ServerProcess(d / "state", extra=["--signing-key", str(keyfile)]) as s:
+        s.keyfile = keyfile
+        yield s
+
+
+def test_key_file_formats(tmp_path):
+    (tmp_path / "a").write_bytes(KEY)
+    (tmp_path / "b").write_text(KEY.hex())
+    (tmp_path / "c").write_text("my passphrase\n")
+    assert load_signing_key(tmp_path / "a") == KEY == load_signing_key(tmp_path / "b")
+    import hashlib
+    assert load_signing_key(tmp_path / "c") == hashlib.sha256(b"my passphrase").digest()
+
+
+def test_signed_client_works_unsigned_and_wrong_key_change_nothing(signed):
+    box = formats.load(EXAMPLE)
+    with MissionClient(signed.url, signing_key=KEY, timeout_s=0.5) as c:
+        c.upload(box)
+        assert c.download().same(box.normalized())
+        assert c.set_param("CTL_D1", 0.5) == 0.5
+    params_before = (signed.state_dir / "params.json").read_text()
+    for key in (None, bytes(32)):  # unsigned, then signed with the wrong key
+        g = Gcs(signed.url, sysid=99, signing_key=key)
+        for _ in range(3):
+            g.heartbeat()
+            g.mav.mission_clear_all_send(1, 1, 0)
+            g.mav.mission_count_send(1, 1, 1, 0)
+            g.mav.mission_item_int_send(1, 1, 0, 1, 16, 0, 1, 0, 0, 0, 0, 0, 0, 1.0, 0)
+            g.mav.param_set_send(1, 1, b"CTL_D1", 9.0, mavlink.MAV_PARAM_TYPE_REAL32)
+            g.mav.command_long_send(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
+            g.mav.set_position_target_local_ned_send(0, 1, 1, 1, 2552, 1, 2, 3, 0, 0, 0, 0, 0, 0, 0, 0)
+            time.sleep(0.05)
+        # no answer to the unsigned/wrongly signed requests
+        assert g.recv(["COMMAND_ACK", "MISSION_ACK", "MISSION_REQUEST_INT"], 0.5,
+                      lambda m: m.target_system == 99) is None
+        g.close()
+    assert read_state_mission(signed.state_dir).same(box.normalized())
+    assert (signed.state_dir / "params.json").read_text() == params_before
+    with MissionClient(signed.url, signing_key=KEY, timeout_s=0.5) as c:
+        assert c.get_param("CTL_D1") == 0.5
+        assert c.download().same(box.normalized())
+        # not armed by the unsigned ARM: a MISSION_START is DENIED
+        with pytest.raises(MissionError, match="DENIED"):
+            c.start()
+
+
+def test_unsigned_client_gets_nothing_done(signed):
+    with pytest.raises(MissionError):
+        with MissionClient(signed.url, timeout_s=0.3, retries=1) as c:
+            c.clear()
+    assert len(read_state_mission(signed.state_dir)) > 0
+
+
+def test_auv_mission_with_signing_key(signed, tmp_path):
+    exe = Path(sys.executable).parent / "auv-mission"
+    cmd = [str(exe)] if exe.exists() else [sys.executable, "-m", "mission.cli"]
+    small = tmp_path / "two.yaml"
+    small.write_text("items:\n  - waypoint: {north: 5, east: 5, depth: 3}\n  - return: true\n")
+    r = subprocess.run(cmd + ["upload", str(small), "--connect", signed.url, "--signing-key", str(signed.keyfile)],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert len(read_state_mission(signed.state_dir)) == 2
+    r = subprocess.run(cmd + ["clear", "--connect", signed.url, "--timeout", "0.3", "--retries", "1"],
+                       capture_output=True, text=True, timeout=30)
+    assert r.returncode == 1
+    assert len(read_state_mission(signed.state_dir)) == 2
+
+
+def test_replayed_signed_packet_is_rejected(signed):
+    import socket
+
+    g = Gcs(signed.url, sysid=98, signing_key=KEY)
+    g.connect()
+    raw = g.mav.param_set_encode(1, 1, b"CTL_D2", 0.7, mavlink.MAV_PARAM_TYPE_REAL32).pack(g.mav)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.sendto(raw, ("127.0.0.1", signed.port))  # a genuine signed packet: accepted
+    assert g.recv("PARAM_VALUE", 2, lambda m: m.param_id == "CTL_D2").param_value == pytest.approx(0.7)
+    with MissionClient(signed.url, signing_key=KEY, timeout_s=0.5) as c:
+        assert c.set_param("CTL_D2", 0.3) == pytest.approx(0.3)
+        sock.sendto(raw, ("127.0.0.1", signed.port))  # the same bytes again: a replay
+        time.sleep(0.3)
+        assert c.get_param("CTL_D2") == pytest.approx(0.3)
+    sock.close()
+    g.close()
