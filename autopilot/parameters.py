@@ -74,18 +74,15 @@ def _p(name, default, lo, hi, unit, desc, integer=False) -> ParamDef:
 #: Every parameter, in the order the PARAM protocol lists them (index = position here).
 PARAMETERS: tuple[ParamDef, ...] = (
     # Controller (saturated adaptive backstepping, controller-spec.md)
-    _p("CTL_D0", 0.8, 0.0, 100.0, "", "Surge error gain d0 (position error convergence)"),
-    _p("CTL_D1", 0.4, 0.0, 100.0, "", "Pitch error gain d1"),
-    _p("CTL_D2", 0.4, 0.0, 100.0, "", "Yaw error gain d2"),
-    _p("CTL_C1", 2.0, 0.0, 100.0, "1/s", "Pitch-rate virtual control gain c1"),
-    _p("CTL_C2", 2.0, 0.0, 100.0, "1/s", "Yaw-rate virtual control gain c2"),
-    _p("CTL_RHO_U", 5.0, 0.0, 1000.0, "", "Surge saturation/damping gain rho_u"),
-    _p("CTL_RHO_Q", 5.0, 0.0, 1000.0, "", "Pitch-rate saturation/damping gain rho_q"),
-    _p("CTL_RHO_R", 5.0, 0.0, 1000.0, "", "Yaw-rate saturation/damping gain rho_r"),
+    _p("CTL_D0", 0.8, 0.01, 100.0, "m/s", "Along-track error gain d0 of the surge virtual control"),
+    _p("CTL_D1", 0.4, 0.01, 0.95, "", "Yaw transformation gain d1 (bounds the heading excursion asin d1)"),
+    _p("CTL_D2", 0.4, 0.01, 0.95, "", "Pitch transformation gain d2 (bounds the pitch excursion asin d2)"),
+    _p("CTL_C1", 2.0, 0.01, 100.0, "1/s", "Convergence rate c1 of z1 (yaw-rate virtual control)"),
+    _p("CTL_C2", 2.0, 0.01, 100.0, "1/s", "Convergence rate c2 of z2 (pitch-rate virtual control)"),
+    _p("CTL_RHO_U", 5.0, 0.01, 1000.0, "1/s", "Surge velocity-error feedback gain rho1"),
+    _p("CTL_RHO_Q", 5.0, 0.01, 1000.0, "1/s", "Pitch-rate error feedback gain rho3"),
+    _p("CTL_RHO_R", 5.0, 0.01, 1000.0, "1/s", "Yaw-rate error feedback gain rho2"),
     _p("CTL_GAMMA_A", 1e-3, 0.0, 10.0, "", "Adaptation gain gamma (0 disables adaptation)"),
-    _p("CTL_TAU_U_MAX", 100.0, 0.0, 10000.0, "N", "Surge force saturation"),
-    _p("CTL_TAU_Q_MAX", 50.0, 0.0, 10000.0, "N.m", "Pitch moment saturation"),
-    _p("CTL_TAU_R_MAX", 50.0, 0.0, 10000.0, "N.m", "Yaw moment saturation"),
     _p("CTL_RATE_HZ", 100.0, 10.0, 1000.0, "Hz", "Control loop rate", integer=True),
     # Guidance (virtual vehicle / line of sight)
     _p("GUI_CRUISE_SPD", 1.5, 0.1, 3.0, "m/s", "Cruise speed when the mission sets none"),
@@ -94,10 +91,9 @@ PARAMETERS: tuple[ParamDef, ...] = (
     _p("GUI_ACC_RAD", 4.0, 0.1, 100.0, "m", "Default waypoint acceptance radius"),
     _p("GUI_R_MAX", 0.12, 0.001, 2.0, "rad/s", "Highest reference yaw rate"),
     _p("GUI_THETA_MAX", 0.35, 0.01, 1.2, "rad", "Highest reference pitch angle"),
-    _p("GUI_Q_MAX", 0.12, 0.001, 2.0, "rad/s", "Highest reference pitch rate"),
     # Limits
     _p("LIM_DEPTH_MAX", 100.0, 0.0, 6000.0, "m", "Deepest depth allowed (missions and setpoints)"),
-    _p("LIM_PITCH_MAX", 0.8, 0.05, 1.5, "rad", "Largest pitch angle before failsafe"),
+    _p("LIM_PITCH_MAX", 0.8, 0.05, 1.35, "rad", "Largest pitch angle before failsafe"),
     _p("LIM_RANGE_MAX", 20000.0, 1.0, 1.0e6, "m", "Largest horizontal distance from the origin"),
     # Failsafes
     _p("FS_NAV_TMO", 0.5, 0.01, 60.0, "s", "Navigation data timeout before failsafe"),

@@ -113,23 +113,11 @@ class FmuPlant:
             instanceName=instance_name,
         )
         if fmi_version == 2:
-            from fmpy import calloc, free
-            from fmpy.fmi2 import (
-                fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-                fmi2CallbackLoggerTYPE,
-            )
+            from .fmi2_logging import callbacks
 
             fmu = FMU2Slave(**common)
-            cb = fmi2CallbackFunctions()
-            cb.logger = fmi2CallbackLoggerTYPE(self._log2)
-            cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-            cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-            try:  # fmpy's proxy formats the variadic FMI 2 logger message
-                from fmpy.logging import addLoggerProxy
-
-                addLoggerProxy(ctypes.byref(cb))
-            except Exception:  # pragma: no cover - without the proxy the message is the raw format
-                pass
+            cb, self._log_token = callbacks(
+                lambda status, category, message: self.log_messages.append((status, category, message)))
             self._callbacks = cb
             self._call(fmu.instantiate, callbacks=cb)
             self._call(fmu.setupExperiment, startTime=0.0)
@@ -234,6 +222,11 @@ class FmuPlant:
         except Exception:
             pass
         self._fmu.freeInstance()
+        token = getattr(self, "_log_token", None)
+        if token is not None:
+            from .fmi2_logging import release
+
+            release(token)
 
     def __enter__(self) -> "FmuPlant":
         return self

@@ -127,11 +127,7 @@ def instantiate(fmu_path: str | os.PathLike[str], fmi_version: int, kind: str = 
 
     Log messages are appended to ``logs`` as (status, category, message). Returns (fmu, vr-by-name).
     """
-    from fmpy import calloc, free
-    from fmpy.fmi2 import (
-        FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE, fmi2CallbackFunctions,
-        fmi2CallbackLoggerTYPE,
-    )
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
     from fmpy.fmi3 import FMU3Model, FMU3Slave
 
     unzipdir, md = load_fmu(fmu_path)
@@ -140,16 +136,9 @@ def instantiate(fmu_path: str | os.PathLike[str], fmi_version: int, kind: str = 
     cls = {(2, "cs"): FMU2Slave, (2, "me"): FMU2Model, (3, "cs"): FMU3Slave, (3, "me"): FMU3Model}[(fmi_version, kind)]
     fmu = cls(guid=md.guid, unzipDirectory=unzipdir, modelIdentifier="AUVPlant", instanceName=instance_name)
     if fmi_version == 2:
-        def log2(env, name, status, category, message):  # noqa: ANN001
-            sink.append((status, (category or b"").decode(), (message or b"").decode()))
+        from .fmi2_logging import callbacks
 
-        cb = fmi2CallbackFunctions()
-        cb.logger = fmi2CallbackLoggerTYPE(log2)
-        cb.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        cb.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        from fmpy.logging import addLoggerProxy
-
-        addLoggerProxy(ctypes.byref(cb))
+        cb, _ = callbacks(lambda status, category, message: sink.append((status, category, message)))
         fmu._test_callbacks = cb  # keep alive
         fmu.instantiate(callbacks=cb)
         fmu.setupExperiment(startTime=0.0)

@@ -85,3 +85,37 @@ def test_corrupt_frames_are_rejected_and_the_run_goes_on(tmp_path):
     res = run_sil(scenario="line", out=tmp_path, duration=8.0, plot=False, faults=[Fault.parse("corrupt_nav@3:1")])
     assert res.summary["failsafe_first_t_s"] is None  # each corrupt group is replaced in time
     assert res.summary["steps"] == 800
+
+
+def test_ground_link_lost_failsafe(tmp_path):
+    """The ground station stops its heartbeats; with gcs_lost=surface the vehicle surfaces.
+
+    The ground link is a real-time peer: its timeout is on the wall clock even in lock step."""
+    res = run_sil(scenario="line", out=tmp_path, duration=60.0, plot=False,
+                  faults=[Fault.parse("cut_gcs@5:55")],
+                  overrides={"failsafe.gcs_lost": "surface", "failsafe.gcs_timeout_s": 0.5})
+    log = (tmp_path / "flight_log.csv").read_text()
+    assert "gcs_lost" in log and ",SURFACE," in log
+    assert res.summary["failsafe_first_t_s"] > 5.0
+
+
+def test_realtime_mode_runs_on_the_daemons_own_timers(tmp_path):
+    res = run_sil(scenario="line", out=tmp_path, duration=3.0, plot=False, realtime=True)
+    s = res.summary
+    assert 2.0 / 3.0 < s["realtime_factor"] < 1.3  # paced to the wall clock
+    assert s["steps"] > 200  # the daemon answered most ticks on its own 100 Hz loop
+
+
+@pytest.mark.vcan
+def test_sil_over_a_real_vcan0(tmp_path):
+    """The same software in the loop over a kernel SocketCAN vcan0 (inside User-Mode Linux in CI)."""
+    if not os.path.exists("/sys/class/net/vcan0"):
+        pytest.skip("no SocketCAN vcan0 here (run inside User-Mode Linux with tools/uml_run.py)")
+    res = run_sil(scenario="line", out=tmp_path, duration=8.0, plot=False, can_interface="socketcan",
+                  can_channel="vcan0")
+    ref = run_scenario("line", plant="fmu", duration=8.0, record_estimates=False)
+    rows = _rows(tmp_path / "timeseries.csv")
+    assert len(rows) == 800 == len(ref.states)
+    gap = max(math.dist([float(r[k]) for k in ("x", "y", "z")], s[:3]) for r, s in zip(rows, ref.states))
+    assert gap < 0.01
+    assert res.summary["daemon_exit_code"] == 0

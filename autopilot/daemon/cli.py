@@ -116,6 +116,7 @@ def open_daemon(config, flight_log=None):
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
         origin=Origin(config.origin[0], config.origin[1]), max_items=config.limits.max_mission_items,
         signing_key=load_signing_key(key) if key else None,
+        allow_non_loopback=True,  # the operator's config says where to serve; tests use 127.0.0.1
     )
     server = MavlinkServer(vehicle, server_config, params)
     try:

@@ -13,9 +13,8 @@ from autopilot.core.params import ConfigError
 from autopilot.parameters import PARAMETERS, ParamError
 
 from .config import DaemonConfig
+from .pilot import GCS_ACTIONS, SP_ACTIONS
 
-SP_ACTIONS = {"hold": 0, "surface": 1, "return": 2}
-GCS_ACTIONS = {"continue": 0, "surface": 1, "return": 2}
 
 
 def config_parameter_values(c: DaemonConfig) -> dict[str, tuple[str, float]]:

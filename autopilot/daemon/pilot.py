@@ -203,16 +203,18 @@ class Pilot:
             faults |= FAULT_LOOP_OVERRUN
             self._trigger("overrun", fs.overrun, state, events)
         gcs_tmo = self._param("FS_GCS_TMO", fs.gcs_timeout_s)
-        if fs.gcs_lost != "continue" and inputs.gcs_age_s is not None and inputs.gcs_age_s > gcs_tmo:
+        gcs_action = self._action("FS_GCS_ACTION", GCS_ACTIONS, fs.gcs_lost)
+        if inputs.gcs_age_s is not None and inputs.gcs_age_s > gcs_tmo:
             faults |= FAULT_GCS_LOST
-            self._trigger("gcs_lost", fs.gcs_lost, state, events)
+            if gcs_action != "continue":
+                self._trigger("gcs_lost", gcs_action, state, events)
         sp_tmo = self._param("FS_SP_TMO", fs.setpoint_timeout_s)
         age = inputs.setpoint_age_s
         if age is None:  # no stream yet: count from entering GUIDED (the stream may start just after)
             age = self._time - self._guided_since
         if self.mode == Mode.GUIDED and age > sp_tmo:
             faults |= FAULT_SETPOINT_LOST
-            self._trigger("setpoint_lost", fs.setpoint_lost, state, events)
+            self._trigger("setpoint_lost", self._action("FS_SP_ACTION", SP_ACTIONS, fs.setpoint_lost), state, events)
         return faults
 
     def _trigger(self, cause: str, action: str, state, events: list[str]) -> None:
@@ -316,6 +318,13 @@ class Pilot:
         thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
         return thrusts, fins, res.saturated
 
+    def _action(self, name: str, codes: dict[str, int], configured: str) -> str:
+        """A failsafe action from its MAVLink parameter, where the parameter can express it."""
+        if configured not in codes or self.params is None:
+            return configured
+        by_code = {v: k for k, v in codes.items()}
+        return by_code.get(int(self._param(name, codes[configured])), configured)
+
     def _param(self, name: str, default: float) -> float:
         if self.params is None:
             return default
@@ -339,6 +348,10 @@ class Pilot:
             theta_max_rad=self._param("GUI_THETA_MAX", s.theta_max_rad), loiter_radius_m=s.loiter_radius_m,
         )
 
+
+#: Encodings of the FS_SP_ACTION / FS_GCS_ACTION parameters (autopilot/parameters.py).
+SP_ACTIONS = {"hold": 0, "surface": 1, "return": 2}
+GCS_ACTIONS = {"continue": 0, "surface": 1, "return": 2}
 
 GAIN_PARAMS = {"d0": "CTL_D0", "d1": "CTL_D1", "d2": "CTL_D2", "c1": "CTL_C1", "c2": "CTL_C2",
                "rho_u": "CTL_RHO_U", "rho_q": "CTL_RHO_Q", "rho_r": "CTL_RHO_R", "gamma_a": "CTL_GAMMA_A"}

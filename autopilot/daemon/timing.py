@@ -82,7 +82,8 @@ class DeadlineScheduler:
         now = self.clock()
         if now <= self.next_deadline:
             return False
-        missed = int((now - self.next_deadline) / self.period)
+        # every deadline already in the past was missed: resume at the first one still ahead
+        missed = int((now - self.next_deadline) / self.period) + 1
         self.k += missed
         self.skipped += missed
         return True

@@ -188,9 +188,12 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         bridge = Bridge(bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
         bridge.handshake(daemon, timeout_s=30.0)
         gcs = GroundStation(mav_port, out / "mavlink.tlog")
+        if realtime:  # the daemon runs on its own clock: keep its nav fresh while we set up
+            bridge.keepalive_start()
         if mission is not None:
             _run([*mission_command(), "upload", str(mission), "--connect", f"udpout:127.0.0.1:{mav_port}", "-q"])
         _run([*mission_command(), "start", "--arm", "--connect", f"udpout:127.0.0.1:{mav_port}", "-q"])
+        bridge.keepalive_stop()
         wall0 = time.perf_counter()
         rows = bridge.fly(steps, faults, gcs, progress, stop_when_complete=mission is not None,
                           mission_timeout_s=mission_timeout_s)
@@ -244,6 +247,25 @@ class Bridge:
             if self.pub.receive_commands(0, timeout_s=0.25) is not None:
                 return
         raise RuntimeError("the daemon did not answer on the CAN bus")
+
+    def keepalive_start(self) -> None:
+        import threading
+
+        self._keepalive = threading.Event()
+
+        def run():
+            while not self._keepalive.is_set():
+                self.pub.send_nav(0, 0.0, self.plant.state)
+                time.sleep(self.dt)
+
+        self._keepalive_thread = threading.Thread(target=run, daemon=True)
+        self._keepalive_thread.start()
+
+    def keepalive_stop(self) -> None:
+        if getattr(self, "_keepalive_thread", None) is not None:
+            self._keepalive.set()
+            self._keepalive_thread.join()
+            self._keepalive_thread = None
 
     def exchange(self, tick: int, tov: float, state, corrupt: bool = False, nav_status=None):
         from autopilot.links.can.faults import corrupt_checksum
