@@ -9,7 +9,7 @@ PY="${PYTHON:-.venv/bin/python}"
 
 if [ -x /usr/bin/linux.uml ] || [ -x /usr/bin/linux ]; then
     echo "== vcan tests inside User-Mode Linux =="
-    "$PY" tools/uml_run.py --timeout 400 -- "$PY" -m pytest -m vcan -p no:cacheprovider -rA tests/
+    "$PY" tools/uml_run.py --timeout 400 -- "$PY" -m pytest -m vcan -p no:cacheprovider -rA tests/test_can_vcan.py tests/test_sil.py
 elif [ "${CI:-}" = "true" ]; then
     echo "CI without user-mode-linux: the vcan tests cannot run" >&2
     exit 1

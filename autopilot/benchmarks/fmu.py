@@ -168,6 +168,44 @@ def closed_loop_realtime_factor() -> float | None:
         return None
 
 
+def closed_loop_split(duration_s: float = 60.0) -> dict[str, float]:
+    """Median cost [us] of each part of one closed-loop control step (paper scenario, FMU plant).
+
+    The same loop as ``autopilot.sim.harness.run_scenario``, each part timed on its own: the
+    controller step (adaptation and derivatives included), the reference generator step, and the
+    fmpy set-inputs + doStep + get-outputs; ``other_us`` is the rest of the harness (recording).
+    """
+    import time
+
+    from autopilot.core.controller import AdaptiveController
+    from autopilot.sim.harness import REFERENCE_MAX_STEP_S, make_plant
+    from autopilot.sim.scenarios import get_scenario
+
+    sc = get_scenario("paper")
+    ctrl = AdaptiveController(sc.nominal, None, "saturated", sc.estimate_factor)
+    ref_gen = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
+    plant = make_plant("fmu", sc)
+    clock = time.perf_counter_ns
+    parts: dict[str, list[float]] = {"controller_us": [], "reference_us": [], "fmpy_us": []}
+    ref, state, dt = ref_gen.sample(), plant.state, 0.01
+    try:
+        for _ in range(int(duration_s / dt)):
+            t0 = clock()
+            out = ctrl.step(state, ref, dt)
+            t1 = clock()
+            plant.set_inputs((out.tau_u, out.tau_q, out.tau_r))
+            state = plant.step(dt)
+            t2 = clock()
+            ref = ref_gen.step(dt)
+            t3 = clock()
+            parts["controller_us"].append((t1 - t0) / 1e3)
+            parts["fmpy_us"].append((t2 - t1) / 1e3)
+            parts["reference_us"].append((t3 - t2) / 1e3)
+    finally:
+        plant.close()
+    return {k: _percentile(sorted(v), 50) for k, v in parts.items()}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="auv-bench fmu", description=__doc__.splitlines()[0])
     ap.add_argument("--steps", type=int, default=20000, help="timed steps per case (default 20000)")
@@ -188,6 +226,7 @@ def main(argv: list[str] | None = None) -> int:
         "PythonPlant (pure Python RK4)": bench_python_plant(args.steps, args.dt, args.warmup),
     }
     rtf = None if args.no_closed_loop else closed_loop_realtime_factor()
+    split = None if args.no_closed_loop else closed_loop_split()
     keys = list(cases)
     result = {
         "benchmark": "fmu",
@@ -200,6 +239,7 @@ def main(argv: list[str] | None = None) -> int:
         "python_plant_step_median_us": cases[keys[4]]["median_us"],
         "cases": cases,
         "closed_loop_realtime_factor": rtf,
+        "closed_loop_split_us": split,
         "machine": info,
     }
     if args.json:
@@ -214,6 +254,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{name:44s} {c['median_us']:10.2f} {c['p99_us']:10.2f} {c['mean_us']:10.2f}")
     print("closed-loop real-time factor (paper, saturated, FMU, 100 Hz): "
           + ("unavailable" if rtf is None else f"{rtf:.1f}x"))
+    if split:
+        total = sum(split.values())
+        print("one closed-loop step, medians: " + ", ".join(
+            f"{k[:-3]} {v:.1f} us ({100 * v / total:.0f} %)" for k, v in split.items()))
     return 0
 
 
