@@ -191,7 +191,10 @@ class Pilot:
     def _check_failsafes(self, state, nav_ok: bool, inputs: GroundInputs, events: list[str]) -> int:
         fs = self.config.failsafe
         if not nav_ok:
-            self._trigger("nav_lost", fs.nav_lost if fs.nav_lost != "hold" else "zero", None, events)
+            # Without a nav state nothing can be steered: whatever the configured action, the
+            # actuators go to zero (the buoyant vehicle floats up) until nav returns and the
+            # operator acts.
+            self._trigger("nav_lost", fs.nav_lost, None, events)
             return FAULT_NAV_STALE
         faults = 0
         depth_max = self._param("LIM_DEPTH_MAX", self.config.limits.max_depth_m)
@@ -223,7 +226,7 @@ class Pilot:
             return
         self.failsafe = cause
         mode = ACTION_MODE[action] if state is not None else Mode.FAILSAFE
-        events.append(f"failsafe {cause}: {action}")
+        events.append(f"failsafe {cause}: {action}" + ("" if state is not None else " (no nav: actuators off)"))
         if mode == Mode.FAILSAFE:
             self._set_mode(Mode.FAILSAFE, events)
         else:
