@@ -94,6 +94,7 @@ class TickOutput:
     reached: list[int] = field(default_factory=list)  #: mission seqs reached this tick
     current_seq: int | None = None
     reference: tuple[float, ...] | None = None
+    estimate_ratio_range: tuple[float, float] | None = None  #: min, max of estimate / nominal
 
 
 class Pilot:
@@ -165,6 +166,7 @@ class Pilot:
         reached: list[int] = []
         tau = (0.0, 0.0, 0.0)
         reference = None
+        ratio_range = None
         if self.armed and nav_ok and self.mode != Mode.FAILSAFE:
             self._follow_inputs(state, inputs, events)
             try:
@@ -172,6 +174,8 @@ class Pilot:
                 out = self.controller.step(state, ref, self.dt)
                 tau = (out.tau_u, out.tau_q, out.tau_r)
                 reference = ref.sd
+                ratios = self.controller.estimate_ratios()
+                ratio_range = (min(ratios), max(ratios))
                 self.guidance.step(self.dt)
                 self._controller_error = False
             except ControllerInputError as exc:
@@ -185,7 +189,7 @@ class Pilot:
         if saturated:
             faults |= FAULT_ALLOCATION_SATURATED
         return TickOutput(thrusts, fins, tau, self.mode, self.armed, faults, self.failsafe, events, reached,
-                          self._current_seq, reference)
+                          self._current_seq, reference, ratio_range)
 
     # --- failsafes ---------------------------------------------------------------------------------
     def _check_failsafes(self, state, nav_ok: bool, inputs: GroundInputs, events: list[str]) -> int:

@@ -155,7 +155,7 @@ class FlightLog:
 
     COLUMNS = ["tick", "t", "mode", "armed", "failsafe", "faults",
                *(f"{n}_d" for n in ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")),
-               "tau_u", "tau_q", "tau_r"]
+               "tau_u", "tau_q", "tau_r", "estimate_ratio_min", "estimate_ratio_max"]
 
     def __init__(self, path):
         self._fh = open(path, "w", encoding="utf-8", buffering=1 << 16)
@@ -163,8 +163,9 @@ class FlightLog:
 
     def write(self, tick: int, t: float, out) -> None:
         ref = out.reference if out.reference is not None else ("",) * 10
+        est = out.estimate_ratio_range or ("", "")
         row = (tick, repr(t), out.mode.value, int(out.armed), out.failsafe or "", out.faults,
-               *(repr(v) if v != "" else "" for v in ref), *(repr(v) for v in out.tau))
+               *(repr(v) if v != "" else "" for v in ref), *(repr(v) for v in out.tau), *est)
         self._fh.write(",".join(str(v) for v in row) + "\n")
 
     def close(self) -> None:

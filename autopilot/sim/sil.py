@@ -409,6 +409,8 @@ def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daem
         res.states.append(state)
         res.refs.append(log_rows[tick]["ref"])
         res.taus.append(log_rows[tick]["tau"])
+        if log_rows[tick]["est"] is not None:
+            res.ratios.append(list(log_rows[tick]["est"]))  # the daemon logs min and max only
     if not res.t:
         raise RuntimeError("the daemon flew nothing (see daemon.log)")
     summary = summarize(res, controller, "fmu", "daemon", rate_hz, wall)
@@ -422,7 +424,10 @@ def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daem
         from mission import formats
 
         m = formats.load(mission)
+        from mission import model as mm
+
         summary["mission_items_total"] = gcs["total"] or len(m.items)
+        summary["mission_waypoints_total"] = len(mm.to_waypoints(m, mm.Origin(), 1.5, 4.0))
         summary["mission_items_reached"] = len(gcs["reached"])
         summary["mission_reached_seqs"] = gcs["reached"]
         summary["mission_complete"] = bool(gcs["complete"])
@@ -436,7 +441,7 @@ def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daem
     if plot:
         from .plots import write_plots
 
-        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)")
+        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)")  # no per-estimate log
     return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
 
 
@@ -451,6 +456,8 @@ def _read_flight_log(path: Path) -> dict[int, dict]:
         for line in fh:
             f = line.rstrip("\n").split(",")
             ref = None if f[i_ref] == "" else tuple(float(v) for v in f[i_ref:i_ref + 10])
+            i_est = header.index("estimate_ratio_min")
+            est = None if f[i_est] == "" else (float(f[i_est]), float(f[i_est + 1]))
             out[int(f[0])] = {"ref": ref, "tau": tuple(float(v) for v in f[i_tau:i_tau + 3]), "mode": f[2],
-                              "failsafe": f[4]}
+                              "failsafe": f[4], "est": est}
     return out
