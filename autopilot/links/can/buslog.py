@@ -31,6 +31,19 @@ def run_log_path(run_dir: str | Path, stem: str = "can", fmt: str = "log") -> Pa
     return run_dir / f"{stem}.{fmt}"
 
 
+def _loggable_channel(channel: str) -> str:
+    """The channel name as logged: itself if every format can carry it, else ``can0``.
+
+    candump and ASC take a name, BLF a 16-bit number python-can derives from the name's digits, so
+    a name like a virtual bus's random id (``c-7051ea6...``) is logged as ``can0``."""
+    from can.util import channel2int
+
+    n = channel2int(channel)
+    if not channel or any(ch.isspace() for ch in str(channel)) or n is None or not 0 <= n < 65535:
+        return "can0"
+    return str(channel)
+
+
 class BusLogger:
     """Writes frames to ``path`` (format from its suffix). ``log_rx``/``log_tx``, then ``close``."""
 
@@ -39,7 +52,7 @@ class BusLogger:
         if self.path.suffix not in FORMATS:
             raise ValueError(f"bus log {self.path}: suffix must be one of {', '.join(FORMATS)}")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.channel = channel
+        self.channel = _loggable_channel(channel)
         self._writer = can.Logger(str(self.path))
         self.count = 0
 
@@ -49,15 +62,14 @@ class BusLogger:
         msg.is_rx = True
         if not msg.timestamp:
             msg.timestamp = time.time()
-        if msg.channel is None or any(ch.isspace() for ch in str(msg.channel)):
-            msg.channel = self.channel
+        msg.channel = self.channel  # one log, one bus: its own name (BLF needs a small number)
         self._writer.on_message_received(msg)
         self.count += 1
 
     def log_tx(self, msg: can.Message) -> None:
         copy = can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id,
                            is_extended_id=msg.is_extended_id, data=msg.data, dlc=msg.dlc,
-                           is_rx=False, channel=msg.channel or self.channel, is_fd=msg.is_fd)
+                           is_rx=False, channel=self.channel, is_fd=msg.is_fd)
         self._writer.on_message_received(copy)
         self.count += 1
 
