@@ -151,9 +151,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
 
     hub = None
     if can_interface is None:
-        from autopilot.links.can.hub import start_hub_process
+        from autopilot.links.can.hub import start_hub_process, start_hub_thread
 
-        hub = start_hub_process()
+        hub = start_hub_thread() if os.environ.get("AUV_SIL_HUB_THREAD") else start_hub_process()
         bus = {"interface": "socketcand", "channel": can_channel, "host": "127.0.0.1", "port": hub.port}
     else:
         bus = {"interface": can_interface, "channel": can_channel}
@@ -237,6 +237,9 @@ class Bridge:
         self.layout = layout or default_layout()
         self.realtime = realtime
         self.resends = 0
+        #: busy-wait this long for the daemon's answer before sleeping in select: in lock step the
+        #: answer comes within a millisecond, and a wake-up from select costs a few hundred us
+        self.spin_s = 0.002
 
     def handshake(self, daemon, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -275,7 +278,8 @@ class Bridge:
             self.pub.send_frames(corrupt_checksum(self.pub.nav_frames(tick, tov, state, **kw)))
         for attempt in range(40):
             self.pub.send_nav(tick, tov, state, **kw)
-            cmd = self.pub.receive_commands(tick, timeout_s=0.01 if corrupt and attempt == 0 else 0.5)
+            cmd = self.pub.receive_commands(tick, timeout_s=0.01 if corrupt and attempt == 0 else 0.5,
+                                            spin_s=self.spin_s)
             if cmd is not None:
                 return cmd
             self.resends += 1
