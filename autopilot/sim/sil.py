@@ -125,7 +125,8 @@ def mission_command() -> list[str]:
 
 def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controller="saturated", rate_hz=100.0,
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
-            faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None) -> SilResult:
+            faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
+            daemon_args=()) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files."""
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -181,7 +182,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
     prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
     daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
-                                                  str(out / "flight_log.csv")],
+                                                  str(out / "flight_log.csv"), *daemon_args],
                               stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     bridge = None
     try:
