@@ -75,7 +75,7 @@ class Daemon:
         self._iterations += 1
         if self._iterations % self._status_every == 0:
             s = self.stats
-            self.link.send_status(mode=_can_mode(out.mode), armed=out.armed, faults=out.faults,
+            self.link.send_status(mode=out.mode.value, armed=out.armed, faults=out.faults,
                                   nav_age_s=age, overruns=s.overruns, loop_count=self._iterations,
                                   exec_time_s=s.exec_s[-1] if s.exec_s else 0.0, exec_time_max_s=s.exec_max_s)
         for event in out.events:
@@ -171,6 +171,3 @@ class FlightLog:
     def close(self) -> None:
         self._fh.close()
 
-
-def _can_mode(mode: Mode) -> str:
-    return {Mode.GUIDED: "GUIDED", Mode.RETURN: "HOLD", Mode.SURFACE: "HOLD"}.get(mode, mode.value)

@@ -152,9 +152,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
 
     hub = None
     if can_interface is None:
-        from autopilot.links.can.hub import start_hub_process, start_hub_thread
+        from autopilot.links.can.hub import start_hub_process
 
-        hub = start_hub_thread() if os.environ.get("AUV_SIL_HUB_THREAD") else start_hub_process()
+        hub = start_hub_process()
         bus = {"interface": "socketcand", "channel": can_channel, "host": "127.0.0.1", "port": hub.port}
     else:
         bus = {"interface": can_interface, "channel": can_channel}

@@ -16,6 +16,7 @@ frames either way), ``host``/``port`` (socketcand), ``receive_buffer_bytes`` (So
 
 from __future__ import annotations
 
+import logging
 import socket
 from typing import Any, Mapping
 
@@ -24,6 +25,10 @@ import can
 from autopilot.core.params import ConfigError
 
 DEFAULT_RCVBUF = 4 * 1024 * 1024
+
+# python-can's socketcand client warns "Got incomplete message" whenever a TCP read ends inside a
+# frame, which is ordinary stream segmentation under load, not a fault; keep its real errors.
+logging.getLogger("can.interfaces.socketcand.socketcand").setLevel(logging.ERROR)
 _KEYS = ("interface", "channel", "bitrate", "fd", "host", "port", "receive_buffer_bytes", "options")
 
 

@@ -85,7 +85,8 @@ FAULT_MISSION = 0x0040
 FAULT_WATCHDOG = 0x0080
 
 #: AP_STATUS.Mode values (the DBC's value table).
-MODES: dict[str, int] = {"BOOT": 0, "IDLE": 1, "MISSION": 2, "GUIDED": 3, "HOLD": 4, "FAILSAFE": 5, "UNKNOWN": 15}
+MODES: dict[str, int] = {"BOOT": 0, "IDLE": 1, "MISSION": 2, "GUIDED": 3, "HOLD": 4, "FAILSAFE": 5, "RETURN": 6,
+                         "SURFACE": 7, "UNKNOWN": 15}
 
 
 # ---------------------------------------------------------------------------------------------
