@@ -77,6 +77,9 @@ def test_no_vehicle_serves_mavlink_stays_disarmed_and_shuts_down_cleanly(tmp_pat
         pub.poll()
         last = pub.latest_commands()
         assert last is not None and not last.enable and not any(last.thrusts)
+        # every run leaves a candump bus log in the state directory (can.log: auto)
+        logs = list((tmp_path / "state" / "logs").glob("can-*.log"))
+        assert len(logs) == 1 and " 080#" in logs[0].read_text()
     finally:
         if proc.poll() is None:
             proc.kill()

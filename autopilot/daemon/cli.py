@@ -109,7 +109,7 @@ def open_daemon(config, flight_log=None):
     for warning in params.load_warnings:
         log.warning("%s", warning)
     bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
-    link = CanVehicleLink(bus_config, log_path=config.can.get("log"))
+    link = CanVehicleLink(bus_config, log_path=bus_log_path(config.can.get("log"), state_dir))
     vehicle = DaemonVehicle(has_builtin_reference=config.reference_scenario is not None)
     key = config.mavlink.get("signing_key")
     server_config = ServerConfig(
@@ -125,6 +125,19 @@ def open_daemon(config, flight_log=None):
         link.close()
         raise
     return Daemon(config, link, server, vehicle, params, flight_log)
+
+
+def bus_log_path(setting, state_dir: Path) -> Path | None:
+    """The bus log of this run: ``auto`` names one per start (UTC time: a file name, not control)."""
+    if setting is None:
+        return None
+    if setting == "auto":
+        import time
+
+        logs = state_dir / "logs"
+        logs.mkdir(parents=True, exist_ok=True)
+        return logs / time.strftime("can-%Y%m%dT%H%M%SZ.log", time.gmtime())
+    return Path(setting)
 
 
 def close_daemon(daemon) -> None:

@@ -60,7 +60,8 @@ can:
   channel: vcan0
   bitrate: 500000
   fd: false
-  log: null                # path of a candump .log / .asc / .blf bus log, or null
+  log: auto                # bus log of every run: auto = <state_dir>/logs/can-<UTC start time>.log;
+                           # or a path (.log candump, .asc, .blf); null = no log
 
 mavlink:
   connect: udpin:127.0.0.1:14550   # pymavlink connection string

@@ -163,7 +163,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         "vehicle": nominal.to_dict(),
         "controller": {"kind": controller, "estimate_factor": ef},
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep"},
-        "can": bus,  # the bridge logs the whole bus (it sends nav, receives commands and status)
+        "can": bus | {"log": None},  # the bridge logs the whole bus (nav out, commands and status in)
         "mavlink": {"connect": f"udpin:127.0.0.1:{mav_port}"},
         "state_dir": str(out / "state"),
         "reference_scenario": reference_scenario,
