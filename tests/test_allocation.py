@@ -9,7 +9,7 @@ import pytest
 import yaml
 from hypothesis import given, settings, strategies as st
 
-from autopilot.core.allocation import (ActuatorLayout, Fin, Thruster, achieved_tau, achieved_wrench, allocate,
+from autopilot.core.allocation import (ActuatorLayout, achieved_tau, achieved_wrench, allocate,
                                        default_layout, load_layout_yaml)
 from autopilot.core.params import ConfigError
 

@@ -4,13 +4,12 @@ from __future__ import annotations
 
 import math
 
-import can
 import cantools
 import pytest
 from hypothesis import given, settings, strategies as st
 
 from autopilot.links.can import protocol as P
-from autopilot.links.can.validation import GroupReceiver, RxStats
+from autopilot.links.can.validation import GroupReceiver
 
 GROUPS = ("nav", "cmd", "status")
 

@@ -8,7 +8,6 @@ Each test runs on the loopback socketcand hub (always, here) and on a kernel Soc
 from __future__ import annotations
 
 import json
-import math
 import os
 import socket
 import subprocess

@@ -7,8 +7,6 @@ import subprocess
 import sys
 from pathlib import Path
 
-import pytest
-
 import plant_fmu
 from autopilot.benchmarks import fmu as bench
 
@@ -29,24 +27,13 @@ def test_bench_table(capsys):
     assert "median us" in text and "CPU:" in text and "Python" in text and "FmuPlant FMI 2" in text
 
 
-def test_closed_loop_is_null_without_the_harness(monkeypatch, capsys):
-    monkeypatch.setitem(sys.modules, "autopilot.sim.harness", None)  # import now raises ImportError
-    assert bench.closed_loop_realtime_factor() is None
-    assert "unavailable" in capsys.readouterr().err
-
-
-def test_closed_loop_uses_run_scenario(monkeypatch):
-    import types
-
-    calls = []
-
-    def run_scenario(name, **kw):
-        calls.append((name, kw))
-        return types.SimpleNamespace(summary={"realtime_factor": 42.5})
-
-    monkeypatch.setitem(sys.modules, "autopilot.sim.harness", types.SimpleNamespace(run_scenario=run_scenario))
-    assert bench.closed_loop_realtime_factor() == 42.5
-    assert calls == [("paper", {"controller": "saturated", "plant": "fmu", "rate_hz": 100.0})]
+def test_closed_loop_figures_come_from_the_real_loop():
+    """The real harness and FMU: the closed loop runs faster than real time, and the split adds up."""
+    assert bench.closed_loop_realtime_factor() > 1.0
+    split = bench.closed_loop_split(duration_s=2.0)
+    assert set(split) == {"controller_us", "reference_us", "fmpy_us"}
+    assert all(0.0 < v < 10_000.0 for v in split.values())
+    assert split["controller_us"] > split["fmpy_us"]  # 3 virtual-control evaluations vs one C doStep
 
 
 def test_standalone_fmpy_example(tmp_path):

@@ -7,7 +7,6 @@ over the link (download) and in the persisted state file.
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 import socket
 import time

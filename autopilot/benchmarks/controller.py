@@ -11,7 +11,7 @@ import argparse
 import json
 import time
 
-from autopilot.core.controller import AdaptiveController, ReferenceSample
+from autopilot.core.controller import AdaptiveController
 from autopilot.core.params import VehicleParams
 from autopilot.core.virtual_controls import VirtualControlGains, virtual_controls, wrap_angle
 from autopilot.sim.harness import run_scenario
@@ -22,7 +22,6 @@ from .machine import machine_info, machine_line, percentile
 
 def _recorded(duration: float):
     sc = get_scenario("paper")
-    ref_gen = sc.make_reference()
     res = run_scenario(sc, duration=duration, record_estimates=False)
     samples = []
     ref_gen = sc.make_reference()

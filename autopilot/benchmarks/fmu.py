@@ -25,29 +25,13 @@ from typing import Any, Callable
 
 
 def machine_info() -> dict[str, Any]:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo", encoding="utf-8") as fh:
-            for line in fh:
-                if line.lower().startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    try:
-        import fmpy
+    """The shared machine description plus the interpreter and fmpy versions."""
+    import fmpy
 
-        fmpy_version = fmpy.__version__
-    except Exception:  # pragma: no cover
-        fmpy_version = None
-    return {
-        "cpu": cpu,
-        "cpus": os.cpu_count(),
-        "python": platform.python_version(),
-        "implementation": platform.python_implementation(),
-        "platform": platform.platform(),
-        "fmpy": fmpy_version,
-    }
+    from .machine import machine_info as shared
+
+    return shared() | {"cpus": os.cpu_count(), "implementation": platform.python_implementation(),
+                       "fmpy": fmpy.__version__}
 
 
 def _percentile(sorted_values: list[float], q: float) -> float:
@@ -153,19 +137,12 @@ def bench_python_plant(n: int, dt: float, warmup: int) -> dict[str, float]:
     return _time_steps(step, n, warmup)
 
 
-def closed_loop_realtime_factor() -> float | None:
-    """Real-time factor of the paper scenario, saturated controller, FMU plant, 100 Hz; None if unavailable."""
-    try:
-        from autopilot.sim.harness import run_scenario
-    except ImportError as exc:
-        print(f"closed loop: unavailable (autopilot.sim.harness: {exc})", file=sys.stderr)
-        return None
-    try:
-        result = run_scenario("paper", controller="saturated", plant="fmu", rate_hz=100.0)
-        return float(result.summary["realtime_factor"])
-    except Exception as exc:  # the harness is someone else's: report, do not crash the benchmark
-        print(f"closed loop: failed ({type(exc).__name__}: {exc})", file=sys.stderr)
-        return None
+def closed_loop_realtime_factor() -> float:
+    """Real-time factor of the paper scenario, saturated controller, FMU plant, 100 Hz (``auv-sim run``)."""
+    from autopilot.sim.harness import run_scenario
+
+    result = run_scenario("paper", controller="saturated", plant="fmu", rate_hz=100.0)
+    return float(result.summary["realtime_factor"])
 
 
 def closed_loop_split(duration_s: float = 60.0) -> dict[str, float]:
@@ -253,7 +230,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, c in cases.items():
         print(f"{name:44s} {c['median_us']:10.2f} {c['p99_us']:10.2f} {c['mean_us']:10.2f}")
     print("closed-loop real-time factor (paper, saturated, FMU, 100 Hz): "
-          + ("unavailable" if rtf is None else f"{rtf:.1f}x"))
+          + ("skipped" if rtf is None else f"{rtf:.1f}x"))
     if split:
         total = sum(split.values())
         print("one closed-loop step, medians: " + ", ".join(

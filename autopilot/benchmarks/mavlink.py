@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -24,17 +23,9 @@ TARGET_1000_S = 1.0
 
 
 def machine_info() -> dict:
-    cpu = platform.processor() or ""
-    try:
-        with open("/proc/cpuinfo") as f:
-            for line in f:
-                if line.startswith("model name"):
-                    cpu = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return {"python": platform.python_version(), "platform": platform.platform(), "cpu": cpu,
-            "cpus": os.cpu_count()}
+    from .machine import machine_info as shared
+
+    return shared() | {"cpus": os.cpu_count()}
 
 
 def _start_server(state_dir: str) -> tuple[subprocess.Popen, int]:

@@ -49,7 +49,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .params import ConfigError, _finite_number
+from .params import ConfigError, _finite_number, load_yaml_section
 
 #: Names of the 6 generalized force components, and the weights' keys.
 WRENCH_NAMES: tuple[str, ...] = ("X", "Y", "Z", "K", "M", "N")
@@ -251,15 +251,7 @@ def default_layout(length: float = 5.56) -> ActuatorLayout:
 
 def load_layout_yaml(path: str | Path, key: str | None = "actuators") -> ActuatorLayout:
     """Load a layout from YAML (from the sub-mapping ``key`` if given)."""
-    import yaml
-
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
-    where = str(path)
-    if key is not None:
-        if not isinstance(data, Mapping) or key not in data:
-            raise ConfigError(f"{path}: missing key {key!r}")
-        data, where = data[key], f"{path}:{key}"
+    data, where = load_yaml_section(path, key)
     return ActuatorLayout.from_dict(data, where=where)
 
 

@@ -97,15 +97,20 @@ class VehicleParams:
         return VehicleParams(**{k: v * factor for k, v in self.to_dict().items()})
 
 
-def load_params_yaml(path: str | Path, key: str | None = None) -> VehicleParams:
-    """Load parameters from YAML, optionally from a sub-mapping ``key``."""
+def load_yaml_section(path: str | Path, key: str | None = None) -> tuple[Any, str]:
+    """A YAML file's content, or its sub-mapping ``key``, and the ``where`` prefix for error messages."""
     with open(path, encoding="utf-8") as fh:
         data = yaml.safe_load(fh)
-    where = str(path)
-    if key is not None:
-        if not isinstance(data, Mapping) or key not in data:
-            raise ConfigError(f"{path}: missing key {key!r}")
-        data, where = data[key], f"{path}:{key}"
+    if key is None:
+        return data, str(path)
+    if not isinstance(data, Mapping) or key not in data:
+        raise ConfigError(f"{path}: missing key {key!r}")
+    return data[key], f"{path}:{key}"
+
+
+def load_params_yaml(path: str | Path, key: str | None = None) -> VehicleParams:
+    """Load parameters from YAML, optionally from a sub-mapping ``key``."""
+    data, where = load_yaml_section(path, key)
     return VehicleParams.from_dict(data, where=where)
 
 

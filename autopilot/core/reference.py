@@ -109,6 +109,11 @@ class VirtualVehicle:
         """Reference state and its derivative at the current time."""
         return ReferenceSample(self.sd, self.rate(self.time, self.sd))
 
+    def step(self, dt: float) -> ReferenceSample:
+        """Advance by ``dt`` [s] and return the new sample (the interface guidance also has)."""
+        self.advance(dt)
+        return self.sample()
+
     def advance(self, dt: float) -> None:
         n = substeps(dt, self.max_step)
         h = dt / n

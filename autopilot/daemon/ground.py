@@ -104,12 +104,27 @@ class DaemonVehicle(VehicleInterface):
             return self._armed and self._mode == Mode.MISSION
 
 
-def ground_inputs(server) -> GroundInputs:
-    """Snapshot of what the MAVLink server holds (lock-free reads of immutable objects)."""
-    if server is None:
-        return GroundInputs()
-    active = server.active_mission()
-    wps = tuple(Waypoint(w.north_m, w.east_m, w.depth_m, w.acceptance_radius_m, w.speed_mps, w.seq)
-                for w in active.waypoints)
-    return GroundInputs(active.version, wps, server.latest_setpoint(), server.setpoint_age(),
-                        server.gcs_heartbeat_age())
+class GroundReader:
+    """Snapshots of what the MAVLink server holds, for the loop (lock-free reads of immutable objects).
+
+    The waypoint list is converted to guidance waypoints once per accepted mission (version and
+    revision), not every tick.
+    """
+
+    def __init__(self, server) -> None:
+        self.server = server
+        self._key = None
+        self._waypoints: tuple[Waypoint, ...] = ()
+
+    def read(self) -> GroundInputs:
+        server = self.server
+        if server is None:
+            return GroundInputs()
+        active = server.active_mission()
+        key = (active.version, getattr(active, "revision", None))
+        if key != self._key:
+            self._key = key
+            self._waypoints = tuple(Waypoint(w.north_m, w.east_m, w.depth_m, w.acceptance_radius_m, w.speed_mps, w.seq)
+                                    for w in active.waypoints)
+        return GroundInputs(active.version, self._waypoints, server.latest_setpoint(), server.setpoint_age(),
+                            server.gcs_heartbeat_age())

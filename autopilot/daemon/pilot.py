@@ -94,7 +94,7 @@ class TickOutput:
     reached: list[int] = field(default_factory=list)  #: mission seqs reached this tick
     current_seq: int | None = None
     reference: tuple[float, ...] | None = None
-    estimate_ratio_range: tuple[float, float] | None = None  #: min, max of estimate / nominal
+    nav_ok: bool = False  #: a fresh, valid nav state was used this tick
 
 
 class Pilot:
@@ -109,11 +109,10 @@ class Pilot:
         self.failsafe: str | None = None  #: cause of the active failsafe
         self.controller: AdaptiveController | None = None
         self.guidance = None
-        self.mission_version_flown: int | None = None
         self._mission_waypoints: tuple[Waypoint, ...] = ()
-        self._controller_error = False
         self._overruns_in_a_row = 0
         self._setpoint_seen: Any = None
+        self._position_target: tuple[float, float, float] | None = None
         self._current_seq: int | None = None
         self._time = 0.0
         self._guided_since = 0.0
@@ -121,9 +120,6 @@ class Pilot:
         self._n_fins = config.actuators.n_fins
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
-    def can_arm(self, nav_ok: bool) -> bool:
-        return nav_ok
-
     def apply(self, req: Request, state: Sequence[float] | None, inputs: GroundInputs, events: list[str]) -> None:
         if req.kind == "disarm":
             if self.armed:
@@ -162,11 +158,10 @@ class Pilot:
         self._overruns_in_a_row = self._overruns_in_a_row + 1 if overrun else 0
         faults = 0 if nav_ok else FAULT_NAV_STALE
         if self.armed:
-            faults |= self._check_failsafes(state if nav_ok else None, nav_ok, inputs, events)
+            faults |= self._check_failsafes(state if nav_ok else None, inputs, events)
         reached: list[int] = []
         tau = (0.0, 0.0, 0.0)
         reference = None
-        ratio_range = None
         if self.armed and nav_ok and self.mode != Mode.FAILSAFE:
             self._follow_inputs(state, inputs, events)
             try:
@@ -174,12 +169,8 @@ class Pilot:
                 out = self.controller.step(state, ref, self.dt)
                 tau = (out.tau_u, out.tau_q, out.tau_r)
                 reference = ref.sd
-                ratios = self.controller.estimate_ratios()
-                ratio_range = (min(ratios), max(ratios))
                 self.guidance.step(self.dt)
-                self._controller_error = False
             except ControllerInputError as exc:
-                self._controller_error = True
                 faults |= FAULT_CONTROLLER
                 events.append(f"controller refused its input: {exc}")
                 self._trigger("controller_error", self.config.failsafe.controller_error, state, events)
@@ -189,12 +180,13 @@ class Pilot:
         if saturated:
             faults |= FAULT_ALLOCATION_SATURATED
         return TickOutput(thrusts, fins, tau, self.mode, self.armed, faults, self.failsafe, events, reached,
-                          self._current_seq, reference, ratio_range)
+                          self._current_seq, reference, nav_ok)
 
     # --- failsafes ---------------------------------------------------------------------------------
-    def _check_failsafes(self, state, nav_ok: bool, inputs: GroundInputs, events: list[str]) -> int:
+    def _check_failsafes(self, state, inputs: GroundInputs, events: list[str]) -> int:
+        """``state`` is None when the nav state is stale or invalid."""
         fs = self.config.failsafe
-        if not nav_ok:
+        if state is None:
             # Without a nav state nothing can be steered: whatever the configured action, the
             # actuators go to zero (the buoyant vehicle floats up) until nav returns and the
             # operator acts.
@@ -260,7 +252,7 @@ class Pilot:
             g.set_waypoints([Waypoint(state[0], state[1], 0.0, self.config.acceptance_radius_m)])
         elif mode == Mode.GUIDED:
             g.hold()
-            self._setpoint_seen = None
+            self._setpoint_seen = self._position_target = None
             self._guided_since = self._time
         self._set_mode(mode, events)
 
@@ -277,7 +269,6 @@ class Pilot:
             self._mission_waypoints = wps
             self.guidance.set_waypoints(wps)
             self._current_seq = wps[0].seq if wps else None
-        self.mission_version_flown = inputs.mission_version
         self._set_mode(Mode.MISSION, events)
         events.append(f"mission started at item {first_seq} ({len(self._mission_waypoints)} waypoints)")
 
@@ -289,8 +280,8 @@ class Pilot:
         g = self.guidance
         if sp.north_m is not None and sp.east_m is not None:
             depth = sp.depth_m if sp.depth_m is not None else state[2]
-            tgt = getattr(self, "_position_target", None)
-            if tgt != (sp.north_m, sp.east_m, depth):
+            # a 20 Hz stream repeats the target: only a new one restarts the leg
+            if self._position_target != (sp.north_m, sp.east_m, depth):
                 self._position_target = (sp.north_m, sp.east_m, depth)
                 g.set_position_target(sp.north_m, sp.east_m, depth, self.config.acceptance_radius_m)
         elif sp.vn_mps is not None and sp.ve_mps is not None:

@@ -22,8 +22,8 @@ import time
 from autopilot.links.mavlink.vehicle import LoopStats as MavLoopStats
 
 from .config import DaemonConfig
-from .ground import DaemonVehicle, ground_inputs
-from .pilot import Mode, Pilot
+from .ground import DaemonVehicle, GroundReader
+from .pilot import FAULT_ALLOCATION_SATURATED, Mode, Pilot
 from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings
 
 log = logging.getLogger("autopilot")
@@ -50,6 +50,8 @@ class Daemon:
         self._last_seq: int | None = None
         self._last_tick: int | None = None
         self._last_cmd = None
+        self.last_output = None
+        self._ground = GroundReader(server)
         self.flight_log = FlightLog(flight_log) if flight_log else None
 
     # --- one iteration -------------------------------------------------------------------------------
@@ -64,14 +66,15 @@ class Daemon:
             state = nav.state
         elif nav is not None:
             age = math.inf  # the nav computer says its solution is not valid
-        out = self.pilot.tick(now_s, state, age, ground_inputs(self.server), self.vehicle.take_requests(), overrun)
+        out = self.pilot.tick(now_s, state, age, self._ground.read(), self.vehicle.take_requests(), overrun)
         tick = nav.tick if nav is not None else 0
         controlling = out.armed and out.mode != Mode.FAILSAFE
-        self._last_cmd = (out.thrusts, out.fins, dict(enable=controlling, saturated=bool(out.faults & 0x0004),
-                                                      failsafe=out.failsafe is not None))
+        self._last_cmd = (out.thrusts, out.fins,
+                          dict(enable=controlling, saturated=bool(out.faults & FAULT_ALLOCATION_SATURATED),
+                               failsafe=out.failsafe is not None))
         self.link.send_commands(tick, out.thrusts, out.fins, **self._last_cmd[2])
         if self.flight_log is not None:
-            self.flight_log.write(tick, now_s, out)
+            self.flight_log.write(tick, now_s, out, self.pilot.controller)
         self._iterations += 1
         if self._iterations % self._status_every == 0:
             s = self.stats
@@ -88,8 +91,8 @@ class Daemon:
             if out.current_seq is not None and out.current_seq != self._last_seq:
                 self.server.set_current(out.current_seq)
             self._last_seq = out.current_seq
-        self.vehicle.publish(nav.state if nav is not None else None, out.mode, out.armed, state is not None
-                             and age <= self.config.failsafe.nav_timeout_s, out.failsafe is not None,
+        self.vehicle.publish(nav.state if nav is not None else None, out.mode, out.armed, out.nav_ok,
+                             out.failsafe is not None,
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
                                           (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0))
         self.last_output = out
@@ -161,9 +164,12 @@ class FlightLog:
         self._fh = open(path, "w", encoding="utf-8", buffering=1 << 16)
         self._fh.write(",".join(self.COLUMNS) + "\n")
 
-    def write(self, tick: int, t: float, out) -> None:
+    def write(self, tick: int, t: float, out, controller=None) -> None:
         ref = out.reference if out.reference is not None else ("",) * 10
-        est = out.estimate_ratio_range or ("", "")
+        est = ("", "")
+        if out.reference is not None and controller is not None:  # logging only: not on the control path
+            ratios = controller.estimate_ratios()
+            est = (repr(min(ratios)), repr(max(ratios)))
         row = (tick, repr(t), out.mode.value, int(out.armed), out.failsafe or "", out.faults,
                *(repr(v) if v != "" else "" for v in ref), *(repr(v) for v in out.tau), *est)
         self._fh.write(",".join(str(v) for v in row) + "\n")

@@ -48,33 +48,19 @@ class Scenario:
     nominal: VehicleParams = field(default_factory=VehicleParams)
 
     def make_reference(self, max_step: float = 0.0025):
-        """A fresh reference generator with ``sample()`` and ``step(dt)`` (or ``advance``)."""
+        """A fresh reference generator: anything with ``sample()`` and ``step(dt)``."""
         s = dict(self.reference_settings)
         if self.reference_kind == "paper":
             law = PaperReferenceTorques(**s)
-            return _Stepper(VirtualVehicle(self.nominal, self.reference_initial_state, law, max_step))
+            return VirtualVehicle(self.nominal, self.reference_initial_state, law, max_step)
         if self.reference_kind == "commanded":
             if "depth_schedule" in s and s["depth_schedule"] is not None:
                 s["depth_schedule"] = tuple(tuple(float(v) for v in row) for row in s["depth_schedule"])
             law = CommandedReferenceTorques(**s)
-            return _Stepper(VirtualVehicle(self.nominal, self.reference_initial_state, law, max_step))
+            return VirtualVehicle(self.nominal, self.reference_initial_state, law, max_step)
         wps = [Waypoint(*row) for row in s.get("waypoints", [])]
         settings = GuidanceSettings(**s.get("guidance", {}))
         return WaypointGuidance(self.nominal, self.vehicle_initial_state, wps, settings, max_step)
-
-
-class _Stepper:
-    """Gives a plain virtual vehicle the guidance interface ``sample()`` / ``step(dt)``."""
-
-    def __init__(self, vehicle: VirtualVehicle):
-        self.vehicle = vehicle
-
-    def sample(self):
-        return self.vehicle.sample()
-
-    def step(self, dt: float):
-        self.vehicle.advance(dt)
-        return self.vehicle.sample()
 
 
 _PAPER_SD0 = (0.0, 0.0, 40.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 0.0)

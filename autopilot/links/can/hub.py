@@ -27,7 +27,6 @@ API: :class:`CanHub` (``start()`` in a thread, ``stop()`` clean shutdown, contex
 from __future__ import annotations
 
 import argparse
-import os
 import selectors
 import signal
 import socket
