@@ -8,8 +8,6 @@ Each test runs on the loopback socketcand hub (always, here) and on a kernel Soc
 from __future__ import annotations
 
 import json
-import os
-import socket
 import subprocess
 import sys
 import time
@@ -23,21 +21,12 @@ from autopilot.links.can.hub import start_hub_process
 from autopilot.links.can.link import CanVehicleLink
 from autopilot.links.can.peer import reference_state, reference_thrusts
 from autopilot.links.can.validation import REJECT_REASONS, GroupReceiver
+from autopilot.links.can.bus import socketcan_available
 from autopilot.links.can.vehicle import CanNavPublisher
 
 
 def vcan_available() -> bool:
-    if not os.path.exists("/sys/class/net/vcan0") or not hasattr(socket, "AF_CAN"):
-        return False
-    try:
-        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
-        try:
-            s.bind(("vcan0",))
-        finally:
-            s.close()
-        return True
-    except OSError:
-        return False
+    return socketcan_available("vcan0")
 
 
 @pytest.fixture(scope="module")

@@ -165,19 +165,9 @@ def bench_floor(n: int = 3000) -> dict:
 
 
 def _vcan_available() -> bool:
-    import socket
+    from autopilot.links.can.bus import socketcan_available
 
-    if not os.path.exists("/sys/class/net/vcan0") or not hasattr(socket, "AF_CAN"):
-        return False
-    try:
-        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
-        try:
-            s.bind(("vcan0",))
-        finally:
-            s.close()
-        return True
-    except OSError:
-        return False
+    return socketcan_available("vcan0")
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -111,3 +111,20 @@ def set_receive_buffer(bus: can.BusABC, nbytes: int) -> int:
     except OSError:
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, nbytes)
     return sock.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
+
+
+def socketcan_available(channel: str = "vcan0") -> bool:
+    """True where a kernel SocketCAN ``channel`` exists and can be bound (vcan tests, benchmarks)."""
+    import os
+
+    if not os.path.exists(f"/sys/class/net/{channel}") or not hasattr(socket, "AF_CAN"):
+        return False
+    try:
+        s = socket.socket(socket.AF_CAN, socket.SOCK_RAW, socket.CAN_RAW)
+        try:
+            s.bind((channel,))
+        finally:
+            s.close()
+        return True
+    except OSError:
+        return False
