@@ -74,6 +74,9 @@ def add_arguments(run) -> None:
     g.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lock step")
     g.add_argument("--can-interface", default=None, help="CAN bus for the run (default: the loopback hub)")
     g.add_argument("--can-channel", default="vcan0")
+    g.add_argument("--can-hub", choices=("bridge", "process"), default="bridge",
+                   help="where the loopback hub runs: inside the bridge (default; the bridge is on the bus "
+                        "without a socket) or as its own auv-can-hub process")
     g.add_argument("--fault", action="append", default=[], help="inject a fault: KIND@T[:D] (repeatable)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="daemon config override, e.g. failsafe.nav_lost=surface (repeatable)")
@@ -92,7 +95,7 @@ def run_from_args(args) -> int:
         scenario=args.scenario, mission=args.mission, out=Path(args.out), controller=args.controller,
         rate_hz=args.rate, duration=args.duration, estimate_factor=args.estimate_factor,
         realtime=args.realtime, can_interface=args.can_interface, can_channel=args.can_channel,
-        faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot,
+        faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
         progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
     )
     print_summary(result.summary, Path(args.out))
@@ -126,7 +129,7 @@ def mission_command() -> list[str]:
 def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controller="saturated", rate_hz=100.0,
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
-            daemon_args=()) -> SilResult:
+            daemon_args=(), hub_mode="bridge") -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files."""
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -150,11 +153,17 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     dt = 1.0 / rate_hz
     steps = int(round(T * rate_hz))
 
-    hub = None
+    hub = bridge_bus = None
     if can_interface is None:
-        from autopilot.links.can.hub import start_hub_process
+        from autopilot.links.can.hub import CanHub, start_hub_process
 
-        hub = start_hub_process()
+        if hub_mode == "bridge":  # the bridge hosts the hub and is on the bus without a socket
+            hub = CanHub()
+            bridge_bus = hub.local_bus(can_channel)
+        elif hub_mode == "process":
+            hub = start_hub_process()
+        else:
+            raise ConfigError(f"--can-hub {hub_mode!r}: expected bridge or process")
         bus = {"interface": "socketcand", "channel": can_channel, "host": "127.0.0.1", "port": hub.port}
     else:
         bus = {"interface": can_interface, "channel": can_channel}
@@ -186,7 +195,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
                               stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
     bridge = None
     try:
-        bridge = Bridge(bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
+        bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
         bridge.handshake(daemon, timeout_s=30.0)
         gcs = GroundStation(mav_port, out / "mavlink.tlog")
         if realtime:  # the daemon runs on its own clock: keep its nav fresh while we set up
@@ -229,10 +238,14 @@ class Bridge:
     FIRST_FLIGHT_TICK = 1  # tick 0 is the handshake
 
     def __init__(self, bus, params, state0, dt, layout, log_path, realtime):
+        """``bus``: a bus configuration mapping, or an open python-can bus (a hub's local bus)."""
         from autopilot.links.can.vehicle import CanNavPublisher
         from plant_fmu.plant import FmuPlant
 
-        self.pub = CanNavPublisher(bus, log_path=log_path)
+        if isinstance(bus, dict):
+            self.pub = CanNavPublisher(bus, log_path=log_path)
+        else:
+            self.pub = CanNavPublisher(bus=bus, log_path=log_path)
         self.plant = FmuPlant(params, state0, max_step=0.0025)
         self.dt = dt
         self.layout = layout or default_layout()

@@ -12,6 +12,11 @@ SocketCAN takes it from ``ip link``), ``fd`` (bool, default false; the protocol 
 frames either way), ``host``/``port`` (socketcand), ``receive_buffer_bytes`` (SocketCAN
 ``SO_RCVBUFFORCE`` size, default 4 MiB, so bursts are not dropped by the kernel), ``options``
 (a mapping passed unchanged to :class:`can.Bus`). Unknown keys are refused, naming the key.
+
+``interface: socketcand`` opens :class:`~autopilot.links.can.socketcand.SocketcandBus`, this
+package's client of the socketcand protocol (a python-can bus with a batch path; python-can's
+own client is slower per frame group). Any python-can bus, python-can's socketcand client
+included, can still be handed to the links directly (``CanVehicleLink.from_bus(bus)``).
 """
 
 from __future__ import annotations
@@ -86,13 +91,16 @@ def open_bus(config: Mapping[str, Any], can_filters: list[dict] | None = None) -
         kwargs["bitrate"] = cfg["bitrate"]
     if cfg["fd"]:
         kwargs["fd"] = True
-    if cfg["interface"] == "socketcand":
-        # low-latency TCP (TCP_NODELAY + TCP_QUICKACK) where the platform has it (Linux; python-can
-        # would fail on macOS, whose socket module lacks TCP_QUICKACK)
-        kwargs.update(host=cfg["host"], port=cfg["port"], tcp_tune=hasattr(socket, "TCP_QUICKACK"))
     if can_filters is not None:
         kwargs["can_filters"] = can_filters
     kwargs.update(cfg["options"])
+    if cfg["interface"] == "socketcand":
+        # our socketcand client: the same protocol as python-can's, with a batch path for frame
+        # groups (see autopilot.links.can.socketcand for why)
+        from .socketcand import SocketcandBus
+
+        del kwargs["interface"]
+        return SocketcandBus(host=cfg["host"], port=cfg["port"], **kwargs)
     bus = can.Bus(**kwargs)
     if cfg["interface"] == "socketcan" and cfg["receive_buffer_bytes"]:
         set_receive_buffer(bus, cfg["receive_buffer_bytes"])

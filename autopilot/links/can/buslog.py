@@ -19,6 +19,7 @@ from pathlib import Path
 import can
 
 FORMATS = (".log", ".asc", ".blf")
+_CAN_ERR_ID = 0x20000080  # CAN_ERR_FLAG | CAN_ERR_BUSERROR, as python-can's candump writer logs an error frame
 
 
 def run_log_path(run_dir: str | Path, stem: str = "can", fmt: str = "log") -> Path:
@@ -45,7 +46,12 @@ def _loggable_channel(channel: str) -> str:
 
 
 class BusLogger:
-    """Writes frames to ``path`` (format from its suffix). ``log_rx``/``log_tx``, then ``close``."""
+    """Writes frames to ``path`` (format from its suffix). ``log_rx``/``log_tx``, then ``close``.
+
+    ``log_rx_frames`` / ``log_tx_frames`` take the plain tuples of the batch path
+    (:mod:`autopilot.links.can.socketcand`) and stamp them with this host's wall clock; for
+    ``.log`` they write the candump line directly (the same line python-can's writer produces,
+    without a ``can.Message`` per frame)."""
 
     def __init__(self, path: str | Path, channel: str = "can0") -> None:
         self.path = Path(path)
@@ -54,9 +60,14 @@ class BusLogger:
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.channel = _loggable_channel(channel)
         self._writer = can.Logger(str(self.path))
+        self._candump = self._writer.file if isinstance(self._writer, can.CanutilsLogWriter) else None
+        self._last_ts = 0.0
         self.count = 0
 
     def log_rx(self, msg: can.Message) -> None:
+        if self._candump is not None and not (msg.is_remote_frame or msg.is_fd):
+            self._log_frames([(msg.arbitration_id, msg.data, msg.is_extended_id, msg.is_error_frame)], True)
+            return
         # SocketCAN flags frames from other sockets of the same host as locally routed
         # (python-can: is_rx False); for this node's log they are received frames
         msg.is_rx = True
@@ -67,11 +78,46 @@ class BusLogger:
         self.count += 1
 
     def log_tx(self, msg: can.Message) -> None:
+        if self._candump is not None and not (msg.is_remote_frame or msg.is_fd):
+            self._log_frames([(msg.arbitration_id, msg.data, msg.is_extended_id, msg.is_error_frame)], False)
+            return
         copy = can.Message(timestamp=time.time(), arbitration_id=msg.arbitration_id,
                            is_extended_id=msg.is_extended_id, data=msg.data, dlc=msg.dlc,
                            is_rx=False, channel=self.channel, is_fd=msg.is_fd)
         self._writer.on_message_received(copy)
         self.count += 1
+
+    def log_rx_frames(self, frames) -> None:
+        """Received ``(id, data, is_extended, is_error, timestamp)`` tuples."""
+        self._log_frames(((f[0], f[1], f[2], f[3]) for f in frames), True)
+
+    def log_tx_frames(self, frames) -> None:
+        """Transmitted ``(id, data)`` pairs (standard identifiers)."""
+        self._log_frames(((fid, data, False, False) for fid, data in frames), False)
+
+    def _log_frames(self, frames, rx: bool) -> None:
+        ts = max(time.time(), self._last_ts)  # candump logs are non-decreasing in time
+        self._last_ts = ts
+        if self._candump is None:
+            for fid, data, ext, err in frames:
+                self._writer.on_message_received(can.Message(
+                    timestamp=ts, arbitration_id=fid, data=data, is_extended_id=ext, is_error_frame=err,
+                    is_rx=rx, channel=self.channel))
+                self.count += 1
+            return
+        channel = f"can{self.channel}" if self.channel.isdigit() else self.channel  # as python-can's writer
+        head = "(%f) %s " % (ts, channel)
+        eol = " R\n" if rx else " T\n"
+        lines = []
+        for fid, data, ext, err in frames:
+            if err:
+                lines.append(f"{head}{_CAN_ERR_ID:08X}#{data.hex().upper()}\n")
+            elif ext:
+                lines.append(f"{head}{fid:08X}#{data.hex().upper()}{eol}")
+            else:
+                lines.append(f"{head}{fid:03X}#{data.hex().upper()}{eol}")
+        self._candump.write("".join(lines))
+        self.count += len(lines)
 
     def close(self) -> None:
         self._writer.stop()

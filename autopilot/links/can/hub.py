@@ -34,7 +34,10 @@ import subprocess
 import sys
 import threading
 import time
+from collections import deque
 from typing import Sequence
+
+import can
 
 DEFAULT_PORT = 29536  # socketcand's default
 DEFAULT_MAX_CLIENT_BUFFER = 1 << 20
@@ -84,6 +87,10 @@ class CanHub:
         self._held: list[_Client] = []
         self._dirty: set[_Client] = set()
         self._stop = False
+        self._closed = False
+        self._serving = False  # serve_forever runs (in a thread or a process's main loop)
+        self._lock = threading.RLock()  # a local bus's caller and the serving thread may both poll
+        self._locals: list[HubLocalBus] = []
         self._thread: threading.Thread | None = None
         self.stats = {"clients": 0, "frames_in": 0, "frames_out": 0, "dropped": 0, "errors": 0}
 
@@ -103,6 +110,10 @@ class CanHub:
             pass
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout)
+        elif not self._serving:
+            with self._lock:  # driven by local buses: nobody else will close
+                if not self._closed:
+                    self._close_all()
 
     def __enter__(self) -> "CanHub":
         return self.start()
@@ -112,36 +123,80 @@ class CanHub:
 
     # -- main loop -------------------------------------------------------------------------------
     def serve_forever(self) -> None:
+        """Serve until :meth:`stop` (what :meth:`start`'s thread and ``auv-can-hub`` run)."""
+        self._serving = True
         try:
             while not self._stop:
-                timeout = None
-                if self._held:
-                    timeout = max(0.0, min(c.hold_until for c in self._held) - time.monotonic())
-                for key, mask in self._sel.select(timeout):
-                    if key.data is None:
-                        self._accept()
-                    elif key.data == "wake":
-                        try:
-                            self._wake_r.recv(64)
-                        except OSError:
-                            pass
-                    else:
-                        client = key.data
-                        if mask & selectors.EVENT_READ:
-                            self._read(client)
-                        if mask & selectors.EVENT_WRITE and client.sock.fileno() in self._clients:
-                            self._flush(client)
-                if self._held:
-                    now = time.monotonic()
-                    for c in [c for c in self._held if c.hold_until <= now]:
-                        self._held.remove(c)
-                        c.raw = True
-                        if c.sock.fileno() in self._clients:
-                            self._flush(c)
+                self.poll(None)
         finally:
-            self._close_all()
+            with self._lock:
+                self._close_all()
+
+    def poll(self, timeout: float | None = 0.0) -> None:
+        """One round of serving: wait up to ``timeout`` [s] (None: until something happens) for
+        connections and data, and forward what arrived. A hub with a local bus and no thread of
+        its own is driven this way by the local bus's calls (see :meth:`local_bus`)."""
+        with self._lock:
+            if self._closed:
+                return
+            if self._held:
+                hold = max(0.0, min(c.hold_until for c in self._held) - time.monotonic())
+                timeout = hold if timeout is None else min(timeout, hold)
+            for key, mask in self._sel.select(timeout):
+                if key.data is None:
+                    self._accept()
+                elif key.data == "wake":
+                    try:
+                        self._wake_r.recv(64)
+                    except OSError:
+                        pass
+                else:
+                    client = key.data
+                    if mask & selectors.EVENT_READ:
+                        self._read(client)
+                    if mask & selectors.EVENT_WRITE and client.sock.fileno() in self._clients:
+                        self._flush(client)
+            if self._held:
+                now = time.monotonic()
+                for c in [c for c in self._held if c.hold_until <= now]:
+                    self._held.remove(c)
+                    c.raw = True
+                    if c.sock.fileno() in self._clients:
+                        self._flush(c)
+
+    def local_bus(self, channel: str = "vcan0", can_filters=None) -> "HubLocalBus":
+        """A python-can bus on ``channel`` inside this process: its frames go to the TCP clients
+        of the channel (and to other local buses) and theirs come to it, with no socket and no
+        thread in between. Each of its calls runs :meth:`poll`, so a hub that only serves local
+        buses and TCP peers needs no thread of its own (:class:`HubLocalBus`)."""
+        return HubLocalBus(self, channel, can_filters=can_filters)
+
+    def _attach(self, bus: "HubLocalBus") -> None:
+        with self._lock:
+            self._locals.append(bus)
+
+    def _detach(self, bus: "HubLocalBus") -> None:
+        with self._lock:
+            if bus in self._locals:
+                self._locals.remove(bus)
+
+    def _deliver_local(self, sender: "HubLocalBus", frames) -> None:
+        """Frames ``(id, data, extended)`` sent by a local bus, to everyone else on its channel."""
+        with self._lock:
+            if self._closed:
+                raise OSError("the hub is stopped")
+            ts = time.time()
+            for can_id, data, ext in frames:
+                self.stats["frames_in"] += 1
+                self._forward(sender, sender.channel, can_id, bytes(data), ext, ts)
+            dirty, self._dirty = self._dirty, set()
+            for other in dirty:
+                if other.sock.fileno() in self._clients:
+                    self._flush(other)
+        self.poll(0.0)
 
     def _close_all(self) -> None:
+        self._closed = True
         for c in list(self._clients.values()):
             self._drop(c)
         for s in (self._listener, self._wake_r, self._wake_w):
@@ -255,13 +310,22 @@ class CanHub:
             self._queue(c, b"< error malformed send >", force=True)
             return
         self.stats["frames_in"] += 1
-        out = b"< frame %s %.6f %s >" % (ident.upper(), time.time(), data.hex().upper().encode())
-        if not data:
-            out = b"< frame %s %.6f  >" % (ident.upper(), time.time())
-        for other in list(self._clients.values()):
-            if other is c or other.channel != c.channel or (not other.raw and other not in self._held):
+        self._forward(c, c.channel, can_id, data, len(ident) == 8, time.time())
+
+    def _forward(self, sender, channel: str, can_id: int, data: bytes, extended: bool, ts: float) -> None:
+        """One frame from ``sender`` (a TCP client or a local bus) to the others on ``channel``."""
+        out = None
+        for other in self._clients.values():
+            if other is sender or other.channel != channel or (not other.raw and other not in self._held):
                 continue
+            if out is None:
+                ident = b"%08X" % can_id if extended else b"%03X" % can_id
+                out = b"< frame %s %.6f %s >" % (ident, ts, data.hex().upper().encode())
             self._queue(other, out)
+        for bus in self._locals:
+            if bus is not sender and bus.channel == channel:
+                bus._frames.append((can_id, data, extended, False, ts))
+                self.stats["frames_out"] += 1
 
     def _queue(self, c: _Client, payload: bytes, force: bool = False) -> None:
         if not force and len(c.outbuf) + len(payload) > self.max_client_buffer:
@@ -295,6 +359,86 @@ class CanHub:
         if want != c.want_write and c.sock.fileno() in self._clients:
             c.want_write = want
             self._sel.modify(c.sock, selectors.EVENT_READ | (selectors.EVENT_WRITE if want else 0), c)
+
+
+class HubLocalBus(can.BusABC):
+    """A python-can bus attached to a :class:`CanHub` in the same process (:meth:`CanHub.local_bus`).
+
+    It behaves as a socketcand client of the hub would (frames of other clients of its channel in,
+    its frames out to them; no echo of its own), and has the same batch methods as
+    :class:`~autopilot.links.can.socketcand.SocketcandBus` (``send_frames``, ``recv_frames``), but
+    exchanges frames with the hub by function call: a simulator that hosts the bus saves a socket
+    hop and a process wake-up each way. Every call serves the hub (:meth:`CanHub.poll`), so the
+    thread that uses the bus drives the hub; waiting in ``recv``/``recv_frames`` is waiting in the
+    hub's ``select``. Thread-safe (the hub's lock)."""
+
+    def __init__(self, hub: CanHub, channel: str = "vcan0", can_filters=None, **kwargs) -> None:
+        self.hub = hub
+        self.channel = channel
+        self.channel_info = f"local bus on {channel} of the hub on {hub.host}:{hub.port}"
+        self._frames: deque = deque()
+        self._filter_list = None
+        super().__init__(channel=channel, can_filters=can_filters, **kwargs)
+        hub._attach(self)
+
+    def _apply_filters(self, filters) -> None:
+        self._filter_list = None if not filters else [
+            (int(f["can_id"]), int(f["can_mask"]), f.get("extended")) for f in filters]
+
+    def _accepts(self, can_id: int, extended: bool) -> bool:
+        for fid, mask, ext in self._filter_list or ():
+            if (ext is None or ext == extended) and (can_id & mask) == (fid & mask):
+                return True
+        return self._filter_list is None
+
+    def _wait(self, timeout: float | None) -> None:
+        """Serve the hub until a frame is queued here or ``timeout`` [s] has passed (None: forever)."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        self.hub.poll(0.0)
+        while not self._frames:
+            if self.hub._closed:
+                raise can.CanOperationError("the hub is stopped")
+            remaining = None if deadline is None else deadline - time.monotonic()
+            if remaining is not None and remaining <= 0:
+                return
+            self.hub.poll(remaining)
+
+    def recv_frames(self, timeout: float | None = 0.0, max_frames: int | None = None) -> list:
+        """Frames ``(id, data, is_extended_id, is_error_frame, timestamp)`` received so far (at
+        most ``max_frames``), waiting up to ``timeout`` [s] for the first; filtered."""
+        deadline = None if timeout is None else time.monotonic() + timeout
+        while True:
+            self._wait(None if deadline is None else max(deadline - time.monotonic(), 0.0))
+            with self.hub._lock:
+                queued = self._frames
+                n = len(queued) if max_frames is None else min(len(queued), max(max_frames, 0))
+                frames = [queued.popleft() for _ in range(n)]
+            if self._filter_list is not None:
+                frames = [f for f in frames if self._accepts(f[0], f[2])]
+            if frames or (deadline is not None and time.monotonic() >= deadline):
+                return frames
+
+    def _recv_internal(self, timeout: float | None):
+        self._wait(timeout)
+        with self.hub._lock:
+            if not self._frames:
+                return None, False
+            can_id, data, ext, err, ts = self._frames.popleft()
+        return can.Message(timestamp=ts, arbitration_id=can_id, data=data, is_extended_id=ext,
+                           is_error_frame=err, is_rx=True, channel=self.channel), False
+
+    def send(self, msg: can.Message, timeout: float | None = None) -> None:
+        if msg.is_fd or msg.is_remote_frame or msg.is_error_frame or msg.dlc > 8:
+            raise can.CanOperationError("the hub carries classic data frames only")
+        self.hub._deliver_local(self, [(msg.arbitration_id, msg.data[:msg.dlc], msg.is_extended_id)])
+
+    def send_frames(self, frames, extended: bool = False, timeout: float | None = None) -> None:
+        """Send ``(arbitration_id, data)`` frames in order (one write per receiving client)."""
+        self.hub._deliver_local(self, [(fid, data, extended) for fid, data in frames])
+
+    def shutdown(self) -> None:
+        super().shutdown()
+        self.hub._detach(self)
 
 
 def start_hub_thread(host: str = "127.0.0.1", port: int = 0, **kwargs) -> CanHub:

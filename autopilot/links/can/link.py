@@ -123,43 +123,38 @@ class GroupSender:
         return [can.Message(arbitration_id=fid, data=data, is_extended_id=False)
                 for fid, data in self.codec.encode(values, c)]
 
-    def send(self, values: Mapping[str, Any]) -> list[can.Message]:
-        """Encode and send one group (the counter advances even if sending fails)."""
-        msgs = self.frames(values)
+    def send(self, values: Mapping[str, Any]) -> list[tuple[int, bytes]]:
+        """Encode and send one group (the counter advances even if sending fails); returns its
+        ``(id, data)`` frames."""
+        frames = self.codec.encode(values, self.counter)
         self.counter = (self.counter + 1) & 0xF
-        send_messages(self.bus, msgs, self.logger)
+        send_group(self.bus, frames, self.logger)
         self.groups_sent += 1
-        return msgs
+        return frames
+
+
+def send_group(bus: can.BusABC, frames: Sequence[tuple[int, bytes]], logger: BusLogger | None = None,
+               timeout: float = 0.05) -> None:
+    """Send ``(id, data)`` frames (standard identifiers) in order: in one write on a bus with a
+    batch path (:class:`~autopilot.links.can.socketcand.SocketcandBus`), else frame by frame."""
+    batch = getattr(bus, "send_frames", None)
+    if batch is not None:
+        batch(frames, timeout=timeout)
+    else:
+        for fid, data in frames:
+            bus.send(can.Message(arbitration_id=fid, data=data, is_extended_id=False), timeout=timeout)
+    if logger is not None:
+        logger.log_tx_frames(frames)
 
 
 def send_messages(bus: can.BusABC, msgs: Sequence[can.Message], logger: BusLogger | None = None,
                   timeout: float = 0.05) -> None:
-    """Send frames in order. On a socketcand bus the group goes out in one TCP write (one
-    syscall and one hub wake-up instead of one per frame); elsewhere frame by frame."""
-    batch = _socketcand_batch_sender(bus)
-    if batch is not None and len(msgs) > 1:
-        batch(msgs)
-    else:
-        for m in msgs:
-            bus.send(m, timeout=timeout)
+    """Send prepared frames (possibly malformed, for fault injection) one by one, in order."""
+    for m in msgs:
+        bus.send(m, timeout=timeout)
     if logger is not None:
         for m in msgs:
             logger.log_tx(m)
-
-
-def _socketcand_batch_sender(bus: can.BusABC):
-    try:
-        from can.interfaces.socketcand.socketcand import (SocketCanDaemonBus,
-                                                          convert_can_message_to_ascii_message)
-    except ImportError:  # pragma: no cover - python-can without socketcand
-        return None
-    if not isinstance(bus, SocketCanDaemonBus) or not hasattr(bus, "_tcp_send"):
-        return None
-
-    def send(msgs: Sequence[can.Message]) -> None:
-        bus._tcp_send("".join(convert_can_message_to_ascii_message(m) for m in msgs))
-
-    return send
 
 
 def bus_channel_name(bus: can.BusABC) -> str:
@@ -221,6 +216,7 @@ class CanVehicleLink(VehicleLink):
         self._status_tx = GroupSender(bus, codec("status"), self.logger)
         self._latest: NavSample | None = None
         self._max = int(max_frames_per_poll)
+        self._recv_frames = getattr(bus, "recv_frames", None)  # the batch path, where the bus has one
         self._closed = False
 
     @classmethod
@@ -233,7 +229,44 @@ class CanVehicleLink(VehicleLink):
 
         With the default ``timeout_s=0`` it never blocks. A lock-step daemon that has nothing
         to do until the next sample may pass ``timeout_s > 0``: it then waits (wall time, at
-        most ``timeout_s``) until a valid group has arrived, and drains what is queued."""
+        most ``timeout_s``) until a valid group has arrived, and drains what is queued. A bus
+        that fails (the server went away) is counted in ``stats.bus_errors``; the nav sample
+        then ages, which the caller sees."""
+        try:
+            if self._recv_frames is not None:
+                return self._poll_batches(now_s, timeout_s)
+            return self._poll_messages(now_s, timeout_s)
+        except (can.CanError, OSError):
+            self._stats.bus_errors += 1
+            return 0
+
+    def _take(self, values, now_s: float) -> None:
+        self._latest = nav_sample_from_values(values, now_s)
+
+    def _poll_batches(self, now_s: float, timeout_s: float) -> int:
+        taken = n = 0
+        feed = self._nav_rx.feed
+        deadline = time.monotonic() + timeout_s if timeout_s > 0 else None
+        while True:
+            wait = 0.0 if taken or deadline is None else max(deadline - time.monotonic(), 0.0)
+            frames = self._recv_frames(wait, max_frames=self._max - n)
+            if not frames:
+                if taken or wait <= 0.0:
+                    return taken
+                continue
+            if self.logger is not None:
+                self.logger.log_rx_frames(frames)
+            for fid, data, ext, err, _ts in frames:
+                values = feed(fid, data, is_extended=ext, is_error=err)
+                if values is not None:
+                    self._take(values, now_s)
+                    taken += 1
+            n += len(frames)
+            if n >= self._max:
+                self._stats.overflow_polls += 1
+                return taken
+
+    def _poll_messages(self, now_s: float, timeout_s: float) -> int:
         taken = 0
         recv = self.bus.recv
         feed = self._nav_rx.feed
@@ -252,7 +285,7 @@ class CanVehicleLink(VehicleLink):
             values = feed(msg.arbitration_id, msg.data, is_extended=msg.is_extended_id,
                           is_remote=msg.is_remote_frame, is_error=msg.is_error_frame, is_fd=msg.is_fd)
             if values is not None:
-                self._latest = nav_sample_from_values(values, now_s)
+                self._take(values, now_s)
                 taken += 1
         else:
             self._stats.overflow_polls += 1

@@ -60,6 +60,7 @@ class RxStats:
     ignored: int = 0  #: frames outside the group's range (other traffic that passed the filter)
     overflow_polls: int = 0  #: polls that stopped at the per-poll frame limit
     tx_errors: int = 0  #: groups the bus refused to send (link side)
+    bus_errors: int = 0  #: receive calls the bus failed (e.g. the socketcand server went away)
 
     @property
     def rejected(self) -> int:

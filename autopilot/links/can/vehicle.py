@@ -110,6 +110,7 @@ class CanNavPublisher:
         self._status_rx = GroupReceiver(self._status_codec, self.status_stats)
         self._latest_cmd: CommandSample | None = None
         self._latest_status: StatusSample | None = None
+        self._recv_frames = getattr(bus, "recv_frames", None)  # the batch path, where the bus has one
         self._closed = False
 
     # -- nav out ---------------------------------------------------------------------------
@@ -142,29 +143,43 @@ class CanNavPublisher:
     def _handle(self, msg: can.Message) -> CommandSample | None:
         if self.logger is not None:
             self.logger.log_rx(msg)
-        fid = msg.arbitration_id
-        kw = dict(is_extended=msg.is_extended_id, is_remote=msg.is_remote_frame, is_error=msg.is_error_frame,
-                  is_fd=msg.is_fd)
+        return self._handle_frame(msg.arbitration_id, msg.data, msg.is_extended_id, msg.is_error_frame,
+                                  msg.is_remote_frame, msg.is_fd)
+
+    def _handle_frame(self, fid: int, data, ext: bool, err: bool, remote: bool = False,
+                      fd: bool = False) -> CommandSample | None:
         if self._cmd_codec.in_group_range(fid):
-            v = self._cmd_rx.feed(fid, msg.data, **kw)
+            v = self._cmd_rx.feed(fid, data, is_extended=ext, is_remote=remote, is_error=err, is_fd=fd)
             if v is not None:
                 self._latest_cmd = command_from_values(v)
                 return self._latest_cmd
         elif self._status_codec.in_group_range(fid):
-            v = self._status_rx.feed(fid, msg.data, **kw)
+            v = self._status_rx.feed(fid, data, is_extended=ext, is_remote=remote, is_error=err, is_fd=fd)
             if v is not None:
                 self._latest_status = status_from_values(v)
         return None
 
+    def _receive(self, timeout_s: float) -> tuple[int, list[CommandSample]]:
+        """One receive call (waiting up to ``timeout_s``): frames taken, command groups completed."""
+        if self._recv_frames is not None:
+            frames = self._recv_frames(timeout_s)
+            if frames and self.logger is not None:
+                self.logger.log_rx_frames(frames)
+            cmds = [self._handle_frame(f[0], f[1], f[2], f[3]) for f in frames]
+        else:
+            msg = self.bus.recv(timeout_s)
+            cmds = [] if msg is None else [self._handle(msg)]
+        return len(cmds), [c for c in cmds if c is not None]
+
     def poll(self, max_frames: int = 10000) -> int:
         """Take in what has arrived without blocking; returns valid command groups seen."""
-        n = 0
-        for _ in range(max_frames):
-            msg = self.bus.recv(0.0)
-            if msg is None:
+        n = frames = 0
+        while frames < max_frames:
+            got, cmds = self._receive(0.0)
+            if not got:
                 break
-            if self._handle(msg) is not None:
-                n += 1
+            frames += got
+            n += len(cmds)
         return n
 
     def receive_commands(self, tick: int, timeout_s: float = 1.0, spin_s: float = 0.0) -> CommandSample | None:
@@ -182,12 +197,11 @@ class CanNavPublisher:
         while True:
             now = time.monotonic()
             remaining = deadline - now
-            msg = self.bus.recv(0.0 if now < spin_until else max(remaining, 0.0))
-            if msg is not None:
-                cmd = self._handle(msg)
-                if cmd is not None and cmd.tick == tick:
+            _, cmds = self._receive(0.0 if now < spin_until else max(remaining, 0.0))
+            for cmd in cmds:
+                if cmd.tick == tick:
                     return cmd
-            elif remaining <= 0:
+            if not cmds and remaining <= 0:
                 return None
 
     def latest_commands(self) -> CommandSample | None:
