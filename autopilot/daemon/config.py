@@ -39,6 +39,7 @@ class LoopConfig:
     cpu_affinity: tuple[int, ...] | None = None
     overrun_limit: int = 10
     telemetry_rate_hz: float = 10.0
+    lockstep_spin_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -214,6 +215,7 @@ def _loop(s: Mapping) -> LoopConfig:
         cpu_affinity=aff,
         overrun_limit=_integer(s.get("overrun_limit", 10), "loop.overrun_limit", 1, 100000),
         telemetry_rate_hz=_number(s.get("telemetry_rate_hz", 10.0), "loop.telemetry_rate_hz", 0.0, 1000.0, strict=True),
+        lockstep_spin_s=_number(s.get("lockstep_spin_s", 0.0), "loop.lockstep_spin_s", 0.0, 0.1),
     )
 
 

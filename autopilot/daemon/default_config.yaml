@@ -54,6 +54,8 @@ loop:
   cpu_affinity: null       # list of CPU indices, or null
   overrun_limit: 10        # consecutive overruns that trigger the overrun failsafe
   telemetry_rate_hz: 10.0  # CAN status frame rate
+  lockstep_spin_s: 0.0     # lockstep clock only: poll the bus without sleeping this long [s] before
+                           # blocking (a spare CPU buys ~0.1 ms less latency per tick); 0..0.1
 
 can:
   interface: socketcan     # any python-can interface: socketcan, socketcand, virtual, ...

@@ -115,10 +115,22 @@ class Daemon:
                 log.warning("loop overrun: tick took %.2f ms (period %.2f ms)", exec_s * 1e3, self.period * 1e3)
 
     def run_lockstep(self, idle_timeout_s: float = 0.5) -> None:
-        """Run one iteration per nav group received; wait (bounded) for the next one."""
+        """Run one iteration per nav group received; wait (bounded) for the next one.
+
+        With ``loop.lockstep_spin_s > 0`` it first polls without sleeping for that long (wall
+        time): waking from ``select`` costs tens of microseconds per tick on a VM, which is a
+        tenth of a lock-step tick; the spin only decides how the daemon waits, never what it
+        computes."""
+        spin_s = self.config.loop.lockstep_spin_s
         while not self.stop_event.is_set():
             before = self.link.latest_nav()
-            taken = self.link.poll(0.0, timeout_s=idle_timeout_s)
+            taken = 0
+            if spin_s > 0:
+                spin_until = time.monotonic() + spin_s
+                while not taken and time.monotonic() < spin_until and not self.stop_event.is_set():
+                    taken = self.link.poll(0.0)
+            if not taken:
+                taken = self.link.poll(0.0, timeout_s=idle_timeout_s)
             nav = self.link.latest_nav()
             if not taken or nav is None or nav is before:
                 continue

@@ -41,6 +41,11 @@ import yaml
 from autopilot.core.allocation import achieved_tau, default_layout
 from autopilot.core.params import STATE_NAMES, ConfigError
 
+#: How long the bridge and the lock-step daemon poll without sleeping before they block [s]: in
+#: lock step the answer comes within a millisecond, and a wake-up from select costs tens of us
+#: on a VM. 0 on one CPU (User-Mode Linux), where spinning only delays the other side.
+LOCKSTEP_SPIN_S = 0.002 if len(os.sched_getaffinity(0)) > 1 else 0.0
+
 FAULT_KINDS = ("stale_nav", "delay_nav", "invalid_nav", "corrupt_nav", "bad_pitch", "cut_gcs")
 
 
@@ -171,7 +176,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     cfg = {
         "vehicle": nominal.to_dict(),
         "controller": {"kind": controller, "estimate_factor": ef},
-        "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep"},
+        "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep",
+                 # two processes in lock step: each may poll its CPU, where there are two
+                 "lockstep_spin_s": LOCKSTEP_SPIN_S},
         "can": bus | {"log": None},  # the bridge logs the whole bus (nav out, commands and status in)
         "mavlink": {"connect": f"udpin:127.0.0.1:{mav_port}"},
         "state_dir": str(out / "state"),
@@ -251,9 +258,7 @@ class Bridge:
         self.layout = layout or default_layout()
         self.realtime = realtime
         self.resends = 0
-        #: busy-wait this long for the daemon's answer before sleeping in select: in lock step the
-        #: answer comes within a millisecond, and a wake-up from select costs a few hundred us
-        self.spin_s = 0.002
+        self.spin_s = LOCKSTEP_SPIN_S
 
     def handshake(self, daemon, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -284,7 +289,9 @@ class Bridge:
             self._keepalive_thread.join()
             self._keepalive_thread = None
 
-    def exchange(self, tick: int, tov: float, state, corrupt: bool = False, nav_status=None):
+    def exchange(self, tick: int, tov: float, state, corrupt: bool = False, nav_status=None, meanwhile=None):
+        """Send nav ``tick`` and wait for the commands echoing it (resending if they are slow);
+        ``meanwhile()`` runs once while the daemon computes (work kept off the tick's critical path)."""
         from autopilot.links.can.faults import corrupt_checksum
 
         kw = {} if nav_status is None else {"nav_status": nav_status}
@@ -292,6 +299,8 @@ class Bridge:
             self.pub.send_frames(corrupt_checksum(self.pub.nav_frames(tick, tov, state, **kw)))
         for attempt in range(40):
             self.pub.send_nav(tick, tov, state, **kw)
+            if meanwhile is not None and attempt == 0:
+                meanwhile()
             cmd = self.pub.receive_commands(tick, timeout_s=0.01 if corrupt and attempt == 0 else 0.5,
                                             spin_s=self.spin_s)
             if cmd is not None:
@@ -329,15 +338,15 @@ class Bridge:
                 sent = sent[:3] + (1.45,) + sent[4:]
             corrupt = "corrupt_nav" in kinds
             gcs.set_alive("cut_gcs" not in kinds)
-            gcs.service()
             if self.realtime:
+                gcs.service()
                 while time.monotonic() < t_wall0 + t:
                     time.sleep(0.0005)
                 self.pub.send_nav(self.FIRST_FLIGHT_TICK + k, tov, sent, nav_status=status)
                 self.pub.poll()
                 cmd = self.pub.latest_commands()
             else:
-                cmd = self.exchange(self.FIRST_FLIGHT_TICK + k, tov, sent, corrupt, status)
+                cmd = self.exchange(self.FIRST_FLIGHT_TICK + k, tov, sent, corrupt, status, meanwhile=gcs.service)
             thrusts = cmd.thrusts if cmd is not None else ()
             fins = cmd.fins if cmd is not None else ()
             tau = achieved_tau(self.layout, thrusts[: self.layout.n_thrusters], fins[: self.layout.n_fins],
