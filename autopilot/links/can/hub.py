@@ -90,6 +90,8 @@ class CanHub:
         self._closed = False
         self._serving = False  # serve_forever runs (in a thread or a process's main loop)
         self._lock = threading.RLock()  # a local bus's caller and the serving thread may both poll
+        self._cond = threading.Condition(self._lock)  # frames for local buses of a served hub
+        self._locals_woken = False
         self._locals: list[HubLocalBus] = []
         self._thread: threading.Thread | None = None
         self.stats = {"clients": 0, "frames_in": 0, "frames_out": 0, "dropped": 0, "errors": 0}
@@ -97,6 +99,7 @@ class CanHub:
     # -- lifecycle -----------------------------------------------------------------------------
     def start(self) -> "CanHub":
         """Serve in a daemon thread; returns self."""
+        self._serving = True  # before the thread runs: local buses made now must wait for it, not poll
         self._thread = threading.Thread(target=self.serve_forever, name="auv-can-hub", daemon=True)
         self._thread.start()
         return self
@@ -135,14 +138,22 @@ class CanHub:
     def poll(self, timeout: float | None = 0.0) -> None:
         """One round of serving: wait up to ``timeout`` [s] (None: until something happens) for
         connections and data, and forward what arrived. A hub with a local bus and no thread of
-        its own is driven this way by the local bus's calls (see :meth:`local_bus`)."""
+        its own is driven this way by the local bus's calls (see :meth:`local_bus`). The wait
+        itself is outside the hub's lock, so local buses of a served hub are never held up."""
+        if self._closed:
+            return
         with self._lock:
-            if self._closed:
-                return
             if self._held:
                 hold = max(0.0, min(c.hold_until for c in self._held) - time.monotonic())
                 timeout = hold if timeout is None else min(timeout, hold)
-            for key, mask in self._sel.select(timeout):
+        try:
+            events = self._sel.select(timeout)
+        except (OSError, ValueError):  # stopped by another thread meanwhile
+            return
+        with self._lock:
+            if self._closed:
+                return
+            for key, mask in events:
                 if key.data is None:
                     self._accept()
                 elif key.data == "wake":
@@ -152,7 +163,7 @@ class CanHub:
                         pass
                 else:
                     client = key.data
-                    if mask & selectors.EVENT_READ:
+                    if mask & selectors.EVENT_READ and client.sock.fileno() in self._clients:
                         self._read(client)
                     if mask & selectors.EVENT_WRITE and client.sock.fileno() in self._clients:
                         self._flush(client)
@@ -163,6 +174,9 @@ class CanHub:
                     c.raw = True
                     if c.sock.fileno() in self._clients:
                         self._flush(c)
+            if self._locals_woken:
+                self._locals_woken = False
+                self._cond.notify_all()
 
     def local_bus(self, channel: str = "vcan0", can_filters=None) -> "HubLocalBus":
         """A python-can bus on ``channel`` inside this process: its frames go to the TCP clients
@@ -193,10 +207,15 @@ class CanHub:
             for other in dirty:
                 if other.sock.fileno() in self._clients:
                     self._flush(other)
-        self.poll(0.0)
+            if self._locals_woken:
+                self._locals_woken = False
+                self._cond.notify_all()
+        if not self._serving:
+            self.poll(0.0)  # a driven hub: take in what the TCP clients sent meanwhile
 
     def _close_all(self) -> None:
         self._closed = True
+        self._cond.notify_all()
         for c in list(self._clients.values()):
             self._drop(c)
         for s in (self._listener, self._wake_r, self._wake_w):
@@ -326,6 +345,7 @@ class CanHub:
             if bus is not sender and bus.channel == channel:
                 bus._frames.append((can_id, data, extended, False, ts))
                 self.stats["frames_out"] += 1
+                self._locals_woken = True
 
     def _queue(self, c: _Client, payload: bytes, force: bool = False) -> None:
         if not force and len(c.outbuf) + len(payload) > self.max_client_buffer:
@@ -392,16 +412,26 @@ class HubLocalBus(can.BusABC):
         return self._filter_list is None
 
     def _wait(self, timeout: float | None) -> None:
-        """Serve the hub until a frame is queued here or ``timeout`` [s] has passed (None: forever)."""
+        """Until a frame is queued here or ``timeout`` [s] has passed (None: forever): serve the
+        hub (a driven hub), or wait for its thread to queue one (a served hub)."""
+        hub = self.hub
         deadline = None if timeout is None else time.monotonic() + timeout
-        self.hub.poll(0.0)
-        while not self._frames:
-            if self.hub._closed:
-                raise can.CanOperationError("the hub is stopped")
-            remaining = None if deadline is None else deadline - time.monotonic()
-            if remaining is not None and remaining <= 0:
-                return
-            self.hub.poll(remaining)
+        if hub._serving:
+            with hub._cond:
+                while not self._frames and not hub._closed:
+                    remaining = None if deadline is None else deadline - time.monotonic()
+                    if remaining is not None and remaining <= 0:
+                        return
+                    hub._cond.wait(remaining)
+        else:
+            hub.poll(0.0)
+            while not self._frames and not hub._closed:
+                remaining = None if deadline is None else deadline - time.monotonic()
+                if remaining is not None and remaining <= 0:
+                    return
+                hub.poll(remaining)
+        if hub._closed and not self._frames:
+            raise can.CanOperationError("the hub is stopped")
 
     def recv_frames(self, timeout: float | None = 0.0, max_frames: int | None = None) -> list:
         """Frames ``(id, data, is_extended_id, is_error_frame, timestamp)`` received so far (at

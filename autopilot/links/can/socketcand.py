@@ -21,8 +21,9 @@ one ``recv`` system call. ``send`` queues what the kernel does not take (at most
 queue) and flushes it on the next call. A server that closes the connection raises
 :class:`can.CanOperationError` from ``recv``/``send``. A line that is not a frame (``< error ... >``
 from socketcand is an error frame; anything else is malformed) is counted in
-:attr:`SocketcandBus.malformed` and skipped; a line longer than :data:`MAX_LINE` bytes without an
-end marker drops the buffer. Timestamps are the server's (wall clock, for logs only).
+:attr:`SocketcandBus.malformed` and skipped; bytes before a line's ``<`` are garbage (counted) and
+the line after them is read; a line longer than :data:`MAX_LINE` bytes without an end marker
+drops the buffer (counted). Timestamps are the server's (wall clock, for logs only).
 """
 
 from __future__ import annotations
@@ -185,6 +186,13 @@ class SocketcandBus(can.BusABC):
         self._rx = rest
         append = self._frames.append
         for line in lines:
+            start = line.rfind(b"<")  # resynchronise on the last line start (garbage before it)
+            if start != 0:
+                if start < 0 or line[:start].strip():
+                    self.malformed += 1
+                if start < 0:
+                    continue
+                line = line[start:]
             try:
                 frame = _parse_line(line)
             except (ValueError, IndexError):
