@@ -45,6 +45,20 @@ def test_daemon_run_matches_in_process_within_can_resolution(paper_sil):
     assert summary["daemon_exit_code"] == 0  # SIGTERM: zero commands, clean exit
 
 
+def test_the_hub_in_the_bridge_and_as_a_process_fly_identically(tmp_path, paper_sil):
+    """Lock step is deterministic whatever carries the frames: the hub hosted by the bridge (the
+    default) and the hub as its own process give the same bytes."""
+    base, a, _ = paper_sil
+    c = run_sil(scenario="paper", out=tmp_path / "p", duration=10.0, plot=False, hub_mode="process",
+                lockstep_spin_s=0.0)
+    rows_a = (base / "a" / "timeseries.csv").read_text().splitlines()
+    rows_c = (tmp_path / "p" / "timeseries.csv").read_text().splitlines()
+    assert rows_c == rows_a[:len(rows_c)] and len(rows_c) == 1001
+    for res in (a, c):
+        t = res.timing
+        assert 0 < t["wait_ms"] < t["tick_ms"] and t["ticks"] == res.summary["steps"] - 1
+
+
 def test_mission_uploaded_with_auv_mission_is_flown(tmp_path):
     res = run_sil(mission=EXAMPLE_MISSION, out=tmp_path, duration=400.0, plot=True)
     s = res.summary

@@ -112,6 +112,10 @@ class SilResult:
     summary: dict
     rows: list = field(default_factory=list)  #: per flight tick: (tick, t, state, cmd flags)
     ok: bool = True
+    #: lock step: medians over the flight ticks [ms] of ``tick_ms`` (one whole tick, wall time),
+    #: ``wait_ms`` (nav sent -> commands back: transport + the daemon) and ``bridge_ms`` (the rest:
+    #: plant step, nav encoding, command decoding, logging)
+    timing: dict = field(default_factory=dict)
 
 
 def free_udp_port() -> int:
@@ -134,8 +138,13 @@ def mission_command() -> list[str]:
 def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controller="saturated", rate_hz=100.0,
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
-            daemon_args=(), hub_mode="bridge") -> SilResult:
-    """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files."""
+            daemon_args=(), hub_mode="bridge", lockstep_spin_s=None) -> SilResult:
+    """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
+
+    ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
+    as its own process); ``lockstep_spin_s``: how long the bridge and the daemon poll before they
+    block [s] (default :data:`LOCKSTEP_SPIN_S`)."""
+    spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
     out = Path(out)
@@ -178,7 +187,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         "controller": {"kind": controller, "estimate_factor": ef},
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep",
                  # two processes in lock step: each may poll its CPU, where there are two
-                 "lockstep_spin_s": LOCKSTEP_SPIN_S},
+                 "lockstep_spin_s": spin_s},
         "can": bus | {"log": None},  # the bridge logs the whole bus (nav out, commands and status in)
         "mavlink": {"connect": f"udpin:127.0.0.1:{mav_port}"},
         "state_dir": str(out / "state"),
@@ -203,6 +212,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     bridge = None
     try:
         bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
+        bridge.spin_s = spin_s
         bridge.handshake(daemon, timeout_s=30.0)
         gcs = GroundStation(mav_port, out / "mavlink.tlog")
         if realtime:  # the daemon runs on its own clock: keep its nav fresh while we set up
@@ -230,7 +240,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         daemon_log.close()
         if hub is not None:
             hub.stop()
-    return _finish(out, rows, wall, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode)
+    result = _finish(out, rows, wall, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode)
+    result.timing = bridge.timing_ms()
+    return result
 
 
 def _run(cmd: list[str]) -> None:
@@ -259,6 +271,8 @@ class Bridge:
         self.realtime = realtime
         self.resends = 0
         self.spin_s = LOCKSTEP_SPIN_S
+        self._tick_s: list[float] = []  # lock step: wall time of each flight tick
+        self._wait_s: list[float] = []  # of which: waiting for the daemon's answer
 
     def handshake(self, daemon, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -346,7 +360,13 @@ class Bridge:
                 self.pub.poll()
                 cmd = self.pub.latest_commands()
             else:
+                t_send = time.perf_counter()
                 cmd = self.exchange(self.FIRST_FLIGHT_TICK + k, tov, sent, corrupt, status, meanwhile=gcs.service)
+                t_cmd = time.perf_counter()
+                if k:
+                    self._tick_s.append(t_send - t_prev_send)
+                    self._wait_s.append(t_cmd - t_send)
+                t_prev_send = t_send
             thrusts = cmd.thrusts if cmd is not None else ()
             fins = cmd.fins if cmd is not None else ()
             tau = achieved_tau(self.layout, thrusts[: self.layout.n_thrusters], fins[: self.layout.n_fins],
@@ -362,6 +382,16 @@ class Bridge:
             if mission_timeout_s is not None and t > mission_timeout_s:
                 break
         return rows
+
+    def timing_ms(self) -> dict:
+        """Lock-step tick timing (see :attr:`SilResult.timing`); empty in real time."""
+        if not self._tick_s:
+            return {}
+        from autopilot.benchmarks.machine import percentile
+
+        tick, wait = percentile(self._tick_s, 50), percentile(self._wait_s, 50)
+        return {"tick_ms": tick * 1e3, "wait_ms": wait * 1e3, "bridge_ms": (tick - wait) * 1e3,
+                "ticks": len(self._tick_s)}
 
     def close(self):
         self.pub.close()
