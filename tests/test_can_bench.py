@@ -15,6 +15,8 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert 0 < out["codec_us"] < 10_000
     assert 0 < out["hub_roundtrip_p50_ms"] <= out["hub_roundtrip_p99_ms"] < 1000
     assert out["hub_roundtrip_lost"] == 0 and out["hub_roundtrip_n"] == 100
+    assert out["local_hub_roundtrip_lost"] == 0
+    assert 0 < out["local_hub_roundtrip_p50_ms"] <= out["local_hub_roundtrip_p99_ms"] < 1000
     assert set(out["codec_us_by_group"]) == {"nav", "cmd", "status"}
 
 

@@ -10,7 +10,9 @@ Measures
   second process (``python -m autopilot.links.can.peer autopilot``, status with every 10th
   answer as a 100 Hz daemon at 10 Hz status would) that answers with a command group, until
   that command group is decoded here (median, p99, max) -- over the loopback
-  socketcand hub (a third process) and, when a SocketCAN ``vcan0`` exists, over vcan0.
+  socketcand hub as a third process, over a hub this process hosts (the bridge on a local bus
+  of it, as the SIL runs by default: one socket hop each way instead of two) and, when a
+  SocketCAN ``vcan0`` exists, over vcan0.
 
 The bridge side is measured as the lock-step SIL bridge runs it (``receive_commands(...,
 spin_s=0.002)``: it polls without sleeping for up to 2 ms, then blocks; not on a single CPU)
@@ -21,7 +23,8 @@ p99 alone can exceed 1 ms).
 ``main(["--json"])`` prints one JSON object: ``codec_us`` (nav + cmd group, encode + decode:
 the wire work of one control tick), ``codec_us_by_group``, ``hub_roundtrip_p50_ms``,
 ``hub_roundtrip_p99_ms``, ``hub_roundtrip_max_ms`` (spinning bridge),
-``hub_blocking_roundtrip_p50_ms``/``_p99_ms``, ``floor_socketpair_p50_ms``/``_p99_ms``,
+``hub_blocking_roundtrip_p50_ms``/``_p99_ms``, ``local_hub_roundtrip_p50_ms``/``_p99_ms``/
+``_max_ms``/``_lost`` (the hub in this process), ``floor_socketpair_p50_ms``/``_p99_ms``,
 ``vcan_roundtrip_*`` (or null) and ``machine``. Otherwise a table.
 """
 
@@ -36,7 +39,7 @@ import sys
 import time
 
 from autopilot.links.can import protocol as P
-from autopilot.links.can.hub import start_hub_process
+from autopilot.links.can.hub import CanHub, hub_bus_config, start_hub_process
 from autopilot.links.can.peer import reference_state
 from autopilot.links.can.validation import GroupReceiver
 
@@ -98,17 +101,32 @@ def _percentile(sorted_values: list[float], q: float) -> float:
     return sorted_values[k]
 
 
-def bench_roundtrip(bus_config: dict, n: int, warmup: int = 50, spin_s: float = 0.0) -> dict:
+def bench_roundtrip(bus_config: dict, n: int, warmup: int = 50, spin_s: float = 0.0, local_hub=None) -> dict:
+    """Round trips with the peer on ``bus_config``; the bridge side on the same bus, or on a
+    local bus of ``local_hub`` (a :class:`~autopilot.links.can.hub.CanHub` this process drives)."""
     from autopilot.links.can.vehicle import CanNavPublisher
 
+    import threading
+
+    pub = CanNavPublisher(bus=local_hub.local_bus(bus_config["channel"])) if local_hub is not None else None
     peer = subprocess.Popen([sys.executable, "-m", "autopilot.links.can.peer", "autopilot", "--bus",
                              json.dumps(bus_config), "--stale-s", "10", "--status-every", "10"], stdin=subprocess.PIPE,
                             stdout=subprocess.PIPE, text=True)
     try:
-        if peer.stdout.readline().strip() != "ready":
+        line: list[str] = []
+        reader = threading.Thread(target=lambda: line.append(peer.stdout.readline()), daemon=True)
+        reader.start()
+        while reader.is_alive():  # a hub this process drives must serve the peer's connection meanwhile
+            if pub is not None:
+                pub.poll()
+            reader.join(0.005)
+        if not line or line[0].strip() != "ready":
             raise RuntimeError("benchmark peer did not start")
-        pub = CanNavPublisher(bus_config)
-        time.sleep(0.05)
+        if pub is None:
+            pub = CanNavPublisher(bus_config)
+        for _ in range(10):  # past the hub's raw-mode grace period
+            pub.poll()
+            time.sleep(0.005)
         lat = []
         lost = 0
         try:
@@ -184,6 +202,11 @@ def main(argv: list[str] | None = None) -> int:
     with start_hub_process("127.0.0.1", 0) as hub:
         hub_block = bench_roundtrip(hub.bus_config("vcan0"), args.iterations)
         hub_rt = bench_roundtrip(hub.bus_config("vcan0"), args.iterations, spin_s=SPIN_S) if SPIN_S else hub_block
+    local = CanHub("127.0.0.1", 0)
+    try:
+        local_rt = bench_roundtrip(hub_bus_config(local.port), args.iterations, spin_s=SPIN_S, local_hub=local)
+    finally:
+        local.stop()
     vcan_rt = None
     if not args.no_vcan and _vcan_available():
         vcan_rt = bench_roundtrip({"interface": "socketcan", "channel": "vcan0"}, args.iterations, spin_s=SPIN_S)
@@ -194,6 +217,8 @@ def main(argv: list[str] | None = None) -> int:
         "hub_roundtrip_p50_ms": hub_rt["p50_ms"], "hub_roundtrip_p99_ms": hub_rt["p99_ms"],
         "hub_roundtrip_max_ms": hub_rt["max_ms"], "hub_roundtrip_n": hub_rt["n"], "hub_roundtrip_lost": hub_rt["lost"],
         "hub_blocking_roundtrip_p50_ms": hub_block["p50_ms"], "hub_blocking_roundtrip_p99_ms": hub_block["p99_ms"],
+        "local_hub_roundtrip_p50_ms": local_rt["p50_ms"], "local_hub_roundtrip_p99_ms": local_rt["p99_ms"],
+        "local_hub_roundtrip_max_ms": local_rt["max_ms"], "local_hub_roundtrip_lost": local_rt["lost"],
         "floor_socketpair_p50_ms": floor["p50_ms"], "floor_socketpair_p99_ms": floor["p99_ms"],
         "vcan_roundtrip_p50_ms": vcan_rt["p50_ms"] if vcan_rt else None,
         "vcan_roundtrip_p99_ms": vcan_rt["p99_ms"] if vcan_rt else None,
@@ -212,14 +237,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {g:<8}{r['frames']:>7}{r['encode_us']:>12.1f}{r['decode_us']:>12.1f}{r['total_us']:>11.1f}")
     print(f"  one control tick (nav + cmd): {result['codec_us']:.1f} us")
     print("\nround trip: nav group in -> command group out (bridge here, autopilot link in a 2nd process)")
-    print(f"  {'bus':<34}{'n':>6}{'p50_ms':>9}{'p99_ms':>9}{'max_ms':>9}{'lost':>6}")
+    print(f"  {'bus':<38}{'n':>6}{'p50_ms':>9}{'p99_ms':>9}{'max_ms':>9}{'lost':>6}")
     mode = f"bridge spins <= {SPIN_S * 1e3:g} ms" if SPIN_S else "bridge blocks"
     rows = [(f"hub, {mode}", hub_rt)] + ([("hub, bridge blocks", hub_block)] if SPIN_S else [])
+    rows.append((f"hub in the bridge, {mode.removeprefix('bridge ')}", local_rt))
     if vcan_rt:
         rows.append((f"vcan0, {mode}", vcan_rt))
     for name, r in rows:
-        print(f"  {name:<34}{r['n']:>6}{r['p50_ms']:>9.3f}{r['p99_ms']:>9.3f}{r['max_ms']:>9.3f}{r['lost']:>6}")
-    print(f"  {'floor: socketpair ping-pong':<34}{'':>6}{floor['p50_ms']:>9.3f}{floor['p99_ms']:>9.3f}")
+        print(f"  {name:<38}{r['n']:>6}{r['p50_ms']:>9.3f}{r['p99_ms']:>9.3f}{r['max_ms']:>9.3f}{r['lost']:>6}")
+    print(f"  {'floor: socketpair ping-pong':<38}{'':>6}{floor['p50_ms']:>9.3f}{floor['p99_ms']:>9.3f}")
     if vcan_rt is None:
         print("  vcan0: not available here (run inside User-Mode Linux: tools/uml_run.py)")
     target = "met" if hub_rt["p99_ms"] < 1.0 else "NOT met"
