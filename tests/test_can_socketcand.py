@@ -153,7 +153,9 @@ def test_a_server_that_goes_away_raises_and_the_link_counts_it_and_ages_the_nav(
         srv.conn.sendall(b"".join(b"< frame %03X 1.0 %s >" % (i, d.hex().encode()) for i, d in nav))
         assert link.poll(0.0, timeout_s=2.0) == 1 and link.latest_nav().tick == 1
         srv.conn.close()
-        assert link.poll(0.5, timeout_s=0.5) == 0
+        t0 = time.monotonic()
+        assert link.poll(0.5, timeout_s=0.3) == 0
+        assert time.monotonic() - t0 >= 0.29  # a dead bus: the lock-step wait is kept, not a hot spin
         assert link.stats.bus_errors >= 1
         assert link.latest_nav().tick == 1 and link.nav_age_s(0.5) == pytest.approx(0.5)  # kept, ageing
         with pytest.raises(can.CanOperationError):

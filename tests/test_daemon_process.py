@@ -117,3 +117,26 @@ def test_python_m_autopilot_is_the_same_daemon():
     p = subprocess.run([sys.executable, "-m", "autopilot", "--print-config"], capture_output=True, text=True,
                        timeout=60)
     assert p.returncode == 0 and "failsafe:" in p.stdout and "rate_hz: 100.0" in p.stdout
+
+
+def test_a_bus_that_goes_away_is_logged_and_the_daemon_keeps_serving(tmp_path):
+    hub = start_hub_process()
+    port = free_udp_port()
+    proc = start_daemon(tmp_path, hub, port)
+    try:
+        c = gcs(port)
+        hub.proc.kill()  # the socketcand server dies under the running daemon
+        hub.proc.wait()
+        time.sleep(1.0)
+        while c.recv_match(blocking=False) is not None:
+            pass  # what was sent before
+        c.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        assert c.recv_match(type="HEARTBEAT", blocking=True, timeout=3) is not None  # MAVLink goes on
+        proc.send_signal(signal.SIGTERM)
+        out, _ = proc.communicate(timeout=20)
+        assert proc.returncode == 0, out
+        assert "CAN bus receive failed" in out
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        hub.stop()

@@ -52,10 +52,12 @@ class Daemon:
         self._last_cmd = None
         self.last_output = None
         self._ground = GroundReader(server)
+        self._bus_errors_logged = 0
         self.flight_log = FlightLog(flight_log) if flight_log else None
 
     # --- one iteration -------------------------------------------------------------------------------
     def iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
+        self._report_bus_errors()
         nav = self.link.latest_nav()
         if lockstep:
             age = math.inf if nav is None else now_s - nav.time_of_validity_s
@@ -96,6 +98,13 @@ class Daemon:
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
                                           (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0))
         self.last_output = out
+
+    def _report_bus_errors(self) -> None:
+        """Log a failing bus (the socketcand server gone, an interface down) at 1, 10, 100, ... failures."""
+        n = self.link.stats.bus_errors
+        if n and n >= 10 * self._bus_errors_logged:
+            log.warning("CAN bus receive failed (%d times so far): nav ages until the bus returns", n)
+            self._bus_errors_logged = n
 
     # --- loops ---------------------------------------------------------------------------------------
     def run_wall(self) -> None:

@@ -238,6 +238,8 @@ class CanVehicleLink(VehicleLink):
             return self._poll_messages(now_s, timeout_s)
         except (can.CanError, OSError):
             self._stats.bus_errors += 1
+            if timeout_s > 0:
+                time.sleep(timeout_s)  # a dead bus fails at once: wait as asked rather than spin
             return 0
 
     def _take(self, values, now_s: float) -> None:

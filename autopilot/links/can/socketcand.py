@@ -260,6 +260,10 @@ class SocketcandBus(can.BusABC):
         """Send ``(arbitration_id, data)`` frames in order, in one write."""
         self._write(b"".join([_encode_send(fid, data, extended) for fid, data in frames]), timeout)
 
+    def fileno(self) -> int:
+        """The TCP socket's descriptor (python-can's asyncio support selects on it)."""
+        return self._sock.fileno()
+
     def shutdown(self) -> None:
         super().shutdown()
         self._sock.close()
