@@ -151,3 +151,44 @@ def test_a_capture_decodes_with_plain_cantools():
     assert decoded["CMD_THRUST_A"]["Thrust0"] == 1000 and decoded["CMD_THRUST_A"]["Thrust1"] == -250
     assert decoded["CMD_FIN"]["Fin0"] == pytest.approx(0.1)
     assert {d["Counter"] for d in decoded.values()} == {5}
+
+
+@pytest.mark.parametrize("group", GROUPS)
+@settings(max_examples=200, deadline=None)
+@given(data=st.data(), counter=st.integers(0, 15))
+def test_fast_codec_paths_are_the_per_signal_rules_and_cantools(group, data, counter):
+    """FrameSpec.encode / decode_checked use flat precompiled tables; they must agree bit for bit
+    with the generic per-signal path (SignalSpec.to_raw/from_raw/in_range) and with cantools."""
+    c = P.codec(group)
+    values = data.draw(_values_strategy(group))
+    for spec in c.frames:
+        assert spec._fast
+        fast = spec.encode(values, counter)
+        assert fast == spec._encode_generic(values, counter)
+        raw = {sg.name: sg.to_raw(values[sg.name]) for sg in spec.signals}
+        plain = spec.message.encode(raw | {"Counter": counter, "CRC": fast[7]}, scaling=False)
+        assert plain == fast  # cantools packs the same bits
+        # decoding: any 8 bytes (not only what we encode), against the per-signal rules
+        junk = data.draw(st.binary(min_size=8, max_size=8))
+        for frame in (fast, junk):
+            got_counter, got = spec.decode_checked(frame)
+            raw = spec.decode_raw(frame)
+            assert got_counter == raw["Counter"]
+            expect: dict | str = {}
+            for sg in spec.signals:
+                v = sg.from_raw(raw[sg.name])
+                if sg.physical and math.isnan(v):
+                    if sg.nullable:
+                        expect[sg.name] = v
+                        continue
+                    expect = "non_finite"
+                    break
+                if not sg.in_range(v):
+                    expect = "out_of_range"
+                    break
+                expect[sg.name] = v
+            if isinstance(expect, str):
+                assert got == expect
+            else:
+                assert got.keys() == expect.keys()
+                assert all(got[k] == expect[k] or (math.isnan(got[k]) and math.isnan(expect[k])) for k in got)

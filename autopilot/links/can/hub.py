@@ -27,6 +27,7 @@ API: :class:`CanHub` (``start()`` in a thread, ``stop()`` clean shutdown, contex
 from __future__ import annotations
 
 import argparse
+import binascii
 import selectors
 import signal
 import socket
@@ -321,9 +322,15 @@ class CanHub:
             if (len(ident) == 3 and can_id > 0x7FF) or can_id > 0x1FFFFFFF:
                 raise ValueError("id range")
             dlc = int(parts[2], 16)
-            data = bytes(int(b, 16) for b in parts[3:])
-            if not 0 <= dlc <= 8 or len(data) != dlc:
+            tokens = parts[3:]
+            if not 0 <= dlc <= 8 or len(tokens) != dlc:
                 raise ValueError("dlc")
+            if all(len(t) == 2 for t in tokens):  # the usual zero-padded form: one C call
+                data = bytes.fromhex(b"".join(tokens).decode("ascii"))
+            else:  # clients may send "a" for 0x0a (python-can's does)
+                data = bytes(int(b, 16) for b in tokens)
+                if any(len(t) > 2 for t in tokens):
+                    raise ValueError("byte")
         except (IndexError, ValueError):
             self.stats["errors"] += 1
             self._queue(c, b"< error malformed send >", force=True)
@@ -339,7 +346,7 @@ class CanHub:
                 continue
             if out is None:
                 ident = b"%08X" % can_id if extended else b"%03X" % can_id
-                out = b"< frame %s %.6f %s >" % (ident, ts, data.hex().upper().encode())
+                out = b"< frame %s %.6f %s >" % (ident, ts, binascii.hexlify(data).upper())
             self._queue(other, out)
         for bus in self._locals:
             if bus is not sender and bus.channel == channel:

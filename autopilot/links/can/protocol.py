@@ -244,9 +244,93 @@ class FrameSpec:
         if all(sig.byte_order == "little_endian" for sig in message.signals):
             self._bits = tuple((sig.name, int(sig.start), int(sig.length), bool(sig.is_signed))
                                for sig in message.signals)
+        # The hot paths (encode, decode_checked) read one flat tuple per signal instead of calling
+        # SignalSpec methods per signal; they apply exactly SignalSpec's to_raw / from_raw /
+        # in_range rules (tests check them against each other and against cantools).
+        bits = {name: (start, length) for name, start, length, _ in (self._bits or ())}
+        self._fast = self._bits is not None and bits.get("CRC") == (56, 8)
+        if self._fast:
+            self._counter_start, counter_len = bits["Counter"]
+            self._counter_mask = (1 << counter_len) - 1
+            self._enc = tuple(
+                (sg.name, bits[sg.name][0], (1 << sg.length) - 1, sg.physical, sg._inv, sg.scale, sg.offset,
+                 sg.minimum, sg.maximum, sg._half, sg._raw_lo, sg._raw_hi, sg.sentinel, sg)
+                for sg in self.signals)
+            self._dec = tuple(
+                (sg.name, bits[sg.name][0], (1 << sg.length) - 1, (1 << (sg.length - 1)) if sg.signed else 0,
+                 sg.physical, sg.sentinel, sg.nullable, sg._inv, sg.scale, sg.offset,
+                 sg.minimum - sg._half if sg.physical else sg.minimum,
+                 sg.maximum + sg._half if sg.physical else sg.maximum)
+                for sg in self.signals)
 
     def encode(self, values: Mapping[str, float | int], counter: int) -> bytes:
         """Physical values -> 8 data bytes with counter and CRC. Raises EncodeError."""
+        if not self._fast:
+            return self._encode_generic(values, counter)
+        word = (counter & self._counter_mask) << self._counter_start
+        for name, start, mask, physical, inv, scale, offset, lo, hi, half, raw_lo, raw_hi, sentinel, sg in self._enc:
+            try:
+                v = values[name]
+            except KeyError:
+                raise EncodeError(f"{self.name}: missing signal {name}") from None
+            if not physical:
+                raw = sg.to_raw(v)  # integers: the type checks live there
+            else:
+                v = float(v)
+                if v != v:
+                    raw = sentinel
+                else:
+                    if not lo <= v <= hi and not lo - half <= v <= hi + half:
+                        raise EncodeError(f"{name}={v!r} outside [{lo}, {hi}]")
+                    raw = round((v - offset) * inv) if inv else round((v - offset) / scale)
+                    if raw < raw_lo:
+                        raw = raw_lo
+                    elif raw > raw_hi:
+                        raw = raw_hi
+            word |= (raw & mask) << start
+        head = word.to_bytes(8, "little")[:7]
+        return head + bytes((frame_crc(self.frame_id, head),))
+
+    def decode_checked(self, data: bytes | bytearray) -> tuple[int, dict | str]:
+        """8 data bytes -> (counter, physical values), or (counter, rejection reason) when a
+        value is ``non_finite`` or ``out_of_range`` (the rules of :class:`GroupReceiver`). The
+        CRC is not checked here."""
+        if not self._fast:
+            raw = self.decode_raw(data)
+            values: dict = {}
+            for sg in self.signals:
+                v = sg.from_raw(raw[sg.name])
+                if sg.physical and math.isnan(v):
+                    if sg.nullable:
+                        values[sg.name] = v
+                        continue
+                    return raw["Counter"], "non_finite"
+                if not sg.in_range(v):
+                    return raw["Counter"], "out_of_range"
+                values[sg.name] = v
+            return raw["Counter"], values
+        word = int.from_bytes(data, "little")
+        counter = (word >> self._counter_start) & self._counter_mask
+        values = {}
+        for name, start, mask, sign_bit, physical, sentinel, nullable, inv, scale, offset, lo, hi in self._dec:
+            r = (word >> start) & mask
+            if sign_bit and r & sign_bit:
+                r -= mask + 1
+            if physical:
+                if r == sentinel:
+                    if nullable:
+                        values[name] = math.nan
+                        continue
+                    return counter, "non_finite"
+                v = r / inv + offset if inv else r * scale + offset
+            else:
+                v = r
+            if not lo <= v <= hi:
+                return counter, "out_of_range"
+            values[name] = v
+        return counter, values
+
+    def _encode_generic(self, values: Mapping[str, float | int], counter: int) -> bytes:
         raw: dict[str, int] = {"Counter": counter & 0xF, "CRC": 0}
         for s in self.signals:
             try:

@@ -31,7 +31,6 @@ counter (a 4-bit counter cannot catch every such violation). No clocks are read 
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, fields
 
 from .protocol import FRAME_LEN, GroupCodec, frame_crc
@@ -115,8 +114,7 @@ class GroupReceiver:
         if frame_crc(frame_id, data) != data[7]:
             self._reject("bad_checksum")
             return None
-        raw = spec.decode_raw(data)
-        counter = raw["Counter"]
+        counter, decoded = spec.decode_checked(data)
         # -- group bookkeeping: one counter value identifies one group --------------------------
         if counter != self._pending_counter:
             if self._pending_counter is not None:
@@ -131,20 +129,11 @@ class GroupReceiver:
             self._reject("repeated_counter")
             return None
         self._seen.add(frame_id)
-        # -- values ------------------------------------------------------------------------------
-        values = {}
-        for s in spec.signals:
-            v = s.from_raw(raw[s.name])
-            if s.physical and math.isnan(v):
-                if s.nullable:
-                    values[s.name] = v
-                    continue
-                self._reject("non_finite")
-                return None
-            if not s.in_range(v):
-                self._reject("out_of_range")
-                return None
-            values[s.name] = v
+        # -- values (checked while decoding: non_finite, out_of_range) -------------------------------
+        if isinstance(decoded, str):
+            self._reject(decoded)
+            return None
+        values = decoded
         st.frames_accepted += 1
         self._pending[frame_id] = values
         if len(self._pending) < self._n:
