@@ -7,8 +7,10 @@ Public API (details in each module's docstring):
 * vehicle / SIL side: :class:`CanNavPublisher`, :class:`CommandSample`, :class:`StatusSample`
   -- :mod:`.vehicle`
 * bus configuration: :func:`open_bus`, :func:`validate_bus_config` -- :mod:`.bus`
-* loopback socketcand hub: :class:`CanHub`, :func:`start_hub_thread`, :func:`start_hub_process`,
-  :func:`hub_bus_config` -- :mod:`.hub`
+* socketcand client: :class:`SocketcandBus` (a python-can bus with a batch path for frame
+  groups) -- :mod:`.socketcand`
+* loopback socketcand hub: :class:`CanHub`, :class:`HubLocalBus`, :func:`start_hub_thread`,
+  :func:`start_hub_process`, :func:`hub_bus_config` -- :mod:`.hub`
 * bus logging: :class:`BusLogger`, :func:`run_log_path` -- :mod:`.buslog`
 * wire format: :mod:`.protocol` (frame groups, CRC, constants); validation rules and
   :class:`RxStats`: :mod:`.validation`; fault injection: :mod:`.faults`
@@ -16,14 +18,16 @@ Public API (details in each module's docstring):
 
 from .bus import open_bus, validate_bus_config
 from .buslog import BusLogger, run_log_path
-from .hub import CanHub, HubProcess, hub_bus_config, start_hub_process, start_hub_thread
+from .hub import CanHub, HubLocalBus, HubProcess, hub_bus_config, start_hub_process, start_hub_thread
 from .link import CanVehicleLink, NavSample, VehicleLink
 from .protocol import DBC_PATH
+from .socketcand import SocketcandBus
 from .validation import REJECT_REASONS, RxStats
 from .vehicle import CanNavPublisher, CommandSample, StatusSample
 
 __all__ = [
-    "BusLogger", "CanHub", "CanNavPublisher", "CanVehicleLink", "CommandSample", "DBC_PATH", "HubProcess",
-    "NavSample", "REJECT_REASONS", "RxStats", "StatusSample", "VehicleLink", "hub_bus_config", "open_bus",
+    "BusLogger", "CanHub", "CanNavPublisher", "CanVehicleLink", "CommandSample", "DBC_PATH", "HubLocalBus",
+    "HubProcess", "NavSample", "REJECT_REASONS", "RxStats", "SocketcandBus", "StatusSample", "VehicleLink",
+    "hub_bus_config", "open_bus",
     "run_log_path", "start_hub_process", "start_hub_thread", "validate_bus_config",
 ]

@@ -1,9 +1,11 @@
 """A loopback CAN hub speaking the socketcand protocol (raw mode), for machines without SocketCAN.
 
-python-can's ``socketcand`` interface is its client, so the daemon and the simulator connect
-with a bus configuration like ``{"interface": "socketcand", "host": "127.0.0.1", "port": P,
-"channel": "vcan0"}`` (see :func:`hub_bus_config`); a real ``socketcand`` on a Linux box serving
-a real ``can0`` replaces the hub unchanged.
+Its clients connect with a bus configuration like ``{"interface": "socketcand", "host":
+"127.0.0.1", "port": P, "channel": "vcan0"}`` (see :func:`hub_bus_config`), which
+:func:`~autopilot.links.can.bus.open_bus` opens as a
+:class:`~autopilot.links.can.socketcand.SocketcandBus`; python-can's own ``socketcand`` client
+works too. A real ``socketcand`` on a Linux box serving a real ``can0`` replaces the hub
+unchanged.
 
 What it implements of the socketcand ASCII protocol: greeting ``< hi >``; ``< open CH >`` ->
 ``< ok >``; ``< rawmode >`` -> ``< ok >``; ``< echo >`` -> ``< echo >``; in raw mode
@@ -13,15 +15,23 @@ its own frame). Classic CAN only (DLC 0-8), 11-bit (3 hex digits) and 29-bit (8 
 Malformed commands are answered with ``< error ... >`` and counted.
 
 Bounded buffers: each client's outgoing queue is limited (``max_client_buffer`` bytes, default
-1 MiB, about 30 000 frames, plus a fixed 256 KiB kernel send buffer); frames for a client whose queue is full are dropped for that
-client only and counted (``stats["dropped"]``), as a CAN controller's receive overflow would.
-An incoming line longer than 4 KiB closes that client. Forwarding to a new raw-mode client
-starts 20 ms after its ``< ok >`` (frames are queued meanwhile, not lost), so the ``ok`` and the
-first frames never share one TCP read (python-can's client reads its handshake replies whole).
+1 MiB, about 30 000 frames, plus a fixed 256 KiB kernel send buffer); frames for a client whose
+queue is full are dropped for that client only and counted (``stats["dropped"]``), as a CAN
+controller's receive overflow would. An incoming line longer than 4 KiB closes that client.
+Forwarding to a new raw-mode client starts 20 ms after its ``< ok >`` (frames are queued
+meanwhile, not lost), so the ``ok`` and the first frames never share one TCP read (python-can's
+client reads its handshake replies whole).
 
-API: :class:`CanHub` (``start()`` in a thread, ``stop()`` clean shutdown, context manager),
-:func:`start_hub_thread`, :func:`start_hub_process` (a subprocess, for realistic timing),
-:func:`main` (console script ``auv-can-hub --host 127.0.0.1 --port 29536``).
+Two ways to run it: served by a thread or a process (:meth:`CanHub.start`,
+:func:`start_hub_process`, ``auv-can-hub``), or *driven* by a program that is itself on the bus
+through a :class:`HubLocalBus` (:meth:`CanHub.local_bus`): the SIL bridge hosts the hub this way,
+so its frames reach the daemon with one socket hop and one process wake-up instead of two, and
+every call on the local bus serves the TCP clients too.
+
+API: :class:`CanHub` (``start()`` in a thread, ``poll()`` one round, ``local_bus()``, ``stop()``
+clean shutdown, context manager), :class:`HubLocalBus`, :func:`start_hub_thread`,
+:func:`start_hub_process` (a subprocess), :func:`main` (console script ``auv-can-hub --host
+127.0.0.1 --port 29536``).
 """
 
 from __future__ import annotations

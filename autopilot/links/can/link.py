@@ -17,6 +17,12 @@ wall-time bound of the optional ``poll(now_s, timeout_s)`` wait for lock-step us
 Rejected frames never replace the last valid sample: :attr:`VehicleLink.stats` counts them per
 reason (see :mod:`autopilot.links.can.validation`), and ``nav_age_s`` grows, so staleness is
 detected by the caller.
+
+Frames travel one at a time as ``can.Message`` on any python-can bus; on a bus with a batch path
+(``send_frames`` / ``recv_frames``: :class:`~autopilot.links.can.socketcand.SocketcandBus`,
+:class:`~autopilot.links.can.hub.HubLocalBus`) a group goes out in one write and comes in as
+plain tuples, with no ``can.Message`` per frame (the lock-step SIL's speed depends on it). A bus
+that fails on receive (the socketcand server gone) is counted in ``stats.bus_errors``.
 """
 
 from __future__ import annotations
