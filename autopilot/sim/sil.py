@@ -204,15 +204,17 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     from autopilot.daemon.config import load_config
 
     daemon_cfg = load_config(cfg_path)  # refuse a bad override here, with the key, before starting
+    # The bridge (plant FMU, possibly compiled now, and its side of the bus) is ready before the
+    # daemon starts: a hub the bridge hosts serves the daemon's connection only when it polls.
+    bridge = daemon = None
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
-    prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
-    daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
-                                                  str(out / "flight_log.csv"), *daemon_args],
-                              stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
-    bridge = None
     try:
         bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
         bridge.spin_s = spin_s
+        prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
+        daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
+                                                      str(out / "flight_log.csv"), *daemon_args],
+                                  stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         bridge.handshake(daemon, timeout_s=30.0)
         gcs = GroundStation(mav_port, out / "mavlink.tlog")
         if realtime:  # the daemon runs on its own clock: keep its nav fresh while we set up
@@ -231,7 +233,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     finally:
         if bridge is not None:
             bridge.close()
-        if daemon.poll() is None:
+        if daemon is not None and daemon.poll() is None:
             daemon.send_signal(signal.SIGTERM)
             try:
                 daemon.wait(10)
@@ -401,6 +403,10 @@ class Bridge:
 class GroundStation:
     """The SIL's MAVLink peer: heartbeats (cut by ``cut_gcs``), mission progress, a .tlog."""
 
+    #: Wall-clock heartbeat period [s]: well inside the shortest ground-link timeout a test sets
+    #: (0.5 s), so only a cut link trips the failsafe (ground stations send at 1 Hz).
+    HEARTBEAT_PERIOD_S = 0.2
+
     def __init__(self, port: int, tlog: Path):
         os.environ.setdefault("MAVLINK20", "1")
         from pymavlink import mavutil
@@ -424,7 +430,7 @@ class GroundStation:
         from pymavlink import mavutil
 
         now = time.monotonic()
-        if self.alive and now - self._last_hb > 0.5:
+        if self.alive and now - self._last_hb > self.HEARTBEAT_PERIOD_S:
             self.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
                                          0, 0, 0)
             self._last_hb = now
