@@ -158,7 +158,7 @@ def test_a_capture_decodes_with_plain_cantools():
 @given(data=st.data(), counter=st.integers(0, 15))
 def test_fast_codec_paths_are_the_per_signal_rules_and_cantools(group, data, counter):
     """FrameSpec.encode / decode_checked use flat precompiled tables; they must agree bit for bit
-    with the generic per-signal path (SignalSpec.to_raw/from_raw/in_range) and with cantools."""
+    with the generic per-signal path (SignalSpec.to_raw / from_raw / in_range) and with cantools."""
     c = P.codec(group)
     values = data.draw(_values_strategy(group))
     for spec in c.frames:
@@ -172,21 +172,8 @@ def test_fast_codec_paths_are_the_per_signal_rules_and_cantools(group, data, cou
         junk = data.draw(st.binary(min_size=8, max_size=8))
         for frame in (fast, junk):
             got_counter, got = spec.decode_checked(frame)
-            raw = spec.decode_raw(frame)
-            assert got_counter == raw["Counter"]
-            expect: dict | str = {}
-            for sg in spec.signals:
-                v = sg.from_raw(raw[sg.name])
-                if sg.physical and math.isnan(v):
-                    if sg.nullable:
-                        expect[sg.name] = v
-                        continue
-                    expect = "non_finite"
-                    break
-                if not sg.in_range(v):
-                    expect = "out_of_range"
-                    break
-                expect[sg.name] = v
+            expect_counter, expect = spec._decode_checked_generic(frame)
+            assert got_counter == expect_counter == spec.decode_raw(frame)["Counter"]
             if isinstance(expect, str):
                 assert got == expect
             else:

@@ -332,6 +332,7 @@ class Bridge:
         frozen = None
         dt = self.dt
         t_wall0 = time.monotonic()
+        t_prev_send = 0.0
         for k in range(steps):
             t = k * dt
             state = self.plant.state

@@ -50,6 +50,8 @@ from typing import Sequence
 
 import can
 
+from .socketcand import compile_filters, filters_accept
+
 DEFAULT_PORT = 29536  # socketcand's default
 DEFAULT_MAX_CLIENT_BUFFER = 1 << 20
 MAX_LINE = 4096
@@ -419,14 +421,10 @@ class HubLocalBus(can.BusABC):
         hub._attach(self)
 
     def _apply_filters(self, filters) -> None:
-        self._filter_list = None if not filters else [
-            (int(f["can_id"]), int(f["can_mask"]), f.get("extended")) for f in filters]
+        self._filter_list = compile_filters(filters)
 
     def _accepts(self, can_id: int, extended: bool) -> bool:
-        for fid, mask, ext in self._filter_list or ():
-            if (ext is None or ext == extended) and (can_id & mask) == (fid & mask):
-                return True
-        return self._filter_list is None
+        return filters_accept(self._filter_list, can_id, extended)
 
     def _wait(self, timeout: float | None) -> None:
         """Until a frame is queued here or ``timeout`` [s] has passed (None: forever): serve the

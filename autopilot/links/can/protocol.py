@@ -296,19 +296,7 @@ class FrameSpec:
         value is ``non_finite`` or ``out_of_range`` (the rules of :class:`GroupReceiver`). The
         CRC is not checked here."""
         if not self._fast:
-            raw = self.decode_raw(data)
-            values: dict = {}
-            for sg in self.signals:
-                v = sg.from_raw(raw[sg.name])
-                if sg.physical and math.isnan(v):
-                    if sg.nullable:
-                        values[sg.name] = v
-                        continue
-                    return raw["Counter"], "non_finite"
-                if not sg.in_range(v):
-                    return raw["Counter"], "out_of_range"
-                values[sg.name] = v
-            return raw["Counter"], values
+            return self._decode_checked_generic(data)
         word = int.from_bytes(data, "little")
         counter = (word >> self._counter_start) & self._counter_mask
         values = {}
@@ -329,6 +317,22 @@ class FrameSpec:
                 return counter, "out_of_range"
             values[name] = v
         return counter, values
+
+    def _decode_checked_generic(self, data: bytes | bytearray) -> tuple[int, dict | str]:
+        """:meth:`decode_checked` by the per-signal rules (SignalSpec.from_raw / in_range)."""
+        raw = self.decode_raw(data)
+        values: dict = {}
+        for sg in self.signals:
+            v = sg.from_raw(raw[sg.name])
+            if sg.physical and math.isnan(v):
+                if sg.nullable:
+                    values[sg.name] = v
+                    continue
+                return raw["Counter"], "non_finite"
+            if not sg.in_range(v):
+                return raw["Counter"], "out_of_range"
+            values[sg.name] = v
+        return raw["Counter"], values
 
     def _encode_generic(self, values: Mapping[str, float | int], counter: int) -> bytes:
         raw: dict[str, int] = {"Counter": counter & 0xF, "CRC": 0}

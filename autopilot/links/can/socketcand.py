@@ -76,6 +76,21 @@ def _parse_line(line: bytes):
     raise ValueError(f"unknown socketcand reply {kind!r}")
 
 
+def compile_filters(filters) -> list[tuple[int, int, bool | None]] | None:
+    """python-can filter dicts as ``(can_id, can_mask, extended or None)``; None: accept all."""
+    return None if not filters else [(int(f["can_id"]), int(f["can_mask"]), f.get("extended")) for f in filters]
+
+
+def filters_accept(compiled, can_id: int, extended: bool) -> bool:
+    """python-can's rule: no filters, or any filter whose masked id (and ``extended``) match."""
+    if compiled is None:
+        return True
+    for fid, mask, ext in compiled:
+        if (ext is None or ext == extended) and (can_id & mask) == (fid & mask):
+            return True
+    return False
+
+
 class SocketcandBus(can.BusABC):
     """python-can bus over a socketcand server in raw mode (see module docstring).
 
@@ -143,17 +158,10 @@ class SocketcandBus(can.BusABC):
 
     # -- filters ---------------------------------------------------------------------------------
     def _apply_filters(self, filters) -> None:
-        self._filter_list = None if not filters else [
-            (int(f["can_id"]), int(f["can_mask"]), f.get("extended")) for f in filters]
+        self._filter_list = compile_filters(filters)
 
     def _accepts(self, can_id: int, extended: bool) -> bool:
-        flist = self._filter_list
-        if flist is None:
-            return True
-        for fid, mask, ext in flist:
-            if (ext is None or ext == extended) and (can_id & mask) == (fid & mask):
-                return True
-        return False
+        return filters_accept(self._filter_list, can_id, extended)
 
     # -- receive ---------------------------------------------------------------------------------
     def _read(self, timeout: float | None) -> None:
