@@ -23,7 +23,8 @@ queue) and flushes it on the next call. A server that closes the connection rais
 from socketcand is an error frame; anything else is malformed) is counted in
 :attr:`SocketcandBus.malformed` and skipped; bytes before a line's ``<`` are garbage (counted) and
 the line after them is read; a line longer than :data:`MAX_LINE` bytes without an end marker
-drops the buffer (counted). Timestamps are the server's (wall clock, for logs only).
+drops the buffer (counted). Timestamps are the server's (wall clock, for logs only). Like
+python-can's socket buses, one bus is for one thread at a time.
 """
 
 from __future__ import annotations
