@@ -12,27 +12,14 @@ raised with a one-line reason (the vehicle's MAV_MISSION_RESULT name when it ref
 from __future__ import annotations
 
 import math
-import os
 import time
 from typing import Callable
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
 
 from mission import model as mm
+from mission.mavlink2 import mavlink, mavutil
 
 
-
-def ensure_mavlink2() -> None:
-    """MAVLink 2 is required (signing, mission_type). If something imported pymavlink's mavutil
-    before MAVLINK20 was set, reload the dialect as MAVLink 2."""
-    if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":
-        os.environ["MAVLINK20"] = "1"
-        mavutil.set_dialect(mavutil.current_dialect)
-
-
-ensure_mavlink2()
-mavlink = mavutil.mavlink
 Progress = Callable[[int, int], None]
 
 RESULT_NAMES = {0: "ACCEPTED", 1: "TEMPORARILY_REJECTED", 2: "DENIED", 3: "UNSUPPORTED", 4: "FAILED",

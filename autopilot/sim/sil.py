@@ -209,8 +209,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     bridge = daemon = None
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
     try:
-        bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime)
-        bridge.spin_s = spin_s
+        bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime,
+                        spin_s)
         prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
         daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
                                                       str(out / "flight_log.csv"), *daemon_args],
@@ -258,8 +258,9 @@ class Bridge:
 
     FIRST_FLIGHT_TICK = 1  # tick 0 is the handshake
 
-    def __init__(self, bus, params, state0, dt, layout, log_path, realtime):
-        """``bus``: a bus configuration mapping, or an open python-can bus (a hub's local bus)."""
+    def __init__(self, bus, params, state0, dt, layout, log_path, realtime, spin_s=LOCKSTEP_SPIN_S):
+        """``bus``: a bus configuration mapping, or an open python-can bus (a hub's local bus);
+        ``spin_s``: how long to poll for the daemon's answer before blocking [s]."""
         from autopilot.links.can.vehicle import CanNavPublisher
         from plant_fmu.plant import FmuPlant
 
@@ -272,7 +273,7 @@ class Bridge:
         self.layout = layout or default_layout()
         self.realtime = realtime
         self.resends = 0
-        self.spin_s = LOCKSTEP_SPIN_S
+        self.spin_s = spin_s
         self._tick_s: list[float] = []  # lock step: wall time of each flight tick
         self._wait_s: list[float] = []  # of which: waiting for the daemon's answer
 
@@ -409,9 +410,9 @@ class GroundStation:
     HEARTBEAT_PERIOD_S = 0.2
 
     def __init__(self, port: int, tlog: Path):
-        os.environ.setdefault("MAVLINK20", "1")
-        from pymavlink import mavutil
+        from mission.mavlink2 import mavlink, mavutil
 
+        self._heartbeat = (mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
         self.conn = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255,
                                                source_component=190)
         # .tlog: 8-byte big-endian microsecond timestamp + the raw message, as MAVProxy writes it
@@ -428,12 +429,9 @@ class GroundStation:
         self.alive = alive
 
     def service(self) -> None:
-        from pymavlink import mavutil
-
         now = time.monotonic()
         if self.alive and now - self._last_hb > self.HEARTBEAT_PERIOD_S:
-            self.conn.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID,
-                                         0, 0, 0)
+            self.conn.mav.heartbeat_send(*self._heartbeat)
             self._last_hb = now
         while True:
             msg = self.conn.recv_match(blocking=False)

@@ -50,7 +50,7 @@ from typing import Sequence
 
 import can
 
-from .socketcand import compile_filters, filters_accept
+from .socketcand import compile_filters, filters_accept, frame_to_message
 
 DEFAULT_PORT = 29536  # socketcand's default
 DEFAULT_MAX_CLIENT_BUFFER = 1 << 20
@@ -468,9 +468,8 @@ class HubLocalBus(can.BusABC):
         with self.hub._lock:
             if not self._frames:
                 return None, False
-            can_id, data, ext, err, ts = self._frames.popleft()
-        return can.Message(timestamp=ts, arbitration_id=can_id, data=data, is_extended_id=ext,
-                           is_error_frame=err, is_rx=True, channel=self.channel), False
+            frame = self._frames.popleft()
+        return frame_to_message(frame, self.channel), False
 
     def send(self, msg: can.Message, timeout: float | None = None) -> None:
         if msg.is_fd or msg.is_remote_frame or msg.is_error_frame or msg.dlc > 8:

@@ -33,7 +33,7 @@ import select
 import socket
 import time
 from collections import deque
-from typing import Iterable, Sequence
+from typing import Iterable
 
 import can
 
@@ -75,6 +75,13 @@ def _parse_line(line: bytes):
     if kind in (b"ok", b"echo", b"hi"):
         return None
     raise ValueError(f"unknown socketcand reply {kind!r}")
+
+
+def frame_to_message(frame: RxFrame, channel: str | None) -> can.Message:
+    """An RxFrame as a received ``can.Message`` (the generic python-can ``recv`` path)."""
+    can_id, data, ext, err, ts = frame
+    return can.Message(timestamp=ts, arbitration_id=can_id, data=data, is_extended_id=ext, is_error_frame=err,
+                       is_rx=True, channel=channel)
 
 
 def compile_filters(filters) -> list[tuple[int, int, bool | None]] | None:
@@ -233,10 +240,7 @@ class SocketcandBus(can.BusABC):
             self._read(timeout)
             if not self._frames:
                 return None, False
-        can_id, data, ext, err, ts = self._frames.popleft()
-        msg = can.Message(timestamp=ts, arbitration_id=can_id, data=data, is_extended_id=ext,
-                          is_error_frame=err, is_rx=True, channel=self.channel)
-        return msg, False  # python-can applies the filters
+        return frame_to_message(self._frames.popleft(), self.channel), False  # python-can filters
 
     # -- transmit --------------------------------------------------------------------------------
     def _flush(self) -> None:
@@ -276,9 +280,3 @@ class SocketcandBus(can.BusABC):
     def shutdown(self) -> None:
         super().shutdown()
         self._sock.close()
-
-
-def frames_to_messages(frames: Sequence[RxFrame], channel: str | None = None) -> list[can.Message]:
-    """RxFrames as ``can.Message`` objects (for loggers)."""
-    return [can.Message(timestamp=ts, arbitration_id=i, data=d, is_extended_id=e, is_error_frame=err,
-                        is_rx=True, channel=channel) for i, d, e, err, ts in frames]

@@ -44,8 +44,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
 
 from autopilot import __version__
 from autopilot.parameters import ParameterStore, ParamError, atomic_write
@@ -54,19 +52,9 @@ from autopilot.links.mavlink.vehicle import (
     TelemetrySnapshot, VehicleInterface, VehicleMode,
 )
 from mission import model as mm
+from mission.mavlink2 import mavlink, mavutil
 
 
-
-def ensure_mavlink2() -> None:
-    """MAVLink 2 is required (signing, mission_type). If something imported pymavlink's mavutil
-    before MAVLINK20 was set, reload the dialect as MAVLink 2."""
-    if mavutil.mavlink.WIRE_PROTOCOL_VERSION != "2.0":
-        os.environ["MAVLINK20"] = "1"
-        mavutil.set_dialect(mavutil.current_dialect)
-
-
-ensure_mavlink2()
-mavlink = mavutil.mavlink
 
 # Messages the server can stream, with their default intervals in seconds (0 = only on request).
 DEFAULT_INTERVALS: dict[int, float] = {
