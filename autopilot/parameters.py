@@ -11,7 +11,9 @@ so a reader always sees a consistent snapshot). A set is refused, and the old va
 name is unknown, the value is not a finite number, is outside ``[min, max]`` or is not an integer for
 an integer parameter. With a state directory the values are persisted atomically (temp file + fsync +
 rename) to ``params.json`` on every accepted change and loaded back at start (values that are no longer
-valid for the table are ignored, the default stays).
+valid for the table are ignored, the default stays). A damaged ``params.json`` (not JSON, wrong
+shape) is moved aside as ``params.json.corrupt-<UTC stamp>`` and described in ``corrupt``; the
+defaults apply.
 
 Subscribers (``subscribe(callback)``) are called as ``callback(name, value)`` after each accepted
 change, in the thread that made the change; they must be quick and must not raise (exceptions are
@@ -22,12 +24,12 @@ from __future__ import annotations
 
 import json
 import math
-import os
-import tempfile
 import threading
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator, Mapping
+
+from autopilot.links.mavlink.storage import CorruptStateFile, atomic_write, load_checked  # noqa: F401
 
 
 @dataclass(frozen=True)
@@ -119,37 +121,6 @@ def defaults() -> dict[str, float]:
     return {p.name: p.default for p in PARAMETERS}
 
 
-def atomic_write(path: Path | str, data: bytes) -> None:
-    """Write ``data`` to ``path`` so that a crash leaves either the old or the new file, whole.
-
-    Temp file in the same directory, flush + fsync, rename over the target, fsync the directory.
-    """
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix="." + path.name + ".", suffix=".tmp", dir=str(path.parent))
-    try:
-        with os.fdopen(fd, "wb") as f:
-            os.fchmod(f.fileno(), 0o644)
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    try:
-        dfd = os.open(str(path.parent), os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
-
-
 Subscriber = Callable[[str, float], None]
 
 
@@ -167,6 +138,7 @@ class ParameterStore:
         self._subs: list[Subscriber] = []
         self._path = Path(state_dir) / self.FILE_NAME if state_dir is not None else None
         self.load_warnings: list[str] = []
+        self.corrupt: CorruptStateFile | None = None  # a damaged params.json, moved aside
         if self._path is not None and self._path.exists():
             self._load()
 
@@ -251,12 +223,15 @@ class ParameterStore:
     def _load(self) -> None:
         assert self._path is not None
         try:
-            raw = json.loads(self._path.read_text())
-            stored = raw["values"]
-            if not isinstance(stored, dict):
-                raise ValueError("values is not a mapping")
-        except (OSError, ValueError, KeyError, TypeError) as e:
+            stored = load_checked(self._path, _stored_values)
+        except CorruptStateFile as e:
+            self.corrupt = e
+            self.load_warnings.append(f"{e}; using defaults")
+            return
+        except OSError as e:
             self.load_warnings.append(f"{self._path}: unreadable ({e}); using defaults")
+            return
+        if stored is None:
             return
         new = dict(self._values)
         for name, value in stored.items():
@@ -269,3 +244,11 @@ class ParameterStore:
             except ParamError as e:
                 self.load_warnings.append(f"{e}; default kept")
         self._values = new
+
+
+def _stored_values(raw) -> dict:
+    """The ``values`` mapping of a params.json document (raises on any other shape)."""
+    stored = raw["values"]
+    if not isinstance(stored, dict):
+        raise ValueError("values is not a mapping")
+    return stored

@@ -106,8 +106,6 @@ def open_daemon(config, flight_log=None):
     state_dir = Path(config.state_dir)
     state_dir.mkdir(parents=True, exist_ok=True)
     params = ParameterStore(state_dir, parameter_table(config))
-    for warning in params.load_warnings:
-        log.warning("%s", warning)
     bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
     link = CanVehicleLink(bus_config, log_path=bus_log_path(config.can.get("log"), state_dir))
     vehicle = DaemonVehicle(has_builtin_reference=config.reference_scenario is not None)
@@ -119,12 +117,23 @@ def open_daemon(config, flight_log=None):
         allow_non_loopback=True,  # the operator's config says where to serve; tests use 127.0.0.1
     )
     server = MavlinkServer(vehicle, server_config, params)
+    report_state_warnings(server)
     try:
         server.start()
     except Exception:
         link.close()
         raise
     return Daemon(config, link, server, vehicle, params, flight_log)
+
+
+def report_state_warnings(server) -> None:
+    """Log what loading the state directory found; a damaged file (moved aside) as an error."""
+    damaged = [str(p) for p in server.state_problems]
+    for warning in server.warnings:
+        if any(warning.startswith(d) for d in damaged):
+            log.error("state file damaged, the vehicle starts without it: %s", warning)
+        else:
+            log.warning("%s", warning)
 
 
 def bus_log_path(setting, state_dir: Path) -> Path | None:

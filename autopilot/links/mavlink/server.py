@@ -46,7 +46,8 @@ from typing import Any
 
 
 from autopilot import __version__
-from autopilot.parameters import ParameterStore, ParamError, atomic_write
+from autopilot.parameters import ParameterStore, ParamError
+from autopilot.links.mavlink import storage
 from autopilot.links.mavlink.vehicle import (
     MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED,
     TelemetrySnapshot, VehicleInterface, VehicleMode,
@@ -88,7 +89,7 @@ TM_X, TM_Y, TM_Z = 1, 2, 4
 TM_VX, TM_VY, TM_VZ = 8, 16, 32
 TM_YAW, TM_YAW_RATE = 1024, 2048
 
-STORE_FILES = {0: "mission.json", 1: "fence.json", 2: "rally.json"}
+STORE_FILES = storage.STORE_FILES
 
 
 def load_signing_key(path: str | os.PathLike) -> bytes:
@@ -204,14 +205,12 @@ class MavlinkServer:
         self.state_dir = Path(config.state_dir) if config.state_dir is not None else None
         if self.state_dir is not None:
             self.state_dir.mkdir(parents=True, exist_ok=True)
-            for name in list(STORE_FILES.values()) + [ParameterStore.FILE_NAME]:
-                for stale in self.state_dir.glob(f".{name}.*.tmp"):  # a write cut by a crash
-                    try:
-                        stale.unlink()
-                    except OSError:
-                        pass
+            storage.remove_stale_temps(self.state_dir, list(STORE_FILES.values()) + [ParameterStore.FILE_NAME])
         self.params = params if params is not None else ParameterStore(self.state_dir)
         self.warnings: list[str] = list(self.params.load_warnings)
+        # Damaged state files (moved aside): each ground station that connects is told, loudly.
+        self.state_problems: list[storage.CorruptStateFile] = [
+            c for c in (getattr(self.params, "corrupt", None),) if c is not None]
         self._lock = threading.RLock()      # mission protocol state
         self._send_lock = threading.Lock()  # pymavlink's encoder is not thread-safe
         self._stop = threading.Event()
@@ -412,27 +411,24 @@ class MavlinkServer:
                 self._active = self._make_active(self._lists[0])
 
     # persistence
-    def _store_path(self, mission_type: int) -> Path | None:
-        return self.state_dir / STORE_FILES[mission_type] if self.state_dir is not None else None
-
     def _load_list(self, mission_type: int) -> mm.Mission:
-        path = self._store_path(mission_type)
-        if path is None or not path.exists():
+        if self.state_dir is None:
             return mm.Mission((), mission_type)
         try:
-            m = mm.Mission.from_json(json.loads(path.read_text()))
-            if m.mission_type != mission_type:
-                raise ValueError("mission type mismatch")
-            return m
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            self.warnings.append(f"{path}: unreadable ({e}); starting with an empty list")
+            return storage.load_mission_list(self.state_dir, mission_type)
+        except storage.CorruptStateFile as e:
+            self.state_problems.append(e)
+            self.warnings.append(f"{e}; starting with an empty {mm.MISSION_TYPE_NAMES[mission_type]}")
+            return mm.Mission((), mission_type)
+        except OSError as e:
+            self.warnings.append(f"{storage.mission_path(self.state_dir, mission_type)}: unreadable ({e}); "
+                                 "starting with an empty list")
             return mm.Mission((), mission_type)
 
     def _commit(self, mission: mm.Mission) -> None:
         """Persist then publish a whole, validated list (caller holds the lock)."""
-        path = self._store_path(mission.mission_type)
-        if path is not None:
-            atomic_write(path, json.dumps(mission.to_json(), allow_nan=True).encode())
+        if self.state_dir is not None:
+            storage.save_mission_list(self.state_dir, mission)
         self._lists[mission.mission_type] = mission
         if mission.mission_type == 0:
             self._version += 1
@@ -661,6 +657,9 @@ class MavlinkServer:
             self._gcs_peers[src] = now
             if (last is None or now - last > 3.0) and self.config.heartbeat_on_new_peer:
                 self._send_heartbeat(self.vehicle.telemetry())
+            if last is None or now - last > 3.0:
+                for problem in self.state_problems:
+                    self._status(problem.short(), mavlink.MAV_SEVERITY_CRITICAL)
 
     # -- mission upload ------------------------------------------------------------------------
     def _ack(self, src, result: int, mission_type: int) -> None:
