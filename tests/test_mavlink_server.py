@@ -91,7 +91,7 @@ def test_arm_disarm_and_modes(gcs, server):
     # the 32-bit heartbeat encoding in param2 is understood too
     assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, VehicleMode.OFFBOARD.custom_mode).result == 0
     assert _hb(gcs, lambda m: m.custom_mode == VehicleMode.OFFBOARD.custom_mode) is not None
-    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 99, 0).result == mavlink.MAV_RESULT_DENIED
+    assert gcs.command(mavlink.MAV_CMD_DO_SET_MODE, 1, 99, 0).result == mavlink.MAV_RESULT_UNSUPPORTED
     # AUTO/MISSION without a mission: DENIED
     with MissionClient(server.url, timeout_s=0.5) as c:
         c.clear()

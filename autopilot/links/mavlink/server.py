@@ -899,7 +899,7 @@ class MavlinkServer:
                     result = self.vehicle.request_arm(p[0] == 1.0, force=(p[1] == 21196.0))
             elif cmd == M.MAV_CMD_DO_SET_MODE:
                 mode = decode_mode(p[0], p[1], p[2])
-                result = M.MAV_RESULT_DENIED if mode is None else self._start_or_mode(mode)
+                result = M.MAV_RESULT_UNSUPPORTED if mode is None else self._start_or_mode(mode)
             elif cmd == M.MAV_CMD_MISSION_START:
                 first = int(p[0]) if math.isfinite(p[0]) and p[0] >= 0 else self._current_seq
                 result = self._mission_start(first)
@@ -939,6 +939,10 @@ class MavlinkServer:
             self._send_message(after)
 
     def _start_or_mode(self, mode: VehicleMode) -> int:
+        if mode == VehicleMode.IDLE:
+            # a mode change never changes the arming state: IDLE is what a disarmed vehicle already is,
+            # and an armed one is stopped by COMPONENT_ARM_DISARM, not by a mode request
+            return MAV_RESULT_DENIED if self.vehicle.telemetry().armed else MAV_RESULT_ACCEPTED
         if mode == VehicleMode.MISSION:
             return self._mission_start(self._current_seq)
         return self.vehicle.request_mode(mode)
@@ -1039,21 +1043,38 @@ class MavlinkServer:
     }
 
 
+# ArduSub's custom-mode numbers, which MAVProxy sends (param2, sub mode 0) to any MAV_TYPE_SUBMARINE,
+# for the modes we fly. Its others (STABILIZE 0, ACRO 1, ALT_HOLD 2, CIRCLE 7, MANUAL 19, ...) we do not
+# have: they are refused. Where a number is also a PX4 main mode (3 POSCTL, 4 AUTO without a sub mode),
+# the ArduSub meaning wins: MAVSDK, the PX4-speaking client, always sends AUTO with its sub mode.
+ARDUSUB_MODES: dict[int, VehicleMode] = {
+    3: VehicleMode.MISSION,    # AUTO
+    4: VehicleMode.OFFBOARD,   # GUIDED
+    9: VehicleMode.SURFACE,    # SURFACE
+    16: VehicleMode.HOLD,      # POSHOLD
+}
+
+
 def decode_mode(base_mode: float, custom_mode: float, custom_sub_mode: float) -> VehicleMode | None:
-    """DO_SET_MODE parameters -> a mode. With MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in ``base_mode`` the
-    custom mode is PX4's: either (main, sub) in param2/param3 (what MAVSDK sends) or the 32-bit
-    HEARTBEAT encoding (main << 16 | sub << 24) in param2. Without it, the standard flags choose:
-    AUTO -> MISSION, GUIDED -> OFFBOARD, nothing -> IDLE."""
+    """DO_SET_MODE parameters -> a mode, or None for a mode we do not have (refused).
+
+    With MAV_MODE_FLAG_CUSTOM_MODE_ENABLED in ``base_mode``: our HEARTBEAT encoding (PX4's main << 16 |
+    sub << 24) in param2; PX4's (main, sub) in param2/param3 as MAVSDK sends it; or, with sub mode 0,
+    an ArduSub mode number as MAVProxy sends it (:data:`ARDUSUB_MODES`; PX4's OFFBOARD 6 is taken as
+    well). Without it, the standard flags choose: AUTO -> MISSION, GUIDED -> OFFBOARD, none -> IDLE."""
     if not all(math.isfinite(v) for v in (base_mode, custom_mode, custom_sub_mode)):
         return None
-    base = int(base_mode)
+    if not (0 <= base_mode <= 0xFF and 0 <= custom_mode <= 0xFFFFFFFF and 0 <= custom_sub_mode <= 0xFF):
+        return None
+    base, cm, sub = int(base_mode), int(custom_mode), int(custom_sub_mode)
     if base & mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
-        cm = int(custom_mode)
         if cm > 0xFF:
-            main, sub = (cm >> 16) & 0xFF, (cm >> 24) & 0xFF
-        else:
-            main, sub = cm, int(custom_sub_mode)
-        return VehicleMode.from_px4(main, sub)
+            return VehicleMode.from_px4((cm >> 16) & 0xFF, (cm >> 24) & 0xFF) if cm & 0xFFFF == 0 else None
+        if sub != 0:
+            return VehicleMode.from_px4(cm, sub)
+        if cm == VehicleMode.OFFBOARD.main_mode:
+            return VehicleMode.OFFBOARD
+        return ARDUSUB_MODES.get(cm)
     if base & mavlink.MAV_MODE_FLAG_AUTO_ENABLED:
         return VehicleMode.MISSION
     if base & mavlink.MAV_MODE_FLAG_GUIDED_ENABLED:

@@ -58,13 +58,11 @@ class VehicleMode(enum.Enum):
 
     @classmethod
     def from_px4(cls, main: int, sub: int) -> "VehicleMode | None":
+        """The mode whose PX4 (main, sub) encoding this is exactly; None for any other pair (a mode we
+        do not have is refused, never approximated)."""
         for m in cls:
-            if m.main_mode == main and (m.sub_mode == sub or (m.main_mode != 4 and sub == 0)):
+            if m.main_mode == main and m.sub_mode == sub:
                 return m
-        if main == 6:
-            return cls.OFFBOARD
-        if main == 1:
-            return cls.IDLE
         return None
 
 
@@ -106,7 +104,8 @@ class VehicleInterface(abc.ABC):
 
     @abc.abstractmethod
     def request_mode(self, mode: VehicleMode) -> int:
-        """Switch mode; returns a MAV_RESULT."""
+        """Switch mode; returns a MAV_RESULT. The server never asks for IDLE while armed (a mode change
+        must not change the arming state; disarming is COMPONENT_ARM_DISARM's)."""
 
     @abc.abstractmethod
     def request_mission_start(self, first_seq: int) -> int:
