@@ -2,6 +2,7 @@
 
     auv-sim run --scenario NAME|FILE.yaml [--controller saturated|unsaturated] [--plant fmu|python]
                 [--loop in-process|daemon] [--duration S] [--estimate-factor F] [--rate HZ]
+                [--current SPEED[@DIRECTION_DEG]] [--actuator-limits on|off]
                 [--out DIR] [--no-plot]
     auv-sim scenarios
 """
@@ -17,6 +18,7 @@ from autopilot.core.controller import CONTROLLER_KINDS, ControllerInputError
 from autopilot.core.params import ConfigError
 
 from .harness import PLANTS, run_scenario, write_timeseries_csv
+from .ocean import Current
 from .scenarios import SCENARIOS
 
 LOOPS = ("in-process", "daemon")
@@ -35,9 +37,19 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
     run.add_argument("--out", default="runs/latest", help="output folder")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    add_world_options(run)
     add_daemon_options(run)
     sub.add_parser("scenarios", help="list the named scenarios")
     return p
+
+
+def add_world_options(run: argparse.ArgumentParser) -> None:
+    """The ocean and the vehicle as they are (in-process and software in the loop alike)."""
+    run.add_argument("--current", type=Current.parse, default=None, metavar="SPEED[@DIRECTION_DEG]",
+                     help="ocean current [m/s] flowing toward DIRECTION_DEG (clockwise from north, default 0); "
+                          "overrides the scenario's current")
+    run.add_argument("--actuator-limits", choices=("on", "off"), default="on",
+                     help="pass the demand through the daemon's allocation and actuator limits (default on)")
 
 
 def add_daemon_options(run: argparse.ArgumentParser) -> None:
@@ -75,6 +87,7 @@ def run_in_process(args) -> int:
     res = run_scenario(
         scenario, controller=args.controller, plant=args.plant, rate_hz=args.rate,
         duration=args.duration, estimate_factor=args.estimate_factor, progress=bar,
+        current=args.current, actuator_limits=args.actuator_limits == "on",
     )
     bar.done()
     write_outputs(res.summary, res, out, plot=not args.no_plot)

@@ -3,6 +3,15 @@
 ``run_scenario`` is what ``auv-sim run --loop in-process`` and the benchmarks call. The plant is the
 Python model (``plant="python"``) or the compiled FMU stepped through fmpy (``plant="fmu"``, a
 standard co-simulation loop: set inputs, doStep, get outputs).
+
+The world of a run, as in software in the loop: the scenario's ocean current (or ``current``) is
+the plant's current input; with ``actuator_limits`` (``auv-sim run``'s default; off in this API so
+existing callers fly the paper's unlimited vehicle unless they ask) the controller's demand goes
+through the daemon's allocation and actuator limits (:func:`autopilot.core.allocation.allocate`,
+the daemon's default layout unless ``layout``) and the plant gets the forces those commands
+produce, exactly as the SIL bridge applies the commands it receives; with ``nav_errors`` the
+controller (and the waypoint guidance) sees the navigation solution, not the true state. Every
+tracking figure of the summary is computed from the true state.
 """
 
 from __future__ import annotations
@@ -12,11 +21,13 @@ from dataclasses import dataclass, field
 from math import sqrt
 from typing import Any
 
+from autopilot.core.allocation import ActuatorLayout, achieved_tau, allocate, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import STATE_NAMES, ConfigError
 from autopilot.core.virtual_controls import wrap_angle
 
+from .ocean import Current
 from .scenarios import Scenario, get_scenario, with_overrides
 
 PLANTS = ("python", "fmu")
@@ -38,6 +49,11 @@ class SimResult:
     refs: list[tuple[float, ...]] = field(default_factory=list)
     taus: list[tuple[float, float, float]] = field(default_factory=list)
     ratios: list[list[float]] = field(default_factory=list)  #: 22 estimate ratios per step
+    #: what the controller was given per step (only with navigation errors)
+    navs: list[tuple[float, ...]] = field(default_factory=list)
+    #: (tau_u, tau_q, tau_r) the actuators produced per step (= taus with actuator limits off)
+    applied: list[tuple[float, float, float]] = field(default_factory=list)
+    saturated_steps: int = 0  #: steps at which the allocation could not reproduce the demand
     summary: dict[str, Any] = field(default_factory=dict)
     waypoint_events: list[tuple[float, str, int]] = field(default_factory=list)
 
@@ -63,10 +79,17 @@ def run_scenario(
     record_estimates: bool = True,
     progress=None,
     derivative_mode: str = "fast",
+    current: Current | None = None,
+    actuator_limits: bool = False,
+    layout: ActuatorLayout | None = None,
+    nav_errors=None,
 ) -> SimResult:
-    """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units)."""
+    """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
+
+    ``current`` overrides the scenario's; ``nav_errors`` is a
+    :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation)."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
-    sc = with_overrides(sc, duration, estimate_factor)
+    sc = with_overrides(sc, duration, estimate_factor, current)
     if not (rate_hz > 0):
         raise ConfigError(f"rate: must be > 0 Hz, got {rate_hz!r}")
     dt = 1.0 / rate_hz
@@ -74,6 +97,9 @@ def run_scenario(
     ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
     vehicle = make_plant(plant, sc)
+    actuators = (layout or default_layout()) if actuator_limits else None
+    if nav_errors is not None:
+        nav_errors.reset(dt)
     res = SimResult(sc)
     ref = reference.sample()
     state = vehicle.state
@@ -82,17 +108,25 @@ def run_scenario(
     try:
         for k in range(steps):
             t = k * dt
-            out = ctrl.step(state, ref, dt)
+            nav = state if nav_errors is None else nav_errors.measure(state)
+            out = ctrl.step(nav, ref, dt)
             tau = (out.tau_u, out.tau_q, out.tau_r)
+            applied = tau
+            if actuators is not None:
+                applied, saturated = through_actuators(actuators, tau, nav[5], state[5])
+                res.saturated_steps += saturated
             res.t.append(t)
             res.states.append(state)
             res.refs.append(ref.sd)
             res.taus.append(tau)
+            res.applied.append(applied)
+            if nav_errors is not None:
+                res.navs.append(nav)
             if record_estimates:
                 res.ratios.append(ctrl.estimate_ratios())
             if tracks_waypoints:
-                res.waypoint_events += [(t, kind, i) for kind, i in reference.update_vehicle_progress(state[:3])]
-            vehicle.set_inputs(tau)
+                res.waypoint_events += [(t, kind, i) for kind, i in reference.update_vehicle_progress(nav[:3])]
+            vehicle.set_inputs(applied, sc.current.ned(t))
             state = vehicle.step(dt)
             ref = reference.step(dt)
             if progress is not None and k % 100 == 0:
@@ -102,6 +136,7 @@ def run_scenario(
             vehicle.close()
     wall = time.perf_counter() - wall0
     res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall)
+    res.summary.update(world_summary(sc.current, actuator_limits, nav_errors, res))
     if tracks_waypoints:
         res.summary.update(
             mission_items_total=len(reference.waypoints),
@@ -109,6 +144,24 @@ def run_scenario(
             mission_complete=len(reference.progress.reached) == len(reference.waypoints),
         )
     return res
+
+
+def through_actuators(layout: ActuatorLayout, tau, u_nav: float, u_true: float):
+    """``((tau_u, tau_q, tau_r) produced, saturated)``: the daemon's allocation of the demand (at the
+    surge speed it is told, ``u_nav``) and the forces those commands make at the true speed, as the
+    SIL bridge applies them."""
+    res = allocate(layout, tau, u_nav)
+    return achieved_tau(layout, res.thrust, res.fin_angle, u=u_true), res.saturated
+
+
+def world_summary(current: Current, actuator_limits: bool, nav_errors, res: SimResult) -> dict[str, Any]:
+    n = len(res.t)
+    return {
+        "current": current.to_dict(),
+        "actuator_limits": bool(actuator_limits),
+        "actuator_saturated_fraction": res.saturated_steps / n if n else 0.0,
+        "nav_noise": None if nav_errors is None else nav_errors.describe(),
+    }
 
 
 def position_errors(res: SimResult) -> list[float]:
@@ -155,15 +208,41 @@ def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: f
         "estimate_ratio_max": max(flat) if flat else None,
         "max_position_error_m": max(err),
         "max_pitch_rad": max(abs(s[3]) for s in res.states),
+        "steady_error_m": steady_error(err),
+        "command_rms_change": command_rms_change(res.taus),
     }
 
 
+#: Fraction of a run, at its end, over which ``steady_error_m`` is averaged.
+STEADY_FRACTION = 0.2
+
+
+def steady_error(err: list[float]) -> float:
+    """Mean position error [m] over the last 20 % of the samples (at least one)."""
+    tail = err[min(len(err) - 1, int(len(err) * (1.0 - STEADY_FRACTION))):]
+    return sum(tail) / len(tail)
+
+
+def command_rms_change(taus: list[tuple[float, float, float]]) -> dict[str, float]:
+    """Per commanded axis, the rms of the tick-to-tick change of the controller's demand
+    (``tau_u`` [N], ``tau_q`` and ``tau_r`` [N m]); 0 for a run of one tick."""
+    out = {}
+    for i, name in enumerate(("tau_u", "tau_q", "tau_r")):
+        diffs = [b[i] - a[i] for a, b in zip(taus, taus[1:])]
+        out[name] = sqrt(sum(d * d for d in diffs) / len(diffs)) if diffs else 0.0
+    return out
+
+
 CSV_COLUMNS = ["t", *STATE_NAMES, *(f"{n}_d" for n in STATE_NAMES), "tau_u", "tau_q", "tau_r"]
+#: Added after CSV_COLUMNS when the run had navigation errors: what the controller was given.
+NAV_COLUMNS = [f"{n}_nav" for n in STATE_NAMES]
 
 
 def write_timeseries_csv(res: SimResult, path) -> None:
     """One row per control step; ``repr`` floats so a rerun can be compared byte for byte."""
+    navs = res.navs if res.navs else None
     with open(path, "w", encoding="utf-8") as fh:
-        fh.write(",".join(CSV_COLUMNS) + "\n")
-        for t, s, r, tau in zip(res.t, res.states, res.refs, res.taus):
-            fh.write(",".join(repr(float(v)) for v in (t, *s, *r, *tau)) + "\n")
+        fh.write(",".join(CSV_COLUMNS + (NAV_COLUMNS if navs else [])) + "\n")
+        for i, (t, s, r, tau) in enumerate(zip(res.t, res.states, res.refs, res.taus)):
+            extra = navs[i] if navs else ()
+            fh.write(",".join(repr(float(v)) for v in (t, *s, *r, *tau, *extra)) + "\n")

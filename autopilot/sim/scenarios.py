@@ -11,6 +11,7 @@ YAML layout (every key but ``reference`` optional; defaults are the paper's)::
     vehicle_initial_state: [x, y, z, theta, psi, u, v, w, q, r]
     plant: {m11: ..., ...}          # all 11 keys of VehicleParams
     nominal: {m11: ..., ...}
+    current: {speed_mps: 0.3, direction_deg: 90}   # toward which it flows; see autopilot/sim/ocean.py
     reference:
       kind: paper | commanded | waypoints
       initial_state: [...]           # paper / commanded
@@ -31,6 +32,8 @@ from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
 from autopilot.core.params import ConfigError, VehicleParams, state_from_sequence
 from autopilot.core.reference import CommandedReferenceTorques, PaperReferenceTorques, VirtualVehicle
 
+from .ocean import NO_CURRENT, Current
+
 REFERENCE_KINDS = ("paper", "commanded", "waypoints")
 
 
@@ -46,6 +49,7 @@ class Scenario:
     estimate_factor: float = 0.4
     plant: VehicleParams = field(default_factory=VehicleParams)
     nominal: VehicleParams = field(default_factory=VehicleParams)
+    current: Current = NO_CURRENT
 
     def make_reference(self, max_step: float = 0.0025):
         """A fresh reference generator: anything with ``sample()`` and ``step(dt)``."""
@@ -120,7 +124,7 @@ def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
     if not isinstance(data, Mapping):
         raise ConfigError(f"{where}: expected a mapping")
     known = {"name", "description", "duration_s", "estimate_factor", "vehicle_initial_state", "plant",
-             "nominal", "reference"}
+             "nominal", "reference", "current"}
     unknown = sorted(set(data) - known)
     if unknown:
         raise ConfigError(f"{where}.{unknown[0]}: unknown key (expected one of {', '.join(sorted(known))})")
@@ -149,6 +153,7 @@ def scenario_from_dict(data: Any, where: str = "scenario") -> Scenario:
         estimate_factor=_positive(data.get("estimate_factor", base.estimate_factor), f"{where}.estimate_factor"),
         plant=VehicleParams.from_dict(data["plant"], f"{where}.plant") if "plant" in data else VehicleParams(),
         nominal=VehicleParams.from_dict(data["nominal"], f"{where}.nominal") if "nominal" in data else VehicleParams(),
+        current=Current.from_dict(data["current"], f"{where}.current") if data.get("current") is not None else NO_CURRENT,
     )
     try:
         scenario.make_reference()
@@ -163,8 +168,9 @@ def _positive(value: Any, key: str) -> float:
     return float(value)
 
 
-def with_overrides(s: Scenario, duration_s: float | None = None, estimate_factor: float | None = None) -> Scenario:
-    kw = {}
+def with_overrides(s: Scenario, duration_s: float | None = None, estimate_factor: float | None = None,
+                   current: Current | None = None) -> Scenario:
+    kw: dict = {} if current is None else {"current": current}
     if duration_s is not None:
         kw["duration_s"] = _positive(duration_s, "duration")
     if estimate_factor is not None:
