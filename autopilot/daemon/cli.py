@@ -21,6 +21,11 @@ log = logging.getLogger("autopilot")
 
 SWITCH_INTERVAL_S = 2e-4
 
+# The config key each command-line flag sets: an error in the value names the flag the user typed.
+FLAG_KEYS = {"mavlink": "mavlink.connect", "can_interface": "can.interface", "can_channel": "can.channel",
+             "can_host": "can.host", "can_port": "can.port", "state_dir": "state_dir", "clock": "loop.clock",
+             "can_log": "can.log"}
+
 
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="auv-autopilot", description="AUV autopilot daemon")
@@ -36,7 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flight-log", help="write a per-tick CSV of mode, reference and demanded forces")
     p.add_argument("--stats-out", help="write the loop statistics (JSON) here at shutdown")
     p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
-    p.add_argument("--log-level", default="INFO")
+    p.add_argument("--log-level", default="INFO", type=str.upper, choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return p
 
 
@@ -49,18 +54,12 @@ def main(argv: list[str] | None = None) -> int:
 
         print(default_config_text(), end="")
         return 0
-    overrides = {"mavlink.connect": args.mavlink, "can.interface": args.can_interface,
-                 "can.channel": args.can_channel, "can.host": args.can_host, "can.port": args.can_port,
-                 "state_dir": args.state_dir, "loop.clock": args.clock, "can.log": args.can_log}
+    overrides = {key: getattr(args, flag) for flag, key in FLAG_KEYS.items()}
     try:
         config = load_config(args.config, overrides)
-    except ConfigError as exc:
-        print(f"auv-autopilot: invalid configuration: {exc}", file=sys.stderr)
-        return 2
-    try:
         daemon = open_daemon(config, flight_log=args.flight_log)
     except ConfigError as exc:
-        print(f"auv-autopilot: invalid configuration: {exc}", file=sys.stderr)
+        print(f"auv-autopilot: invalid configuration: {name_the_flag(str(exc), args)}", file=sys.stderr)
         return 2
     except OSError as exc:
         print(f"auv-autopilot: cannot open a link: {exc}", file=sys.stderr)
@@ -90,13 +89,44 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def name_the_flag(message: str, args) -> str:
+    """``mavlink.connect: ...`` becomes ``--mavlink (mavlink.connect): ...`` when a flag set the key."""
+    for flag, key in FLAG_KEYS.items():
+        if getattr(args, flag) is not None and message.startswith(key + ":"):
+            return f"--{flag.replace('_', '-')} ({key}){message[len(key):]}"
+    return message
+
+
+def prepare_state_dir(state_dir: Path) -> None:
+    """Create the state directory and prove it takes a file, before any link opens."""
+    import tempfile
+
+    try:
+        state_dir.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=state_dir):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"state_dir: {state_dir}: cannot write there ({exc.strerror or exc})") from None
+
+
+def read_signing_key(path: str) -> bytes:
+    from autopilot.links.mavlink.server import load_signing_key
+
+    try:
+        return load_signing_key(path)
+    except OSError as exc:
+        raise ConfigError(f"mavlink.signing_key: {path}: cannot read the key file ({exc.strerror or exc})") from None
+    except ValueError as exc:
+        raise ConfigError(f"mavlink.signing_key: {exc}") from None
+
+
 def open_daemon(config, flight_log=None):
     """Build the links and the daemon from a validated configuration."""
     from mission.model import Origin
 
     from autopilot.links.can.bus import validate_bus_config
     from autopilot.links.can.link import CanVehicleLink
-    from autopilot.links.mavlink.server import MavlinkServer, ServerConfig, load_signing_key
+    from autopilot.links.mavlink.server import MavlinkServer, ServerConfig
     from autopilot.parameters import ParameterStore
 
     from .ground import DaemonVehicle
@@ -104,16 +134,17 @@ def open_daemon(config, flight_log=None):
     from .runtime import Daemon
 
     state_dir = Path(config.state_dir)
-    state_dir.mkdir(parents=True, exist_ok=True)
+    prepare_state_dir(state_dir)
+    key = config.mavlink.get("signing_key")
+    signing_key = read_signing_key(key) if key else None
     params = ParameterStore(state_dir, parameter_table(config))
     bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
     link = CanVehicleLink(bus_config, log_path=bus_log_path(config.can.get("log"), state_dir))
     vehicle = DaemonVehicle(has_builtin_reference=config.reference_scenario is not None)
-    key = config.mavlink.get("signing_key")
     server_config = ServerConfig(
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
         origin=Origin(config.origin[0], config.origin[1]), max_items=config.limits.max_mission_items,
-        signing_key=load_signing_key(key) if key else None,
+        signing_key=signing_key,
         allow_non_loopback=True,  # the operator's config says where to serve; tests use 127.0.0.1
     )
     server = MavlinkServer(vehicle, server_config, params)

@@ -9,6 +9,7 @@ The shipped ``default_config.yaml`` (commented) is the base; a user file overrid
 from __future__ import annotations
 
 import copy
+import logging
 import math
 import os
 from dataclasses import dataclass, field
@@ -25,6 +26,10 @@ from autopilot.core.params import ConfigError, VehicleParams
 
 FAILSAFE_ACTIONS = ("zero", "surface", "hold", "return")
 CLOCKS = ("wall", "lockstep")
+# pymavlink network transports: which ones connect out (need a host to reach)
+NETWORK_TRANSPORTS = {"udpin": False, "udp": False, "tcpin": False, "udpout": True, "udpbcast": True, "tcp": True}
+
+log = logging.getLogger("autopilot")
 
 
 def default_config_text() -> str:
@@ -94,9 +99,14 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
                 user = yaml.safe_load(fh)
         except OSError as exc:
             raise ConfigError(f"{path}: cannot read ({exc.strerror})") from None
+        except UnicodeDecodeError as exc:
+            raise ConfigError(f"{path}: not UTF-8 text (byte 0x{exc.object[exc.start]:02x} at offset {exc.start}); "
+                              "save the file as UTF-8") from None
         except yaml.YAMLError as exc:
             raise ConfigError(f"{path}: not valid YAML ({exc})") from None
         if user is None:
+            log.warning("%s is empty: starting on the shipped defaults (auv-autopilot --print-config shows them)",
+                        path)
             user = {}
         if not isinstance(user, Mapping):
             raise ConfigError(f"{path}: expected a mapping at the top level")
@@ -134,7 +144,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
     kind = ctl.get("kind", "saturated")
     if kind not in CONTROLLER_KINDS:
         raise ConfigError(f"controller.kind: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
-    gui = dict(_section(data, "guidance", None))
+    gui = dict(_section(data, "guidance", {*GuidanceSettings.__dataclass_fields__, "acceptance_radius_m"}))
     acceptance = _number(gui.pop("acceptance_radius_m", 4.0), "guidance.acceptance_radius_m", lo=0.0, strict=True)
     try:
         guidance = GuidanceSettings(**gui)
@@ -234,11 +244,29 @@ def _mavlink(s: Mapping) -> dict[str, Any]:
     out = dict(s)
     if not isinstance(out.get("connect"), str) or ":" not in out["connect"]:
         raise ConfigError(f"mavlink.connect: expected a pymavlink connection string, got {out.get('connect')!r}")
+    check_connection_string(out["connect"], "mavlink.connect")
     out["system_id"] = _integer(out.get("system_id", 1), "mavlink.system_id", 1, 255)
     key = out.get("signing_key")
     if key is not None and not isinstance(key, str):
         raise ConfigError(f"mavlink.signing_key: expected a path or null, got {key!r}")
     return out
+
+
+def check_connection_string(url: str, key: str) -> None:
+    """Refuse a network endpoint pymavlink would fail on later (with a traceback): TRANSPORT:HOST:PORT,
+    HOST not empty, PORT an integer in 0-65535 (1-65535 where we connect out)."""
+    transport, _, rest = url.partition(":")
+    if transport not in NETWORK_TRANSPORTS:
+        return  # a serial device or a file: pymavlink's own syntax, checked when it opens
+    host, sep, port = rest.rpartition(":")
+    form = f"expected {transport}:HOST:PORT, got {url!r}"
+    if not sep or not host:
+        raise ConfigError(f"{key}: {form} (no host)" if sep else f"{key}: {form} (no port)")
+    if not port.isdigit():
+        raise ConfigError(f"{key}: {form} (port {port!r} is not a number)")
+    lo = 1 if NETWORK_TRANSPORTS[transport] else 0
+    if not lo <= int(port) <= 65535:
+        raise ConfigError(f"{key}: {form} (port {port} outside {lo}-65535)")
 
 
 def _origin(s: Mapping) -> tuple[float, float]:

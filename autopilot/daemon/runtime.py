@@ -24,7 +24,7 @@ from autopilot.links.mavlink.vehicle import LoopStats as MavLoopStats
 from .config import DaemonConfig
 from .ground import DaemonVehicle, GroundReader
 from .pilot import FAULT_ALLOCATION_SATURATED, Mode, Pilot
-from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings
+from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings, describe_overrun
 
 log = logging.getLogger("autopilot")
 
@@ -121,7 +121,7 @@ class Daemon:
             overrun = sched.finish()
             self.stats.record(jitter, exec_s, overrun)
             if overrun:
-                log.warning("loop overrun: tick took %.2f ms (period %.2f ms)", exec_s * 1e3, self.period * 1e3)
+                log.warning("%s", describe_overrun(jitter, exec_s, self.period))
 
     def run_lockstep(self, idle_timeout_s: float = 0.5) -> None:
         """Run one iteration per nav group received; wait (bounded) for the next one.

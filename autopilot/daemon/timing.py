@@ -89,6 +89,14 @@ class DeadlineScheduler:
         return True
 
 
+def describe_overrun(jitter_s: float, exec_s: float, period_s: float) -> str:
+    """The overrun log line: how late the tick woke (scheduling) and how long it computed, and which
+    of the two made it miss the next deadline, so a slow wake-up is not mistaken for slow control."""
+    cause = "late wake-up (scheduling)" if jitter_s > exec_s else "compute"
+    return (f"loop overrun: woke {jitter_s * 1e3:.2f} ms late, computed {exec_s * 1e3:.2f} ms "
+            f"(period {period_s * 1e3:.2f} ms): mostly {cause}")
+
+
 def apply_realtime_settings(priority: int | None, cpus: tuple[int, ...] | None) -> list[str]:
     """Try SCHED_FIFO ``priority`` and CPU affinity ``cpus``; returns what could not be applied.
 

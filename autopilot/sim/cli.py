@@ -91,7 +91,7 @@ def run_in_process(args) -> int:
     )
     bar.done()
     write_outputs(res.summary, res, out, plot=not args.no_plot)
-    print_summary(res.summary, out)
+    print_summary(res.summary, out, plots=not args.no_plot)
     return 0
 
 
@@ -104,7 +104,7 @@ def write_outputs(summary: dict, res, out: Path, plot: bool = True) -> None:
         write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"])
 
 
-def print_summary(s: dict, out: Path) -> None:
+def print_summary(s: dict, out: Path, plots: bool = True) -> None:
     def fmt(v):
         return "never" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
 
@@ -115,7 +115,7 @@ def print_summary(s: dict, out: Path) -> None:
     for k in ("mission_items_total", "mission_items_reached", "mission_complete"):
         if k in s:
             print(f"  {k:<24} {fmt(s[k])}")
-    print(f"wrote {out}/summary.json, timeseries.csv and plots")
+    print(f"wrote {out}/summary.json, timeseries.csv" + (" and plots" if plots else ""))
 
 
 class ProgressBar:

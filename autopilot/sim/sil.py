@@ -103,7 +103,7 @@ def run_from_args(args) -> int:
         faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
         progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
     )
-    print_summary(result.summary, Path(args.out))
+    print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     return 0 if result.ok else 1
 
 
