@@ -1,8 +1,8 @@
 """Integration: two real processes on a real bus.
 
 Each test runs on the loopback socketcand hub (always, here) and on a kernel SocketCAN
-``vcan0`` (marked ``vcan``; skipped where there is none; CI runs them inside User-Mode Linux:
-``python tools/uml_run.py -- .venv/bin/python -m pytest -m vcan tests/``).
+``vcan0`` (marked ``vcan``; skipped where there is none; the test command runs them where a kernel
+vcan0 can be had: ``python tools/kernel_can_run.py -- .venv/bin/python -m pytest -m vcan tests/``).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from autopilot.links.can.peer import reference_state, reference_thrusts
 from autopilot.links.can.validation import REJECT_REASONS, GroupReceiver
 from autopilot.links.can.bus import socketcan_available
 from autopilot.links.can.vehicle import CanNavPublisher
+from tests.vcan_support import require_vcan
 
 
 def vcan_available() -> bool:
@@ -39,8 +40,7 @@ def hub():
 @pytest.fixture(params=[pytest.param("hub", id="hub"), pytest.param("vcan", id="vcan", marks=pytest.mark.vcan)])
 def bus_config(request):
     if request.param == "vcan":
-        if not vcan_available():
-            pytest.skip("no SocketCAN vcan0 here (run inside User-Mode Linux with tools/uml_run.py)")
+        require_vcan()
         return {"interface": "socketcan", "channel": "vcan0"}
     return request.getfixturevalue("hub").bus_config("vcan0")
 
@@ -226,8 +226,7 @@ def test_burst_is_lossless_and_filters_keep_foreign_frames_out(bus_config):
 @pytest.mark.vcan
 def test_default_kernel_receive_buffer_would_drop_the_burst():
     """The control for the lossless test: without SO_RCVBUFFORCE the kernel drops frames."""
-    if not vcan_available():
-        pytest.skip("no SocketCAN vcan0 here")
+    require_vcan()
     link, _ = _burst({"interface": "socketcan", "channel": "vcan0", "receive_buffer_bytes": 0}, 300)
     try:
         assert link.stats.groups < 300

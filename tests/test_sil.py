@@ -123,10 +123,9 @@ def test_realtime_mode_runs_on_the_daemons_own_timers(tmp_path):
 @pytest.mark.vcan
 def test_sil_over_a_real_vcan0(tmp_path):
     """The same software in the loop over a kernel SocketCAN vcan0 (inside User-Mode Linux in CI)."""
-    from autopilot.links.can.bus import socketcan_available
+    from tests.vcan_support import require_vcan
 
-    if not socketcan_available("vcan0"):
-        pytest.skip("no SocketCAN vcan0 here (run inside User-Mode Linux with tools/uml_run.py)")
+    require_vcan()
     res = run_sil(scenario="line", out=tmp_path, duration=8.0, plot=False, can_interface="socketcan",
                   can_channel="vcan0")
     ref = run_scenario("line", plant="fmu", duration=8.0, record_estimates=False)

@@ -247,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  {name:<38}{r['n']:>6}{r['p50_ms']:>9.3f}{r['p99_ms']:>9.3f}{r['max_ms']:>9.3f}{r['lost']:>6}")
     print(f"  {'floor: socketpair ping-pong':<38}{'':>6}{floor['p50_ms']:>9.3f}{floor['p99_ms']:>9.3f}")
     if vcan_rt is None:
-        print("  vcan0: not available here (run inside User-Mode Linux: tools/uml_run.py)")
+        print("  vcan0: not available here (run with tools/kernel_can_run.py)")
     target = "met" if hub_rt["p99_ms"] < 1.0 else "NOT met"
     print(f"\ntarget p99 < 1 ms on the hub: {target}")
     return 0
