@@ -23,6 +23,7 @@ from math import isfinite, sin, tanh
 from operator import mul
 from typing import Any, Mapping, NamedTuple, Sequence
 
+from .current import CurrentTerms, project_to_ball, projected_current_rate, virtual_controls_current
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import (
     ErrorTerms,
@@ -64,6 +65,15 @@ class ControllerGains:
     box_lo: float = 0.1  #: projection box lower bound, fraction of |theta_i|, > 0
     box_hi: float = 4.0  #: projection box upper bound, fraction of |theta_i|, > box_lo
     fd_step_s: float = 1e-4  #: central-difference step along the known vector field [s], > 0
+    #: adaptation gain of the current estimate, Vh' = current_gain (p - pd) / W^2 [m^2/s^2], >= 0
+    current_gain: float = 0.05
+    current_max_mps: float = 1.0  #: projection radius of the current estimate [m/s], > 0
+    #: dead zone on the adaptation error signal (same unit as the velocity errors), >= 0; 0 = off
+    adapt_deadzone: float = 0.0
+    #: leakage (sigma-modification) towards the nominal parameters [1/s], >= 0; 0 = off
+    adapt_leakage: float = 0.0
+    #: share of each axis' actuator capacity the part-2 feedback may use (actuator-aware levels), in (0, 1]
+    feedback_share: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -71,14 +81,17 @@ class ControllerGains:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not isfinite(v):
                 raise ConfigError(f"{f.name}: expected a finite number, got {v!r}")
             object.__setattr__(self, f.name, float(v))
-        for name in ("d0", "c1", "c2", "rho_u", "rho_q", "rho_r", "box_lo", "fd_step_s"):
+        for name in ("d0", "c1", "c2", "rho_u", "rho_q", "rho_r", "box_lo", "fd_step_s", "current_max_mps"):
             if getattr(self, name) <= 0.0:
                 raise ConfigError(f"{name}: must be > 0, got {getattr(self, name)!r}")
         for name in ("d1", "d2"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name}: must be in (0, 1), got {getattr(self, name)!r}")
-        if self.gamma_a < 0.0:
-            raise ConfigError(f"gamma_a: must be >= 0, got {self.gamma_a!r}")
+        for name in ("gamma_a", "current_gain", "adapt_deadzone", "adapt_leakage"):
+            if getattr(self, name) < 0.0:
+                raise ConfigError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
+        if not 0.0 < self.feedback_share <= 1.0:
+            raise ConfigError(f"feedback_share: must be in (0, 1], got {self.feedback_share!r}")
         if self.box_hi <= self.box_lo:
             raise ConfigError(f"box_hi: must be > box_lo ({self.box_lo}), got {self.box_hi!r}")
 
@@ -147,11 +160,13 @@ def _g(e: float) -> float:
 class _Channel:
     """Estimates, projection box and adaptation gains of one torque channel (spec D.4)."""
 
-    __slots__ = ("names", "theta_hat", "lo", "hi", "gamma")
+    __slots__ = ("names", "theta_hat", "lo", "hi", "gamma", "nominal", "leak")
 
     def __init__(self, names, true_values, initial, gains: ControllerGains):
         self.names = names
         self.theta_hat = list(initial)
+        self.nominal = tuple(true_values)
+        self.leak = gains.adapt_leakage
         self.lo, self.hi = [], []
         for t in true_values:
             a, b = gains.box_lo * abs(t), gains.box_hi * abs(t)
@@ -172,7 +187,11 @@ class _Channel:
         "clip to the box" is the same as clipping the Euler update, which is what this does.
         """
         k = -dt * error
-        raw = [t + k * g * y for t, g, y in zip(self.theta_hat, self.gamma, Y)]
+        if self.leak == 0.0:
+            raw = [t + k * g * y for t, g, y in zip(self.theta_hat, self.gamma, Y)]
+        else:  # sigma-modification: a pull towards the nominal values, beside the projection
+            kl = -dt * self.leak
+            raw = [t + k * g * y + kl * (t - t0) for t, g, y, t0 in zip(self.theta_hat, self.gamma, Y, self.nominal)]
         new = [lo if v < lo else (hi if v > hi else v) for v, lo, hi in zip(raw, self.lo, self.hi)]
         self.theta_hat = new
         return new != raw
@@ -195,6 +214,14 @@ class AdaptiveController:
     derivative_mode:
         ``"fast"`` (3 virtual-control evaluations, closed-form v/w partials) or ``"central"``
         (spec E: 7 evaluations, central differences in v and w too).
+    current_compensation:
+        Adapt an estimate of the NED ocean current inside the backstepping design
+        (docs/controller-current.md); off: the paper's controller, bit for bit.
+    capacity:
+        ``(tau_u, tau_q, tau_r)`` the actuators can produce on each axis [N, N m] (from the actuator
+        layout). Given, the part-2 feedback saturates at ``gains.feedback_share`` of it and a
+        channel whose demand exceeds it does not adapt that step (anti-windup); ``None``: the
+        paper's levels and no freeze.
     """
 
     def __init__(
@@ -205,6 +232,8 @@ class AdaptiveController:
         estimate_factor: float = 0.4,
         initial_estimates: Sequence[Sequence[float]] | None = None,
         derivative_mode: str = "fast",
+        current_compensation: bool = False,
+        capacity: Sequence[float] | None = None,
     ):
         if kind not in CONTROLLER_KINDS:
             raise ConfigError(f"controller: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
@@ -226,6 +255,27 @@ class AdaptiveController:
             _Channel(n, t, i, self.gains) for n, t, i in zip(names, truth, initial_estimates)
         )
         self.projection_active = False
+        self.current_compensation = bool(current_compensation)
+        self.current_ned = (0.0, 0.0, 0.0)  #: the current estimate [m/s], NED
+        self.capacity = None if capacity is None else tuple(float(c) for c in capacity)
+        if self.capacity is not None and not (len(self.capacity) == 3 and all(c > 0 for c in self.capacity)):
+            raise ConfigError(f"capacity: expected three values > 0 (tau_u, tau_q, tau_r), got {capacity!r}")
+        self.feedback_levels = self._feedback_levels()
+        self.frozen_steps = 0  #: steps at which some channel's adaptation was frozen (demand beyond capacity)
+
+    def _feedback_levels(self) -> tuple[float, float, float]:
+        """Scale ``k`` of the part-2 feedback ``k tanh(e / k)`` per channel [m/s, rad/s, rad/s].
+
+        The feedback force is at most ``m_hat * rho * k``; with a capacity, ``k`` puts that at
+        ``feedback_share`` of the axis capacity for the nominal inertia, leaving the rest to the
+        model terms. Without one, ``k = 1``: the paper's law.
+        """
+        if self.capacity is None:
+            return (1.0, 1.0, 1.0)
+        g, p = self.gains, self.nominal
+        masses = (p.m11, p.m55, p.m66)
+        rhos = (g.rho_u, g.rho_q, g.rho_r)
+        return tuple(g.feedback_share * c / (rho * m) for c, rho, m in zip(self.capacity, rhos, masses))
 
     # ----------------------------------------------------------------------------------------------
     def estimates(self) -> dict[str, tuple[float, ...]]:
@@ -247,19 +297,47 @@ class AdaptiveController:
         Raises :class:`ControllerInputError` on a non-finite input or a pitch beyond
         ``PITCH_SINGULARITY_GUARD_RAD``; the estimates are left untouched in that case.
         """
-        out, regressors = self.evaluate(state, ref)
+        out, regressors, signals, current_rate = self._evaluate(state, ref)
         if dt > 0.0:
-            eu, eq, er = out.ue_tilde, out.qe_tilde, out.re_tilde
-            if self.saturated:
-                eu, eq, er = tanh(eu), tanh(eq), tanh(er)
-            a = self.surge.adapt(regressors[0], eu, dt)
-            b = self.pitch.adapt(regressors[1], eq, dt)
-            c = self.yaw.adapt(regressors[2], er, dt)
-            self.projection_active = a or b or c
+            frozen = self._beyond_capacity(out)
+            dz = self.gains.adapt_deadzone
+            flags = []
+            for ch, Y, sig, stop in zip((self.surge, self.pitch, self.yaw), regressors, signals, frozen):
+                if stop:
+                    continue
+                if dz > 0.0:
+                    sig = _dead_zone(sig, dz)
+                flags.append(ch.adapt(Y, sig, dt))
+            self.projection_active = any(flags)
+            if any(frozen):
+                self.frozen_steps += 1
+            elif self.current_compensation:
+                c = self.current_ned
+                self.current_ned = project_to_ball(
+                    tuple(a + dt * b for a, b in zip(c, current_rate)), self.gains.current_max_mps
+                )
         return out
+
+    def _beyond_capacity(self, out: "ControlOutput") -> tuple[bool, bool, bool]:
+        """Per channel: the demand exceeds what the actuators can give (adaptation is frozen)."""
+        if self.capacity is None:
+            return (False, False, False)
+        cu, cq, cr = self.capacity
+        return (abs(out.tau_u) > cu, abs(out.tau_q) > cq, abs(out.tau_r) > cr)
+
+    def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
+        """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
+        dx, dy, dz = state[0] - ref.sd[0], state[1] - ref.sd[1], state[2] - ref.sd[2]
+        k = self.gains.current_gain / (1.0 + dx * dx + dy * dy + dz * dz)
+        return projected_current_rate(self.current_ned, (k * dx, k * dy, k * dz), self.gains.current_max_mps)
 
     def evaluate(self, state: Sequence[float], ref: ReferenceSample):
         """Torques and regressors ``(Y_u, Y_q, Y_r)`` without adapting (pure in the estimates)."""
+        out, regressors, _, _ = self._evaluate(state, ref)
+        return out, regressors
+
+    def _evaluate(self, state: Sequence[float], ref: ReferenceSample):
+        """``(output, regressors, adaptation signals, current-estimate rate)``."""
         x, y, z, th, ps, u, v, w, q, r = _checked(state, "state")
         xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = _checked(ref.sd, "reference")
         xdd, ydd, zdd, thdd, psdd, uddot, vddot, wddot, qddot, rddot = _checked(ref.sd_dot, "reference rate")
@@ -270,16 +348,30 @@ class AdaptiveController:
                 )
         g = self.gains.virtual
         pse = wrap_angle(ps - psd)
-        e = virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g, True)
+        cur = None
+        current_rate = (0.0, 0.0, 0.0)
+        if self.current_compensation:
+            current_rate = self.current_rate(state, ref)
+            cur = CurrentTerms(*self.current_ned, *current_rate, thdd, uddot, wddot)
+            e = virtual_controls_current(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g,
+                                         cur, True)
+        else:
+            e = virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g, True)
 
         K_u, K_r, K_q, pvr, pwr, pvq, pwq = virtual_control_derivatives(
-            state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode
+            state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode, cur
         )
         ue_t = (u - ud) - e.ude
         qe_t = (q - qd) - e.qde
         re_t = (r - rd) - e.rde
         z1, z2 = e.z1, e.z2
-        if self.saturated:
+        if self.saturated and self.capacity is not None:
+            # k tanh(e / k): the same law with its level set by the actuators (V3 with m k^2 lncosh(e / k)).
+            ku, kq, kr = self.feedback_levels
+            fb_u, fb_q, fb_r = ku * tanh(ue_t / ku), kq * tanh(qe_t / kq), kr * tanh(re_t / kr)
+            gu, gq, gr = _g(ue_t / ku), _g(qe_t / kq), _g(re_t / kr)
+            damp_u, damp_q, damp_r = u - fb_u, q - fb_q, r - fb_r
+        elif self.saturated:
             tu, tq, tr = tanh(ue_t), tanh(qe_t), tanh(re_t)
             gu, gq, gr = _g(ue_t), _g(qe_t), _g(re_t)
             fb_u, fb_q, fb_r = tu, tq, tr
@@ -301,24 +393,36 @@ class AdaptiveController:
         tau_u, tau_q, tau_r = self.surge.torque(Y_u), self.pitch.torque(Y_q), self.yaw.torque(Y_r)
         if not (isfinite(tau_u) and isfinite(tau_q) and isfinite(tau_r)):
             raise ControllerInputError(f"non-finite torque ({tau_u}, {tau_q}, {tau_r}) from a finite input")
-        return ControlOutput(tau_u, tau_q, tau_r, e, ue_t, qe_t, re_t), (Y_u, Y_q, Y_r)
+        out = ControlOutput(tau_u, tau_q, tau_r, e, ue_t, qe_t, re_t)
+        return out, (Y_u, Y_q, Y_r), (fb_u, fb_q, fb_r), current_rate
 
 
 def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: ErrorTerms, g: VirtualControlGains,
-                                h: float = 1e-4, mode: str = "fast"):
+                                h: float = 1e-4, mode: str = "fast", cur: CurrentTerms | None = None):
     """``(K_u, K_r, K_q, P_v,r, P_w,r, P_v,q, P_w,q)`` of spec D.2 / E.
 
     ``K`` is the derivative of ``(ude, rde, qde)`` along the known vector field (pose rates from the
     measured velocities, exact reference rates, ``v' = w' = 0``), by a central difference of step
     ``h`` [s]. ``P`` are the partials in v and w: closed form (``mode="fast"``) or central differences
-    with step 1e-4 (``mode="central"``, the spec's 7-evaluation scheme).
+    with step 1e-4 (``mode="central"``, the spec's 7-evaluation scheme). With a current estimate
+    ``cur`` the virtual controls are those of :func:`virtual_controls_current`, and the estimate moves
+    along its adaptation rate as part of the known field.
     """
     x, y, z, th, ps, u, v, w, q, r = state
     xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = ref.sd
     xdd, ydd, zdd, thdd, psdd, uddot, vddot, wddot, qddot, rddot = ref.sd_dot
     xdot, ydot, zdot, thdot, psdot = body_to_ned_rates(th, ps, u, v, w, q, r)
+    if cur is not None:  # the known field moves the vehicle with the estimated water as well
+        xdot, ydot, zdot = xdot + cur.cn, ydot + cur.ce, zdot + cur.cd
 
     def along(k: float):
+        if cur is not None:
+            return virtual_controls_current(
+                x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
+                xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
+                ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
+                pse + k * (psdot - psdd), g, cur.shifted(k),
+            )
         return virtual_controls(
             x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
             xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
@@ -333,12 +437,25 @@ def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: Erro
         return K + virtual_controls_vw_partials(e)
     hv = 1e-4
     args = (xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g)
-    _, rvp, qvp = virtual_controls(x, y, z, th, ps, v + hv, w, *args)
-    _, rvm, qvm = virtual_controls(x, y, z, th, ps, v - hv, w, *args)
-    _, rwp, qwp = virtual_controls(x, y, z, th, ps, v, w + hv, *args)
-    _, rwm, qwm = virtual_controls(x, y, z, th, ps, v, w - hv, *args)
+    vc = virtual_controls
+    if cur is not None:
+        args = (*args, cur)
+        vc = virtual_controls_current
+    _, rvp, qvp = vc(x, y, z, th, ps, v + hv, w, *args)
+    _, rvm, qvm = vc(x, y, z, th, ps, v - hv, w, *args)
+    _, rwp, qwp = vc(x, y, z, th, ps, v, w + hv, *args)
+    _, rwm, qwm = vc(x, y, z, th, ps, v, w - hv, *args)
     k = 0.5 / hv
     return K + ((rvp - rvm) * k, (rwp - rwm) * k, (qvp - qvm) * k, (qwp - qwm) * k)
+
+
+def _dead_zone(signal: float, width: float) -> float:
+    """Continuous dead zone: zero inside ``+-width``, shifted by ``width`` outside (no jump)."""
+    if signal > width:
+        return signal - width
+    if signal < -width:
+        return signal + width
+    return 0.0
 
 
 def _checked(values: Sequence[float], what: str) -> tuple[float, ...]:
