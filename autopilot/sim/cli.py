@@ -3,6 +3,7 @@
     auv-sim run --scenario NAME|FILE.yaml [--controller saturated|unsaturated] [--plant fmu|python]
                 [--loop in-process|daemon] [--duration S] [--estimate-factor F] [--rate HZ]
                 [--current SPEED[@DIRECTION_DEG]] [--actuator-limits on|off]
+                [--nav-noise off|default|FILE.yaml] [--nav-seed N]
                 [--out DIR] [--no-plot]
     auv-sim scenarios
 """
@@ -17,6 +18,7 @@ from pathlib import Path
 from autopilot.core.controller import CONTROLLER_KINDS, ControllerInputError
 from autopilot.core.params import ConfigError
 
+from . import navigation_errors
 from .harness import PLANTS, run_scenario, write_timeseries_csv
 from .ocean import Current
 from .scenarios import SCENARIOS
@@ -50,6 +52,10 @@ def add_world_options(run: argparse.ArgumentParser) -> None:
                           "overrides the scenario's current")
     run.add_argument("--actuator-limits", choices=("on", "off"), default="on",
                      help="pass the demand through the daemon's allocation and actuator limits (default on)")
+    run.add_argument("--nav-noise", default="off", metavar="off|default|FILE.yaml",
+                     help="navigation errors (noise, bias, quantisation, delay per signal); default: a DVL/INS "
+                          "solution, see autopilot/sim/nav_noise_default.yaml")
+    run.add_argument("--nav-seed", type=int, default=1, help="seed of the navigation errors (default 1)")
 
 
 def add_daemon_options(run: argparse.ArgumentParser) -> None:
@@ -88,6 +94,7 @@ def run_in_process(args) -> int:
         scenario, controller=args.controller, plant=args.plant, rate_hz=args.rate,
         duration=args.duration, estimate_factor=args.estimate_factor, progress=bar,
         current=args.current, actuator_limits=args.actuator_limits == "on",
+        nav_errors=navigation_errors.from_choice(args.nav_noise, args.nav_seed),
     )
     bar.done()
     write_outputs(res.summary, res, out, plot=not args.no_plot)

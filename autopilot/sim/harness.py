@@ -161,7 +161,19 @@ def world_summary(current: Current, actuator_limits: bool, nav_errors, res: SimR
         "actuator_limits": bool(actuator_limits),
         "actuator_saturated_fraction": res.saturated_steps / n if n else 0.0,
         "nav_noise": None if nav_errors is None else nav_errors.describe(),
+        "nav_position_error_rms_m": nav_position_error_rms(res),
     }
+
+
+def nav_position_error_rms(res: SimResult) -> float | None:
+    """Rms distance [m] between the navigation and the true position over the last 20 % of the
+    run (None without navigation errors): the part of ``steady_error_m`` no controller can see."""
+    if not res.navs:
+        return None
+    start = min(len(res.navs) - 1, int(len(res.navs) * (1.0 - STEADY_FRACTION)))
+    sq = [(n[0] - s[0]) ** 2 + (n[1] - s[1]) ** 2 + (n[2] - s[2]) ** 2
+          for n, s in zip(res.navs[start:], res.states[start:])]
+    return sqrt(sum(sq) / len(sq))
 
 
 def position_errors(res: SimResult) -> list[float]:
