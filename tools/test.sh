@@ -5,6 +5,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 PY="${PYTHON:-.venv/bin/python}"
 
+SITE="$(mktemp -d)"; "$PY" -m mkdocs build --strict --site-dir "$SITE"; rm -rf "$SITE"  # docs/: a broken link or page fails (no --quiet: it hides the warnings --strict counts)
 "$PY" -m pytest -m "not vcan" -p no:cacheprovider "$@"
 
 # The vcan tests run wherever a kernel vcan0 can be had: the host, User-Mode Linux or QEMU

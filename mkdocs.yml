@@ -1,0 +1,39 @@
+# The project documentation: `mkdocs build --strict` (tools/test.sh runs it, so a broken link, a
+# missing page or a page left out of the navigation fails the tests). Preview: `mkdocs serve`.
+site_name: AUV autopilot
+site_description: Saturated adaptive backstepping autopilot for underactuated AUVs, with MAVLink, CAN and an FMI plant
+docs_dir: docs
+strict: true
+theme:
+  name: mkdocs
+  navigation_depth: 3
+
+# Every link check MkDocs has, raised to a warning (and so, with --strict, to an error).
+validation:
+  omitted_files: warn
+  absolute_links: warn
+  unrecognized_links: warn
+  anchors: warn
+
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - fenced_code
+  - admonition
+
+nav:
+  - Home: index.md
+  - Architecture: architecture.md
+  - Controller:
+      - The controller: controller.md
+      - "Currents, limits and noise: extensions beyond the paper": controller-current.md
+  - User guides:
+      - Running the daemon: guides/daemon.md
+      - Missions: guides/missions.md
+      - Software in the loop: guides/sil.md
+      - The plant FMU: guides/fmu.md
+  - Reference:
+      - MAVLink support: reference/mavlink.md
+      - Parameters: reference/parameters.md
+      - CAN protocol: reference/can.md
