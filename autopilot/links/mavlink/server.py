@@ -70,8 +70,18 @@ DEFAULT_INTERVALS: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: 0.0,
 }
-MIN_INTERVAL_S = 0.01
-PEER_TIMEOUT_S = 15.0  # udpin: a peer silent this long no longer gets our messages  # the timer thread runs at 100 Hz
+MIN_INTERVAL_S = 0.01   # the timer thread runs at 100 Hz
+MAX_INTERVAL_S = 10.0   # a stream asked to be slower is sent at this rate: an interval cannot hide a stream
+# The heartbeat may only be set within these bounds [s]: ground stations declare the link lost after a
+# few missed 1 Hz heartbeats, and faster than 5 Hz is a flood, not a heartbeat.
+HEARTBEAT_INTERVAL_MIN_S, HEARTBEAT_INTERVAL_MAX_S = 0.2, 1.0
+PEER_TIMEOUT_S = 15.0  # udpin: a ground station silent this long no longer gets our telemetry
+
+# Replies to one peer (udpin: one source address) are rate limited with token buckets (tokens per
+# second, burst): every reply, generous enough for a 1000-item mission at link speed; and the
+# STATUSTEXTs that explain a refusal, so that a stream of bad requests cannot turn into a flood.
+REPLY_RATE_PER_S, REPLY_BURST = 3000.0, 5000.0
+STATUS_RATE_PER_S, STATUS_BURST = 2.0, 5.0
 
 CAPABILITIES = (mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -185,6 +195,30 @@ class Setpoint:
     source: tuple[int, int]
 
 
+class _Bucket:
+    """A token bucket: ``take()`` is True while the average rate stays under ``rate`` per second."""
+
+    __slots__ = ("rate", "burst", "tokens", "stamp")
+
+    def __init__(self, rate: float, burst: float) -> None:
+        self.rate, self.burst, self.tokens, self.stamp = rate, burst, burst, time.monotonic()
+
+    def take(self) -> bool:
+        now = time.monotonic()
+        self.tokens = min(self.burst, self.tokens + (now - self.stamp) * self.rate)
+        self.stamp = now
+        if self.tokens < 1.0:
+            return False
+        self.tokens -= 1.0
+        return True
+
+
+# Destinations of a message (see MavlinkServer._send): DEFAULT is the requester when sent while handling
+# a request (the receive thread), the ground stations otherwise; GROUND is every ground station, plus the
+# requester when there is one.
+DEFAULT, GROUND = "default", "ground"
+
+
 @dataclass
 class _Upload:
     partner: tuple[int, int]
@@ -194,6 +228,7 @@ class _Upload:
     last_activity: float = 0.0
     retries: int = 0
     legacy: bool = False
+    address: Any = None  # udpin: the partner's source address (our requests go there only)
 
 
 class MavlinkServer:
@@ -239,6 +274,13 @@ class MavlinkServer:
         self._setpoint: Setpoint | None = None
         self._gcs_heartbeat: float | None = None
         self._gcs_peers: dict[tuple[int, int], float] = {}
+        self._gcs_addresses: dict[Any, float] = {}   # udpin: address -> time of its last GCS HEARTBEAT
+        self._rx_address: Any = None                 # udpin: where the datagram being parsed came from
+        self._rx_ident: int | None = None            # the receive thread (its sends are replies)
+        self._tx_addresses: tuple = ()               # udpin: where the message being encoded goes
+        self._buffered_first = False
+        self._reply_buckets: dict[Any, _Bucket] = {}
+        self._status_buckets: dict[Any, _Bucket] = {}
         self._intervals = dict(config.intervals)
         self._next_due: dict[int, float] = {}
         self._last_statustext_reject = 0.0
@@ -258,6 +300,7 @@ class MavlinkServer:
         self.conn.mav.robust_parsing = True
         if getattr(self.conn, "udp_server", False):
             self.conn.write = self._udp_write
+            self.conn.recv = self._udp_recv
         if self.config.signing_key is not None:
             self.conn.setup_signing(self.config.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
         self._stop.clear()
@@ -286,25 +329,64 @@ class MavlinkServer:
     def __exit__(self, *exc):
         self.stop()
 
-    def _udp_write(self, buf: bytes) -> None:
-        """udpin: send to every peer heard from in the last PEER_TIMEOUT_S, each one on its own (a
-        dead peer's ICMP error must not stop the datagram to the others)."""
+    def _udp_recv(self, n=None) -> bytes:
+        """udpin: one datagram, remembering its source address (pymavlink's keeps no per-packet
+        sender). Packets still buffered from the previous datagram are parsed first, so that each
+        message is credited to the address it came from."""
         conn = self.conn
-        now = time.time()
-        for addr in list(conn.clients):
-            last = conn.clients_last_alive.get(addr, now)
-            if now - last > PEER_TIMEOUT_S and len(conn.clients) > 1:
-                conn.clients.discard(addr)
-                conn.clients_last_alive.pop(addr, None)
-                continue
+        if conn.mav.buf_len() > 0 and not self._buffered_first:
+            self._buffered_first = True
+            return b""
+        self._buffered_first = False
+        try:
+            data, address = conn.port.recvfrom(65535)
+        except (BlockingIOError, InterruptedError, ConnectionRefusedError):
+            return b""
+        self._rx_address = address
+        return data
+
+    def _udp_write(self, buf: bytes) -> None:
+        """udpin: send to the destinations :meth:`_send` chose, each one on its own (a dead peer's ICMP
+        error must not stop the datagram to the others)."""
+        port = self.conn.port
+        for address in self._tx_addresses:
             for _ in range(2):  # a ConnectionRefusedError may be a pending error from an earlier send
                 try:
-                    conn.port.sendto(buf, addr)
+                    port.sendto(buf, address)
                     break
                 except ConnectionRefusedError:
                     continue
                 except OSError:
                     break
+
+    def _ground_addresses(self) -> list:
+        """udpin: the addresses that sent a GCS HEARTBEAT within PEER_TIMEOUT_S (telemetry goes there)."""
+        now = time.monotonic()
+        stale = [a for a, t in self._gcs_addresses.items() if now - t > PEER_TIMEOUT_S]
+        for a in stale:
+            self._gcs_addresses.pop(a, None)
+        return list(self._gcs_addresses)
+
+    def _destinations(self, to) -> tuple:
+        replying = threading.get_ident() == self._rx_ident
+        if to == DEFAULT:
+            to = self._rx_address if replying else GROUND
+        if to != GROUND:
+            return (to,) if to is not None else ()
+        addresses = self._ground_addresses()
+        if replying and self._rx_address is not None and self._rx_address not in addresses:
+            addresses.append(self._rx_address)
+        return tuple(addresses)
+
+    def _allowed(self, buckets: dict, key, rate: float, burst: float) -> bool:
+        """Rate limit per peer ``key``; the table of peers is bounded (the oldest entries go)."""
+        bucket = buckets.get(key)
+        if bucket is None:
+            if len(buckets) >= 1024:
+                for k in list(buckets)[:256]:
+                    del buckets[k]
+            bucket = buckets[key] = _Bucket(rate, burst)
+        return bucket.take()
 
     @property
     def local_port(self) -> int | None:
@@ -374,9 +456,15 @@ class MavlinkServer:
         """Daemon: send a STATUSTEXT (at most 50 bytes are kept)."""
         self._outbox.append(lambda: self._status(text, severity))
 
-    def _status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+    def _status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, to=DEFAULT) -> None:
+        """A STATUSTEXT. Sent while handling a request it explains a refusal to the requester only, at
+        most STATUS_RATE_PER_S per peer (the rest are dropped: a bad request must not cause a flood)."""
+        if threading.get_ident() == self._rx_ident and to == DEFAULT:
+            key = self._rx_address if self._rx_address is not None else "link"
+            if not self._allowed(self._status_buckets, key, STATUS_RATE_PER_S, STATUS_BURST):
+                return
         data = text.encode("utf-8", "replace")[:50]
-        self._send(lambda m: m.statustext_send(severity, data))
+        self._send(lambda m: m.statustext_send(severity, data), to)
 
     def limits(self) -> mm.MissionLimits:
         p = self.params
@@ -388,11 +476,21 @@ class MavlinkServer:
     def _time_boot_ms(self) -> int:
         return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
 
-    def _send(self, fn) -> None:
+    def _send(self, fn, to=DEFAULT) -> None:
+        """Encode and send one message. ``to``: DEFAULT (the requester while handling a request, the
+        ground stations otherwise), GROUND, or one udpin address. On udpin every reply to one address
+        is rate limited (REPLY_RATE_PER_S); other links have one peer and ``to`` does not matter."""
         conn = self.conn
         if conn is None:
             return
+        udp = conn.write == self._udp_write
+        addresses = self._destinations(to) if udp else ()
+        if udp and to != GROUND and len(addresses) == 1 and threading.get_ident() == self._rx_ident:
+            if not self._allowed(self._reply_buckets, addresses[0], REPLY_RATE_PER_S, REPLY_BURST):
+                self.stats["limited"] = self.stats.get("limited", 0) + 1
+                return
         with self._send_lock:
+            self._tx_addresses = addresses
             try:
                 fn(conn.mav)
                 self.stats["tx"] += 1
@@ -439,6 +537,7 @@ class MavlinkServer:
     # ------------------------------------------------------------------------------ threads
     def _rx_loop(self) -> None:
         conn = self.conn
+        self._rx_ident = threading.get_ident()
         while not self._stop.is_set():
             try:
                 msg = conn.recv_msg()
@@ -619,7 +718,7 @@ class MavlinkServer:
             state = mavlink.MISSION_STATE_NOT_STARTED
         mode = 1 if tel.mode == VehicleMode.MISSION else 2
         seq = self._current_seq
-        self._send(lambda m: m.mission_current_send(seq, n, state, mode))
+        self._send(lambda m: m.mission_current_send(seq, n, state, mode), GROUND)  # state: for everyone
 
     def _send_autopilot_version(self) -> None:
         parts = [int(p) for p in (__version__.split(".") + ["0", "0"])[:3]]
@@ -655,6 +754,10 @@ class MavlinkServer:
             self._gcs_heartbeat = now
             last = self._gcs_peers.get(src)
             self._gcs_peers[src] = now
+            if self._rx_address is not None:
+                if self._rx_address not in self._gcs_addresses:
+                    last = None  # a new address of a known ground station: greet it too
+                self._gcs_addresses[self._rx_address] = now
             if (last is None or now - last > 3.0) and self.config.heartbeat_on_new_peer:
                 self._send_heartbeat(self.vehicle.telemetry())
             if last is None or now - last > 3.0:
@@ -662,15 +765,15 @@ class MavlinkServer:
                     self._status(problem.short(), mavlink.MAV_SEVERITY_CRITICAL)
 
     # -- mission upload ------------------------------------------------------------------------
-    def _ack(self, src, result: int, mission_type: int) -> None:
-        self._send(lambda m: m.mission_ack_send(src[0], src[1], result, mission_type))
+    def _ack(self, src, result: int, mission_type: int, to=DEFAULT) -> None:
+        self._send(lambda m: m.mission_ack_send(src[0], src[1], result, mission_type), to)
 
     def _request(self, up: _Upload, seq: int, both: bool = False) -> None:
-        p = up.partner
+        p, to = up.partner, (up.address if up.address is not None else DEFAULT)
         if up.legacy or both:
-            self._send(lambda m: m.mission_request_send(p[0], p[1], seq, up.mission_type))
+            self._send(lambda m: m.mission_request_send(p[0], p[1], seq, up.mission_type), to)
         if not up.legacy or both:
-            self._send(lambda m: m.mission_request_int_send(p[0], p[1], seq, up.mission_type))
+            self._send(lambda m: m.mission_request_int_send(p[0], p[1], seq, up.mission_type), to)
         up.last_activity = time.monotonic()
 
     def _on_mission_count(self, msg, src) -> None:
@@ -681,7 +784,11 @@ class MavlinkServer:
             up = self._upload
             now = time.monotonic()
             if up is not None and up.partner != src and now - up.last_activity < self.config.mission_timeout_s:
-                return self._ack(src, mavlink.MAV_MISSION_DENIED, mt)
+                if not (self._is_ground_station(src) and not self._is_ground_station(up.partner)):
+                    return self._ack(src, mavlink.MAV_MISSION_DENIED, mt)
+                # a ground station takes the slot from a partner that never said it is one
+                self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type, self._to(up))
+                self._upload = None
             if mt == 0 and self.vehicle.mission_running():
                 self._upload = None
                 self._status("mission upload denied: mission running", mavlink.MAV_SEVERITY_WARNING)
@@ -696,7 +803,7 @@ class MavlinkServer:
                 if mt == 0:
                     self._send_mission_current()
                 return
-            self._upload = up = _Upload(src, mt, msg.count, last_activity=now)
+            self._upload = up = _Upload(src, mt, msg.count, last_activity=now, address=self._rx_address)
             self._completed = None
             self._request(up, 0)
 
@@ -758,6 +865,15 @@ class MavlinkServer:
         if mt == 0:
             self._send_mission_current()
 
+    def _is_ground_station(self, src: tuple[int, int]) -> bool:
+        """``src`` sent a GCS HEARTBEAT within PEER_TIMEOUT_S."""
+        t = self._gcs_peers.get(src)
+        return t is not None and time.monotonic() - t <= PEER_TIMEOUT_S
+
+    @staticmethod
+    def _to(up: _Upload):
+        return up.address if up.address is not None else DEFAULT
+
     def _mission_timeouts(self, now: float) -> None:
         with self._lock:
             up = self._upload
@@ -765,8 +881,8 @@ class MavlinkServer:
                 return
             if up.retries >= self.config.mission_retries:
                 self._upload = None
-                self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type)
-                self._status("mission upload timed out; previous kept", mavlink.MAV_SEVERITY_WARNING)
+                self._ack(up.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED, up.mission_type, self._to(up))
+                self._status("mission upload timed out; previous kept", mavlink.MAV_SEVERITY_WARNING, self._to(up))
                 return
             up.retries += 1
             self._request(up, len(up.items), both=not up.items)
@@ -845,11 +961,11 @@ class MavlinkServer:
         self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, getattr(msg, "mission_type", 0))
 
     # -- parameters ----------------------------------------------------------------------------
-    def _send_param(self, name: str) -> None:
+    def _send_param(self, name: str, to=DEFAULT) -> None:
         v = self.params.get(name)
         idx = self.params.index(name)
         n = len(self.params)
-        self._send(lambda m: m.param_value_send(name.encode(), v, mavlink.MAV_PARAM_TYPE_REAL32, n, idx))
+        self._send(lambda m: m.param_value_send(name.encode(), v, mavlink.MAV_PARAM_TYPE_REAL32, n, idx), to)
 
     def _on_param_request_list(self, msg, src) -> None:
         for name in list(self.params):
@@ -876,7 +992,9 @@ class MavlinkServer:
             self._status(str(e)[:50], mavlink.MAV_SEVERITY_WARNING)
         except OSError as e:
             self._status(f"{name} not stored: {e.strerror}"[:50], mavlink.MAV_SEVERITY_ERROR)
-        self._send_param(name)  # the value in force: new if accepted, old if refused
+        else:
+            return self._send_param(name, GROUND)  # a new value: every ground station updates its cache
+        self._send_param(name)  # refused: the value in force, to the requester only
 
     # -- commands ------------------------------------------------------------------------------
     def _on_command_long(self, msg, src) -> None:
@@ -966,11 +1084,12 @@ class MavlinkServer:
         elif interval_us == 0:
             iv = self.config.intervals.get(msgid, DEFAULT_INTERVALS.get(msgid, 0.0))
         elif interval_us > 0:
-            iv = max(MIN_INTERVAL_S, interval_us * 1e-6)
+            iv = min(MAX_INTERVAL_S, max(MIN_INTERVAL_S, interval_us * 1e-6))
         else:
             return MAV_RESULT_DENIED
-        if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and iv == 0:
-            return MAV_RESULT_DENIED  # the heartbeat is not optional
+        if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and interval_us != 0 and not (
+                HEARTBEAT_INTERVAL_MIN_S <= interval_us * 1e-6 <= HEARTBEAT_INTERVAL_MAX_S):
+            return MAV_RESULT_DENIED  # the heartbeat is not optional, nor a flood
         self._intervals[msgid] = iv
         self._next_due[msgid] = 0.0
         return MAV_RESULT_ACCEPTED
