@@ -142,3 +142,15 @@ def test_a_real_vehicle_supports_exactly_the_documented_commands(tmp_path):
                 assert ack is not None and ack.result == mavlink.MAV_RESULT_UNSUPPORTED, cmd
         finally:
             gcs.close()
+
+
+def test_the_parameter_page_follows_the_parameter_table(monkeypatch, generated):
+    from dataclasses import replace
+
+    from autopilot.daemon import params_table
+
+    changed = tuple(replace(p, max=p.max * 2) if p.name == "LIM_DEPTH_MAX" else p for p in params_table.PARAMETERS)
+    monkeypatch.setattr(params_table, "PARAMETERS", changed)
+    page = docs_gen.parameters_page()
+    assert page != generated["docs/reference/parameters.md"]
+    assert "| `LIM_DEPTH_MAX` | m | 0 .. 12000 |" in page  # the doubled upper bound
