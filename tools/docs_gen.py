@@ -226,8 +226,28 @@ def mavlink_page() -> str:
                "GUIDED: offboard, none: idle).\n\n")
     rows = [[f"`{m.name}`", m.main_mode, m.sub_mode, f"0x{m.custom_mode:08X}"] for m in VehicleMode]
     out.append(_table(["mode", "PX4 main mode", "PX4 sub mode", "HEARTBEAT custom_mode"], rows))
+    out.append(_setpoint_section(server))
     out.append(_mission_section(mavlink))
+    out.append(_capabilities_section(server, mavlink))
     return "".join(out)
+
+
+def _setpoint_section(server) -> str:
+    """The SET_POSITION_TARGET_LOCAL_NED fields the server reads (its type_mask bits)."""
+    bits = sorted(((v, k[3:].lower()) for k, v in vars(server).items() if k.startswith("TM_")), key=lambda b: b[0])
+    rows = [[v, f"`{name}`"] for v, name in bits]
+    return ("\n## Offboard setpoints\n\nSET_POSITION_TARGET_LOCAL_NED in `MAV_FRAME_LOCAL_NED` (north, east, "
+            "depth from the origin), streamed in GUIDED (offboard) mode; a set bit in `type_mask` means "
+            "\"ignore this field\". The fields the vehicle reads, with their `type_mask` bits:\n\n"
+            + _table(["type_mask bit", "field"], rows))
+
+
+def _capabilities_section(server, mavlink) -> str:
+    """AUTOPILOT_VERSION.capabilities as the server announces it."""
+    caps = [e.name for v, e in sorted(mavlink.enums["MAV_PROTOCOL_CAPABILITY"].items())
+            if not e.name.endswith("_ENUM_END") and server.CAPABILITIES & v == v]
+    return ("\n## Capabilities\n\nAnnounced in AUTOPILOT_VERSION (on request, as MAVSDK asks for it): "
+            + ", ".join(f"`{c}`" for c in caps) + ".\n")
 
 
 def _handlers(server) -> dict:
