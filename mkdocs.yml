@@ -7,6 +7,7 @@ strict: true
 theme:
   name: mkdocs
   navigation_depth: 3
+  highlightjs: false  # it loads from a CDN; the site works offline without it
 
 # Every link check MkDocs has, raised to a warning (and so, with --strict, to an error).
 validation:
