@@ -124,7 +124,7 @@ def _documented_commands() -> list[tuple[int, str]]:
     return [(int(i), name) for i, name in re.findall(r"^\| (\d+) \| `(MAV_CMD_\w+)` \|", section, re.MULTILINE)]
 
 
-def test_a_real_vehicle_supports_exactly_the_documented_commands(tmp_path):
+def test_a_real_vehicle_answers_the_documented_commands_and_refuses_others(tmp_path):
     documented = _documented_commands()
     assert len(documented) >= 5
     undocumented = [mavlink.MAV_CMD_NAV_LAND, mavlink.MAV_CMD_DO_SET_SERVO, mavlink.MAV_CMD_PREFLIGHT_CALIBRATION]
