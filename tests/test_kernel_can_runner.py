@@ -120,3 +120,26 @@ def test_fp_check_is_deterministic_and_a_differing_guest_fails_loudly():
     reason = routes.fp_mismatch(host, json.dumps(broken).encode())
     assert reason and "process-1" in reason and "register restore" in reason
     assert "no digests" in routes.fp_mismatch(host, b"Segmentation fault\n")
+
+
+@pytest.mark.parametrize("cpuinfo, device, pvm, expected", [
+    ("flags : fpu vmx sse2", True, False, True),     # Intel VT-x
+    ("flags : fpu svm sse2", True, False, True),     # AMD-V
+    ("flags : fpu sse2 avx", True, True, False),     # these machines: /dev/kvm is kvm_pvm
+    ("flags : fpu vmx sse2", True, True, False),     # the paravirtual module boots no stock kernel
+    ("flags : fpu vmx sse2", False, False, False),   # no device
+])
+def test_qemu_uses_kvm_only_when_it_is_hardware_kvm(cpuinfo, device, pvm, expected):
+    from kernel_can import qemu
+
+    assert qemu.hardware_kvm(cpuinfo, device, pvm) is expected
+
+
+def test_the_initramfs_is_a_valid_newc_archive_in_load_order(tmp_path):
+    from kernel_can import qemu
+
+    entry = qemu._cpio_entry("modules/00-virtio.ko", 0o100644, b"abc")
+    assert entry.startswith(b"070701") and len(entry) % 4 == 0
+    assert int(entry[6 + 6 * 8:6 + 7 * 8], 16) == 3                  # c_filesize
+    assert entry[110:110 + len("modules/00-virtio.ko")] == b"modules/00-virtio.ko"
+    assert qemu.ROOT_MODULES.index("9pnet") < qemu.ROOT_MODULES.index("9pnet_virtio") < qemu.ROOT_MODULES.index("9p")
