@@ -108,3 +108,48 @@ def test_replayed_signed_packet_is_rejected(signed):
         assert c.get_param("CTL_D2") == pytest.approx(0.3)
     sock.close()
     g.close()
+
+
+def _captured_param_set(port: int, value: float, sysid: int) -> bytes:
+    """A genuine signed PARAM_SET CTL_D2=value, sent once (accepted) and returned for a replay."""
+    import socket
+
+    g = Gcs(f"udpout:127.0.0.1:{port}", sysid=sysid, signing_key=KEY)
+    g.connect()
+    raw = g.mav.param_set_encode(1, 1, b"CTL_D2", value, mavlink.MAV_PARAM_TYPE_REAL32).pack(g.mav)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        sock.sendto(raw, ("127.0.0.1", port))
+    assert g.recv("PARAM_VALUE", 2, lambda m: m.param_id == "CTL_D2").param_value == pytest.approx(value)
+    g.close()
+    return raw
+
+
+@pytest.mark.parametrize("restart", ["sigterm", "kill9"])
+def test_signed_packet_from_before_a_restart_is_not_accepted_after_it(tmp_path, restart):
+    """Issue 14, defect 4: the signing timestamps persist (every few seconds and at shutdown), so a
+    packet captured before a restart is a replay after it too."""
+    import socket
+
+    keyfile = tmp_path / "key.hex"
+    keyfile.write_text(KEY.hex())
+    srv = ServerProcess(tmp_path / "state", extra=["--signing-key", str(keyfile)]).start()
+    try:
+        raw = _captured_param_set(srv.port, 0.7, sysid=97)
+        with MissionClient(srv.url, signing_key=KEY, timeout_s=0.5) as c:
+            assert c.set_param("CTL_D2", 0.3) == pytest.approx(0.3)
+        if restart == "kill9":
+            time.sleep(2.5)  # the periodic save (at most every 2 s) has happened
+            srv.kill9()
+        port = srv.port
+        srv.stop()
+        assert (tmp_path / "state" / "signing.json").exists()
+        srv = ServerProcess(tmp_path / "state", port=port, extra=["--signing-key", str(keyfile)]).start()
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+            sock.sendto(raw, ("127.0.0.1", srv.port))  # the captured bytes, after the restart
+        time.sleep(0.3)
+        with MissionClient(srv.url, signing_key=KEY, timeout_s=0.5) as c:
+            assert c.get_param("CTL_D2") == pytest.approx(0.3)
+            # and a new signed client still works at once
+            assert c.set_param("CTL_D2", 0.4) == pytest.approx(0.4)
+    finally:
+        srv.stop()

@@ -32,9 +32,7 @@ What the daemon calls: ``server.set_current(seq)`` (now flying item ``seq``: MIS
 from __future__ import annotations
 
 import collections
-import json
 import math
-import os
 import select
 import socket
 import struct
@@ -47,7 +45,8 @@ from typing import Any
 
 from autopilot import __version__
 from autopilot.parameters import ParameterStore, ParamError
-from autopilot.links.mavlink import storage
+from autopilot.links.mavlink import signing, storage
+from autopilot.links.mavlink.signing import load_signing_key  # noqa: F401 - part of this module's API
 from autopilot.links.mavlink.vehicle import (
     MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED, MAV_RESULT_UNSUPPORTED,
     TelemetrySnapshot, VehicleInterface, VehicleMode,
@@ -100,26 +99,6 @@ TM_VX, TM_VY, TM_VZ = 8, 16, 32
 TM_YAW, TM_YAW_RATE = 1024, 2048
 
 STORE_FILES = storage.STORE_FILES
-
-
-def load_signing_key(path: str | os.PathLike) -> bytes:
-    """A 32-byte key from a file: 32 raw bytes, 64 hex digits, or a passphrase (SHA-256 of it, as
-    MAVProxy's ``signing setup PASSPHRASE``)."""
-    import hashlib
-
-    raw = Path(path).read_bytes()
-    text = raw.strip()
-    if len(raw) == 32 and not all(32 <= b < 127 for b in raw):
-        return raw
-    try:
-        s = text.decode("ascii")
-        if len(s) == 64:
-            return bytes.fromhex(s)
-    except (UnicodeDecodeError, ValueError):
-        pass
-    if not text:
-        raise ValueError(f"{path}: empty signing key file")
-    return hashlib.sha256(text).digest()
 
 
 @dataclass
@@ -240,7 +219,9 @@ class MavlinkServer:
         self.state_dir = Path(config.state_dir) if config.state_dir is not None else None
         if self.state_dir is not None:
             self.state_dir.mkdir(parents=True, exist_ok=True)
-            storage.remove_stale_temps(self.state_dir, list(STORE_FILES.values()) + [ParameterStore.FILE_NAME])
+            storage.remove_stale_temps(self.state_dir, list(STORE_FILES.values())
+                                       + [ParameterStore.FILE_NAME, signing.FILE_NAME])
+        self._signing_store = signing.SigningTimestamps(self.state_dir)
         self.params = params if params is not None else ParameterStore(self.state_dir)
         self.warnings: list[str] = list(self.params.load_warnings)
         # Damaged state files (moved aside): each ground station that connects is told, loudly.
@@ -303,6 +284,11 @@ class MavlinkServer:
             self.conn.recv = self._udp_recv
         if self.config.signing_key is not None:
             self.conn.setup_signing(self.config.signing_key, sign_outgoing=True, allow_unsigned_callback=None)
+            self._signing_store.restore(self.conn.mav.signing)  # what was accepted before a restart stays old
+            problem = self._signing_store.problem
+            if problem is not None:
+                self.state_problems.append(problem)
+                self.warnings.append(f"{problem}; signing timestamps start from the clock")
         self._stop.clear()
         for target, name in ((self._rx_loop, "mavlink-rx"), (self._timer_loop, "mavlink-timer")):
             t = threading.Thread(target=target, name=name, daemon=True)
@@ -315,6 +301,7 @@ class MavlinkServer:
         for t in self._threads:
             t.join(timeout=2.0)
         self._threads.clear()
+        self._save_signing(force=True)
         if self.conn is not None:
             try:
                 self.conn.close()
@@ -585,6 +572,7 @@ class MavlinkServer:
                     self._outbox.popleft()()
                 self._periodic(now)
                 self._mission_timeouts(now)
+                self._save_signing(now)
             except Exception as e:  # noqa: BLE001
                 self.warnings.append(f"timer error: {e!r}")
                 del self.warnings[:-50]
@@ -594,6 +582,17 @@ class MavlinkServer:
                 nxt = time.monotonic()
                 delay = 0
             self._stop.wait(max(0.0, delay))
+
+    def _save_signing(self, now: float | None = None, force: bool = False) -> None:
+        """Persist the signing timestamps (every signing.SAVE_PERIOD_S when they changed; at stop)."""
+        conn = self.conn
+        if conn is None or self.config.signing_key is None:
+            return
+        try:
+            self._signing_store.save_if_due(conn.mav.signing, now, force)
+        except OSError as e:
+            self.warnings.append(f"signing timestamps not stored: {e}")
+            del self.warnings[:-50]
 
     def _periodic(self, now: float) -> None:
         tel = None
