@@ -150,3 +150,66 @@ def test_zero_estimate_gives_the_paper_virtual_controls():
         nominal = virtual_controls(s[0], s[1], s[2], s[3], s[4], s[6], s[7], *sd, pse, G, True)
         with_zero = _numeric(s, sd, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), taud)
         assert with_zero == pytest.approx(nominal, rel=1e-12, abs=1e-12)
+
+
+def _v3(ctrl, s, ref):
+    """V3 of spec D.5 with the true parameters (the estimates' part is added by the caller)."""
+    out, _ = ctrl.evaluate(s, ref)
+    e, h = out.errors, (lambda a: math.log(math.cosh(a)))
+    return (0.5 * P.m11 * e.z1**2 + 0.5 * P.m66 * e.z2**2 + P.m11 * h(out.ue_tilde) + P.m55 * h(out.qe_tilde)
+            + P.m66 * h(out.re_tilde))
+
+
+@pytest.mark.parametrize("current_gain, steady_reference, rel", [(0.0, True, 1e-5), (0.05, True, 1e-5), (0.05, False, 2e-3)])
+def test_lyapunov_decreases_with_the_current_known(current_gain, steady_reference, rel):
+    """Estimate = true current: dV3/dt along the closed loop with the current equals the spec's formula.
+
+    Exact on a reference at constant speed and pitch with the estimate held. Otherwise the design
+    holds the reference accelerations and the estimate's rate constant inside the derivative of the
+    crab terms (their own rates, e.g. thd'' and Vh'', are neglected: a few 1e-4 of V3'), hence the
+    looser bound; a wrong coefficient in the derivation is off by far more.
+    """
+    from autopilot.core.reference import CommandedReferenceTorques, VirtualVehicle
+
+    rng = random.Random(14)
+    g = ControllerGains(current_gain=current_gain)
+    for _ in range(40):
+        s = (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(15, 25), rng.uniform(-0.2, 0.2),
+             rng.uniform(-0.5, 0.5), rng.uniform(1, 3), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3),
+             rng.uniform(-0.1, 0.1), rng.uniform(-0.1, 0.1))
+        if steady_reference:
+            sd = (0.0, 0.0, 20.0, 0.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0)
+            law = CommandedReferenceTorques(2.0, 0.0, rng.uniform(-0.05, 0.05))
+        else:
+            sd = (0.0, 0.0, 20.0, rng.uniform(-0.1, 0.1), 0.0, rng.uniform(1.5, 2.5), 0.0, 0.0, 0.0, 0.0)
+            law = CommandedReferenceTorques(2.0, rng.uniform(-0.1, 0.1), rng.uniform(-0.05, 0.05))
+        ref_vehicle = VirtualVehicle(P, sd, law)
+        water = (rng.uniform(-0.4, 0.4), rng.uniform(-0.4, 0.4), rng.uniform(-0.05, 0.05))
+        ctrl = AdaptiveController(P, g, "saturated", estimate_factor=rng.uniform(0.5, 2.0), current_compensation=True)
+        ctrl.current_ned = water
+        ref = ref_vehicle.sample()
+        out, regs = ctrl.evaluate(s, ref)
+        c_rate = ctrl.current_rate(s, ref)
+        sig = [math.tanh(a) for a in (out.ue_tilde, out.qe_tilde, out.re_tilde)]
+        chans = (ctrl.surge, ctrl.pitch, ctrl.yaw)
+        rates = [[-gi * yi * sg for gi, yi in zip(ch.gamma, Y)] for ch, Y, sg in zip(chans, regs, sig)]
+        th0 = [list(ch.theta_hat) for ch in chans]
+        sdot = derivatives(s, out.tau_u, out.tau_q, out.tau_r, P, water)
+        vals = []
+        for k in (1e-6, -1e-6):
+            s_k = tuple(a + k * b for a, b in zip(s, sdot))
+            sd_k = tuple(a + k * b for a, b in zip(ref.sd, ref.sd_dot))
+            ref_k = ReferenceSample(sd_k, ref_vehicle.rate(k, sd_k))
+            for ch, t0, r in zip(chans, th0, rates):
+                ch.theta_hat = [a + k * b for a, b in zip(t0, r)]
+            ctrl.current_ned = tuple(a + k * b for a, b in zip(water, c_rate))
+            V = _v3(ctrl, s_k, ref_k)
+            for ch, truth in zip(chans, true_parameter_vectors(P)):
+                V += sum(0.5 * (t - th) ** 2 / gm for t, th, gm in zip(truth, ch.theta_hat, ch.gamma))
+            vals.append(V)
+        vdot = (vals[0] - vals[1]) / 2e-6
+        e = out.errors
+        formula = (-P.m11 * g.c1 * e.z1**2 - P.m66 * g.c2 * e.z2**2 - (P.m11 * g.rho_u + P.d11) * sig[0] ** 2
+                   - (P.m55 * g.rho_q + P.d55) * sig[1] ** 2 - (P.m66 * g.rho_r + P.d66) * sig[2] ** 2)
+        assert formula <= 0.0
+        assert vdot == pytest.approx(formula, rel=rel, abs=1e-3)

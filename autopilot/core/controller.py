@@ -23,7 +23,7 @@ from math import isfinite, sin, tanh
 from operator import mul
 from typing import Any, Mapping, NamedTuple, Sequence
 
-from .current import CurrentTerms, project_to_ball, projected_current_rate, virtual_controls_current
+from .current import CurrentTerms, current_estimate_rate, project_to_ball, virtual_controls_current
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import (
     ErrorTerms,
@@ -327,9 +327,8 @@ class AdaptiveController:
 
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
-        dx, dy, dz = state[0] - ref.sd[0], state[1] - ref.sd[1], state[2] - ref.sd[2]
-        k = self.gains.current_gain / (1.0 + dx * dx + dy * dy + dz * dz)
-        return projected_current_rate(self.current_ned, (k * dx, k * dy, k * dz), self.gains.current_max_mps)
+        dp = (state[0] - ref.sd[0], state[1] - ref.sd[1], state[2] - ref.sd[2])
+        return current_estimate_rate(self.current_ned, dp, self.gains.current_gain, self.gains.current_max_mps)
 
     def evaluate(self, state: Sequence[float], ref: ReferenceSample):
         """Torques and regressors ``(Y_u, Y_q, Y_r)`` without adapting (pure in the estimates)."""
@@ -359,7 +358,8 @@ class AdaptiveController:
             e = virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g, True)
 
         K_u, K_r, K_q, pvr, pwr, pvq, pwq = virtual_control_derivatives(
-            state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode, cur
+            state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode, cur,
+            (self.gains.current_gain, self.gains.current_max_mps),
         )
         ue_t = (u - ud) - e.ude
         qe_t = (q - qd) - e.qde
@@ -398,7 +398,8 @@ class AdaptiveController:
 
 
 def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: ErrorTerms, g: VirtualControlGains,
-                                h: float = 1e-4, mode: str = "fast", cur: CurrentTerms | None = None):
+                                h: float = 1e-4, mode: str = "fast", cur: CurrentTerms | None = None,
+                                current_law: tuple[float, float] | None = None):
     """``(K_u, K_r, K_q, P_v,r, P_w,r, P_v,q, P_w,q)`` of spec D.2 / E.
 
     ``K`` is the derivative of ``(ude, rde, qde)`` along the known vector field (pose rates from the
@@ -406,7 +407,8 @@ def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: Erro
     ``h`` [s]. ``P`` are the partials in v and w: closed form (``mode="fast"``) or central differences
     with step 1e-4 (``mode="central"``, the spec's 7-evaluation scheme). With a current estimate
     ``cur`` the virtual controls are those of :func:`virtual_controls_current`, and the estimate moves
-    along its adaptation rate as part of the known field.
+    along its adaptation rate as part of the known field; with ``current_law = (gain, radius)``
+    that rate is re-evaluated at the shifted pose, so the rate's own change is differentiated too.
     """
     x, y, z, th, ps, u, v, w, q, r = state
     xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = ref.sd
@@ -415,13 +417,21 @@ def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: Erro
     if cur is not None:  # the known field moves the vehicle with the estimated water as well
         xdot, ydot, zdot = xdot + cur.cn, ydot + cur.ce, zdot + cur.cd
 
+    def current_at(k: float) -> CurrentTerms:
+        c = cur.shifted(k)
+        if current_law is None:
+            return c
+        dp = (x + k * xdot - xd - k * xdd, y + k * ydot - yd - k * ydd, z + k * zdot - zd - k * zdd)
+        rate = current_estimate_rate((c.cn, c.ce, c.cd), dp, *current_law)
+        return c._replace(dcn=rate[0], dce=rate[1], dcd=rate[2])
+
     def along(k: float):
         if cur is not None:
             return virtual_controls_current(
                 x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
                 xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
                 ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
-                pse + k * (psdot - psdd), g, cur.shifted(k),
+                pse + k * (psdot - psdd), g, current_at(k),
             )
         return virtual_controls(
             x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,

@@ -138,6 +138,13 @@ def virtual_controls_current(
     )
 
 
+def current_estimate_rate(estimate, dp, gain: float, radius: float) -> tuple[float, float, float]:
+    """``Vh' = Proj(gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] for the NED position error ``dp`` [m]."""
+    dx, dy, dz = dp
+    k = gain / (1.0 + dx * dx + dy * dy + dz * dz)
+    return projected_current_rate(estimate, (k * dx, k * dy, k * dz), radius)
+
+
 def project_to_ball(value: tuple[float, float, float], radius: float) -> tuple[float, float, float]:
     """``value`` scaled back onto the ball ``|.| <= radius`` if it lies outside."""
     n2 = value[0] * value[0] + value[1] * value[1] + value[2] * value[2]
@@ -157,5 +164,5 @@ def projected_current_rate(estimate, raw_rate, radius: float) -> tuple[float, fl
     return tuple(raw_rate)  # type: ignore[return-value]
 
 
-__all__ = ["CurrentTerms", "KAPPA_LIMIT_FRACTION", "project_to_ball", "projected_current_rate",
+__all__ = ["CurrentTerms", "KAPPA_LIMIT_FRACTION", "current_estimate_rate", "project_to_ball", "projected_current_rate",
            "virtual_controls_current"]
