@@ -143,3 +143,12 @@ def test_the_initramfs_is_a_valid_newc_archive_in_load_order(tmp_path):
     assert int(entry[6 + 6 * 8:6 + 7 * 8], 16) == 3                  # c_filesize
     assert entry[110:110 + len("modules/00-virtio.ko")] == b"modules/00-virtio.ko"
     assert qemu.ROOT_MODULES.index("9pnet") < qemu.ROOT_MODULES.index("9pnet_virtio") < qemu.ROOT_MODULES.index("9p")
+
+
+def test_the_environment_variable_forces_a_route_and_a_failing_one_is_an_error(monkeypatch, capsys):
+    rs = [FakeRoute("native", None), FakeRoute("uml", "panics at boot"), FakeRoute("qemu", None)]
+    monkeypatch.setattr(kernel_can_run, "all_routes", lambda python: rs)
+    monkeypatch.setenv(routes.ROUTE_ENV, "uml")
+    assert kernel_can_run.main(["--", "true"]) == kernel_can_run.RC_NO_ROUTE
+    assert [r.probed for r in rs] == [0, 1, 0] and all(r.ran == 0 for r in rs)   # no fall-back to native
+    assert "panics at boot" in capsys.readouterr().out
