@@ -160,3 +160,28 @@ def test_mavproxy_headless_cmd_upload_over_tcp(tmp_path):
             mp.proc.terminate()
             mp.close()
         assert near(read_state_mission(srv.state_dir), mission.normalized())
+
+
+def test_mavproxy_local_ned_is_refused_with_a_hint_and_float_items_work(tmp_path):
+    """Issue 14, defect 9: MAVProxy sends MISSION_ITEM_INT x/y as lat/lon x 1e7 in every frame, so a
+    LOCAL_NED leg of 80 m arrives as 80 km (the spec's 1e4). Nothing in the packet tells the two apart,
+    so such a mission is refused with a STATUSTEXT that says to use a global frame; MAVProxy's float
+    items (``set wp_use_mission_int 0``) carry metres and are flown as planned."""
+    local = mm.Mission((mm.waypoint(80.0, 0.0, 5.0), mm.waypoint(80.0, 40.0, 5.0)))
+    formats.save(local, tmp_path / "local.txt")
+    with ServerProcess(tmp_path / "state", extra=["--origin", "43,5,0"]) as srv:
+        mp = MavProxy(srv.url, tmp_path)
+        try:
+            mp.expect("Detected vehicle 1:1", 15)
+            mp.send("wp load local.txt")
+            mp.expect("INVALID_PARAM5_X")
+            mp.expect("use a global frame", seen=True)
+            assert len(read_state_mission(srv.state_dir)) == 0
+            mp.send("set wp_use_mission_int 0")
+            mp.send("wp load local.txt")
+            mp.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+            stored = read_state_mission(srv.state_dir)
+            assert [(it.frame, it.x, it.y) for it in stored.items] == [(mm.MAV_FRAME_LOCAL_NED, 80.0, 0.0),
+                                                                        (mm.MAV_FRAME_LOCAL_NED, 80.0, 40.0)]
+        finally:
+            mp.close()

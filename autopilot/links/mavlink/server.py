@@ -840,7 +840,7 @@ class MavlinkServer:
                 mm.validate_item(item, self.limits(), msg.seq)
             except mm.ValidationError as e:
                 self._upload = None
-                self._status(f"item {msg.seq}: {e.args[0]}"[:50], mavlink.MAV_SEVERITY_WARNING)
+                self._status(_item_refusal_text(msg.seq, item, is_int, e), mavlink.MAV_SEVERITY_WARNING)
                 return self._ack(src, e.result, mt)
             up.items.append(item)
             up.retries = 0
@@ -1200,6 +1200,17 @@ def decode_mode(base_mode: float, custom_mode: float, custom_sub_mode: float) ->
     if base & ~mavlink.MAV_MODE_FLAG_SAFETY_ARMED == 0:
         return VehicleMode.IDLE
     return None
+
+
+def _item_refusal_text(seq: int, item: mm.MissionItem, is_int: bool, error: mm.ValidationError) -> str:
+    """The STATUSTEXT (at most 50 bytes) that explains a refused item. A LOCAL_NED MISSION_ITEM_INT
+    whose x/y lies out of range is most likely MAVProxy's: it scales x/y by 1e7 (as lat/lon) in every
+    frame where the spec says 1e4, so each metre arrives as a kilometre; nothing in the packet tells
+    the two apart, so the text says what to do instead."""
+    if is_int and item.frame == mm.MAV_FRAME_LOCAL_NED and error.result in (mm.INVALID_PARAM5_X,
+                                                                            mm.INVALID_PARAM6_Y):
+        return f"item {seq} local {math.hypot(item.x, item.y):.0f} m out: use a global frame"[:50]
+    return f"item {seq}: {error.args[0]}"[:50]
 
 
 def _param_name(pid) -> str:
