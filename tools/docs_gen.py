@@ -198,9 +198,9 @@ def mavlink_page() -> str:
     out.append("## Messages the vehicle handles\n\n")
     rows = []
     for name, handler in sorted(_handlers(server).items(), key=lambda kv: _msg_id(mavlink, kv[0])):
-        rows.append([_msg_id(mavlink, name), f"`{name}`", f"`{handler.__module__}.{handler.__qualname__}`",
+        rows.append([_msg_id(mavlink, name), f"`{name}`", f"`{handler.__module__.rsplit('.', 1)[-1]}.py` `{handler.__name__}`",
                      _first_sentence(_msg_doc(mavlink, name))])
-    out.append(_table(["id", "message", "handled by", "what the message is (MAVLink definition)"], rows))
+    out.append(_table(["id", "message", "handled in (autopilot/links/mavlink/)", "what the message is (MAVLink definition)"], rows))
     out.append("\n## Messages the vehicle sends\n\nStreamed at these default intervals; "
                "`MAV_CMD_SET_MESSAGE_INTERVAL` changes an interval (0 restores the default, -1 stops the "
                "stream; the heartbeat cannot be stopped), `MAV_CMD_REQUEST_MESSAGE` sends one at once. "
