@@ -45,7 +45,7 @@ def test_drift_check_names_a_page_that_differs(tmp_path, generated):
         (tmp_path / rel).write_text(generated[rel])
     assert docs_gen.stale_pages(tmp_path, generated) == []
     page = tmp_path / "docs/reference/can.md"
-    page.write_text(page.read_text().replace("| `Thrust0` | 0-15 | 16 |", "| `Thrust0` | 0-11 | 12 |"))
+    page.write_text(page.read_text().replace("| `Thrust0` | 0-15 |", "| `Thrust0` | 0-11 |"))
     assert docs_gen.stale_pages(tmp_path, generated) == ["docs/reference/can.md"]
     (tmp_path / "docs/reference/parameters.md").unlink()
     assert docs_gen.stale_pages(tmp_path, generated) == ["docs/reference/can.md", "docs/reference/parameters.md"]
@@ -61,9 +61,9 @@ def test_generated_pages_cover_every_dbc_signal_and_parameter():
     for message in cantools.database.load_file(str(DBC_PATH)).messages:
         section = can_page.split(f"\n### {message.name}\n", 1)[1].split("\n### ", 1)[0]
         for signal in message.signals:
-            row = re.search(rf"^\| `{signal.name}` \| (\d+)-(\d+) \| (\d+) \|.*$", section, re.MULTILINE)
+            row = re.search(rf"^\| `{signal.name}` \| (\d+)-(\d+) \|.*$", section, re.MULTILINE)
             assert row, f"{message.name}.{signal.name} missing"
-            assert (int(row[1]), int(row[3])) == (signal.start, signal.length)
+            assert (int(row[1]), int(row[2]) - int(row[1]) + 1) == (signal.start, signal.length)
     params_page = (DOCS / "reference/parameters.md").read_text()
     for p in PARAMETERS:
         assert re.search(rf"^\| \d+ \| `{p.name}` \| ", params_page, re.MULTILINE), p.name

@@ -114,21 +114,21 @@ def _message_section(m) -> str:
     rows, notes = [], []
     for s in sorted(m.signals, key=lambda s: s.start):
         spec = SignalSpec.from_cantools(s)
-        kind = ("signed" if s.is_signed else "unsigned") + (" LE" if s.byte_order == "little_endian" else " BE")
+        kind = ("signed" if s.is_signed else "unsigned") + ("" if s.byte_order == "little_endian" else ", big endian")
         if spec.sentinel is not None:
             na = f"{spec.sentinel}" + (" (a legitimate value)" if spec.nullable else "")
         else:
             na = "-"
         phys = ("-" if s.minimum is None else _num(float(s.minimum))) + " .. " + (
             "-" if s.maximum is None else _num(float(s.maximum)))
-        rows.append([f"`{s.name}`", f"{s.start}-{s.start + s.length - 1}", s.length, kind,
+        rows.append([f"`{s.name}`", f"{s.start}-{s.start + s.length - 1}", kind,
                      _num(float(s.scale)), _num(float(s.offset)), phys, s.unit or "-", na])
         if s.comment:
             notes.append(f"- `{s.name}`: {_cell(s.comment)}")
         if s.choices:
             vals = ", ".join(f"{int(k)} = {v}" for k, v in sorted(s.choices.items()))
             notes.append(f"- `{s.name}` values: {vals}.")
-    out.append(_table(["signal", "bits", "length", "type", "resolution", "offset", "range", "unit",
+    out.append(_table(["signal", "bits", "type", "resolution", "offset", "range", "unit",
                        "not available (raw)"], rows))
     if notes:
         out.append("\n" + "\n".join(notes) + "\n")
