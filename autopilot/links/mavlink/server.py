@@ -330,6 +330,7 @@ class MavlinkServer:
         except (BlockingIOError, InterruptedError, ConnectionRefusedError):
             return b""
         self._rx_address = address
+        self.stats["datagrams"] = self.stats.get("datagrams", 0) + 1
         return data
 
     def _udp_write(self, buf: bytes) -> None:
