@@ -17,6 +17,7 @@ import socket
 import threading
 import time
 
+from autopilot.links.mavlink import storage
 from autopilot.parameters import PARAMETERS
 from mission import model as mm
 from mission.client import MissionClient
@@ -199,5 +200,6 @@ def test_fuzz_keeps_heartbeat_state_and_a_ground_station_upload(tmp_path):
         assert srv.alive()
         assert (srv.state_dir / "params.json").read_bytes() == params_before
         assert read_state_mission(srv.state_dir).same(second.normalized())
-        for name in ("fence.json", "rally.json"):
-            assert not (srv.state_dir / name).exists() or read_state_mission(srv.state_dir).same(second.normalized())
+        for mission_type in (1, 2):  # fence and rally: still empty
+            assert len(storage.load_mission_list(srv.state_dir, mission_type)) == 0
+        assert not list(srv.state_dir.glob("*.corrupt-*"))
