@@ -23,6 +23,7 @@ from math import isfinite, sin, tanh
 from operator import mul
 from typing import Any, Mapping, NamedTuple, Sequence
 
+from .allocation import ActuatorLayout, allocate
 from .current import CurrentTerms, current_estimate_rate, project_to_ball, virtual_controls_current
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import (
@@ -73,7 +74,7 @@ class ControllerGains:
     #: leakage (sigma-modification) towards the nominal parameters [1/s], >= 0; 0 = off
     adapt_leakage: float = 0.0
     #: share of each axis' actuator capacity the part-2 feedback may use (actuator-aware levels), in (0, 1]
-    feedback_share: float = 0.5
+    feedback_share: float = 1.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -217,11 +218,11 @@ class AdaptiveController:
     current_compensation:
         Adapt an estimate of the NED ocean current inside the backstepping design
         (docs/controller-current.md); off: the paper's controller, bit for bit.
-    capacity:
-        ``(tau_u, tau_q, tau_r)`` the actuators can produce on each axis [N, N m] (from the actuator
-        layout). Given, the part-2 feedback saturates at ``gains.feedback_share`` of it and a
-        channel whose demand exceeds it does not adapt that step (anti-windup); ``None``: the
-        paper's levels and no freeze.
+    actuators:
+        The actuator layout (actuator-aware control). Given, the part-2 feedback of each axis
+        saturates at ``gains.feedback_share`` of the axis' capacity, and a channel the allocation
+        cannot reproduce does not adapt that step (anti-windup: the estimates are frozen); ``None``:
+        the paper's levels and no freeze.
     """
 
     def __init__(
@@ -233,7 +234,7 @@ class AdaptiveController:
         initial_estimates: Sequence[Sequence[float]] | None = None,
         derivative_mode: str = "fast",
         current_compensation: bool = False,
-        capacity: Sequence[float] | None = None,
+        actuators: ActuatorLayout | None = None,
     ):
         if kind not in CONTROLLER_KINDS:
             raise ConfigError(f"controller: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
@@ -257,25 +258,28 @@ class AdaptiveController:
         self.projection_active = False
         self.current_compensation = bool(current_compensation)
         self.current_ned = (0.0, 0.0, 0.0)  #: the current estimate [m/s], NED
-        self.capacity = None if capacity is None else tuple(float(c) for c in capacity)
-        if self.capacity is not None and not (len(self.capacity) == 3 and all(c > 0 for c in self.capacity)):
-            raise ConfigError(f"capacity: expected three values > 0 (tau_u, tau_q, tau_r), got {capacity!r}")
+        self.actuators = actuators
+        self.capacity = None if actuators is None else tuple(actuators.capacity())
+        if self.capacity is not None and not all(c > 0 for c in self.capacity):
+            raise ConfigError(f"actuators: every axis needs some capacity, got (tau_u, tau_q, tau_r) = {self.capacity}")
         self.feedback_levels = self._feedback_levels()
         self.frozen_steps = 0  #: steps at which some channel's adaptation was frozen (demand beyond capacity)
 
     def _feedback_levels(self) -> tuple[float, float, float]:
         """Scale ``k`` of the part-2 feedback ``k tanh(e / k)`` per channel [m/s, rad/s, rad/s].
 
-        The feedback force is at most ``m_hat * rho * k``; with a capacity, ``k`` puts that at
-        ``feedback_share`` of the axis capacity for the nominal inertia, leaving the rest to the
-        model terms. Without one, ``k = 1``: the paper's law.
+        The feedback force is at most ``m_hat * rho * k``. With actuators, ``k`` is lowered from the
+        paper's 1 where ``m_hat(0) * rho`` (the initial inertia estimate) would ask for more than
+        ``feedback_share`` of the axis capacity; it is never raised above 1, so a vehicle whose
+        feedback fits its actuators flies the paper's law. Without actuators, ``k = 1``.
         """
         if self.capacity is None:
             return (1.0, 1.0, 1.0)
-        g, p = self.gains, self.nominal
-        masses = (p.m11, p.m55, p.m66)
+        g = self.gains
+        masses = (self.surge.theta_hat[0], self.pitch.theta_hat[0], self.yaw.theta_hat[0])  # m11, m55, m66
         rhos = (g.rho_u, g.rho_q, g.rho_r)
-        return tuple(g.feedback_share * c / (rho * m) for c, rho, m in zip(self.capacity, rhos, masses))
+        return tuple(min(1.0, g.feedback_share * c / (rho * abs(m)))
+                     for c, rho, m in zip(self.capacity, rhos, masses))  # type: ignore[return-value]
 
     # ----------------------------------------------------------------------------------------------
     def estimates(self) -> dict[str, tuple[float, ...]]:
@@ -299,7 +303,7 @@ class AdaptiveController:
         """
         out, regressors, signals, current_rate = self._evaluate(state, ref)
         if dt > 0.0:
-            frozen = self._beyond_capacity(out)
+            frozen = self._allocation_saturated(out, state[5])
             dz = self.gains.adapt_deadzone
             flags = []
             for ch, Y, sig, stop in zip((self.surge, self.pitch, self.yaw), regressors, signals, frozen):
@@ -318,12 +322,15 @@ class AdaptiveController:
                 )
         return out
 
-    def _beyond_capacity(self, out: "ControlOutput") -> tuple[bool, bool, bool]:
-        """Per channel: the demand exceeds what the actuators can give (adaptation is frozen)."""
-        if self.capacity is None:
+    def _allocation_saturated(self, out: "ControlOutput", u: float) -> tuple[bool, bool, bool]:
+        """Per channel: the allocation cannot reproduce the demand (its adaptation is frozen)."""
+        if self.actuators is None:
             return (False, False, False)
-        cu, cq, cr = self.capacity
-        return (abs(out.tau_u) > cu, abs(out.tau_q) > cq, abs(out.tau_r) > cr)
+        demand = (out.tau_u, out.tau_q, out.tau_r)
+        res = allocate(self.actuators, demand, u)
+        if not res.saturated:
+            return (False, False, False)
+        return tuple(abs(loss) > 1e-6 * (1.0 + abs(d)) for loss, d in zip(res.loss, demand))  # type: ignore[return-value]
 
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
@@ -365,7 +372,7 @@ class AdaptiveController:
         qe_t = (q - qd) - e.qde
         re_t = (r - rd) - e.rde
         z1, z2 = e.z1, e.z2
-        if self.saturated and self.capacity is not None:
+        if self.saturated and self.feedback_levels != (1.0, 1.0, 1.0):
             # k tanh(e / k): the same law with its level set by the actuators (V3 with m k^2 lncosh(e / k)).
             ku, kq, kr = self.feedback_levels
             fb_u, fb_q, fb_r = ku * tanh(ue_t / ku), kq * tanh(qe_t / kq), kr * tanh(re_t / kr)

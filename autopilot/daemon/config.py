@@ -84,8 +84,16 @@ class DaemonConfig:
     failsafe: FailsafeConfig
     state_dir: Path
     reference_scenario: str | None = None
+    current_compensation: bool = False  #: adapt an ocean-current estimate (docs/controller-current.md)
+    actuator_aware: bool = True  #: part-2 levels from the actuator capacity, adaptation frozen while saturated
     source: str = "default"
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
+
+
+def _flag(value: Any, key: str) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{key}: expected true or false, got {value!r}")
+    return value
 
 
 # --- loading -----------------------------------------------------------------------------------------
@@ -140,7 +148,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
     known = {"vehicle", "controller", "guidance", "actuators", "loop", "can", "mavlink", "origin", "limits",
              "failsafe", "state_dir", "reference_scenario"}
     _no_unknown(data, known, "")
-    ctl = _section(data, "controller", {"kind", "estimate_factor", "gains"})
+    ctl = _section(data, "controller", {"kind", "estimate_factor", "gains", "current_compensation", "actuator_aware"})
     kind = ctl.get("kind", "saturated")
     if kind not in CONTROLLER_KINDS:
         raise ConfigError(f"controller.kind: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
@@ -168,6 +176,8 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
         failsafe=_failsafe(_section(data, "failsafe", {f for f in FailsafeConfig.__dataclass_fields__})),
         state_dir=_state_dir(data.get("state_dir")),
         reference_scenario=_scenario_name(data.get("reference_scenario")),
+        current_compensation=_flag(ctl.get("current_compensation", False), "controller.current_compensation"),
+        actuator_aware=_flag(ctl.get("actuator_aware", True), "controller.actuator_aware"),
         source=source,
         raw=dict(data),
     )

@@ -21,6 +21,8 @@ vehicle:
 controller:
   kind: saturated          # saturated (paper part 2) | unsaturated (part 1)
   estimate_factor: 0.4     # initial parameter estimates as a fraction of the nominal values
+  current_compensation: false  # adapt an ocean-current estimate (docs/controller-current.md)
+  actuator_aware: true     # part-2 levels from the actuator capacity; no adaptation while saturated
   gains:                   # also MAVLink parameters CTL_*; a value set over MAVLink persists and wins
     d0: 0.8
     d1: 0.4

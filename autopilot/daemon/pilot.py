@@ -236,7 +236,9 @@ class Pilot:
 
     def _start_flight(self, state: Sequence[float]) -> None:
         cfg = self.config
-        self.controller = AdaptiveController(cfg.vehicle, self._gains(), cfg.controller_kind, cfg.estimate_factor)
+        self.controller = AdaptiveController(cfg.vehicle, self._gains(), cfg.controller_kind, cfg.estimate_factor,
+                                             current_compensation=cfg.current_compensation,
+                                             actuators=cfg.actuators if cfg.actuator_aware else None)
         self.guidance = WaypointGuidance(cfg.vehicle, state, (), self._guidance_settings(), self.dt)
         self.guidance.hold()
 

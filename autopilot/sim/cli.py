@@ -4,6 +4,7 @@
                 [--loop in-process|daemon] [--duration S] [--estimate-factor F] [--rate HZ]
                 [--current SPEED[@DIRECTION_DEG]] [--actuator-limits on|off]
                 [--nav-noise off|default|FILE.yaml] [--nav-seed N]
+                [--current-compensation | --no-current-compensation] [--actuator-aware on|off]
                 [--out DIR] [--no-plot]
     auv-sim scenarios
 """
@@ -39,10 +40,32 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
     run.add_argument("--out", default="runs/latest", help="output folder")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    add_controller_options(run)
     add_world_options(run)
     add_daemon_options(run)
     sub.add_parser("scenarios", help="list the named scenarios")
     return p
+
+
+def add_controller_options(run: argparse.ArgumentParser) -> None:
+    """Controller options beyond the paper (docs/controller-current.md)."""
+    run.add_argument("--current-compensation", action=argparse.BooleanOptionalAction, default=None,
+                     help="adapt an ocean-current estimate in the controller (in-process default: off, the "
+                          "paper's law; --loop daemon: the daemon config's controller.current_compensation)")
+    run.add_argument("--actuator-aware", choices=("on", "off"), default=None,
+                     help="part-2 saturation levels from the actuator capacity and adaptation frozen while the "
+                          "allocation saturates (in-process default: on with --actuator-limits on; --loop daemon: "
+                          "controller.actuator_aware)")
+
+
+def daemon_controller_overrides(args) -> list[str]:
+    """The controller options as daemon config overrides (``--set``) for ``--loop daemon``."""
+    out = []
+    if args.current_compensation is not None:
+        out.append(f"controller.current_compensation={'true' if args.current_compensation else 'false'}")
+    if args.actuator_aware is not None:
+        out.append(f"controller.actuator_aware={'true' if args.actuator_aware == 'on' else 'false'}")
+    return out
 
 
 def add_world_options(run: argparse.ArgumentParser) -> None:
@@ -78,6 +101,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.loop == "daemon":
             from autopilot.sim import sil
 
+            args.set = daemon_controller_overrides(args) + list(args.set)
             return sil.run_from_args(args)
         return run_in_process(args)
     except (ConfigError, ControllerInputError, FileNotFoundError) as exc:
@@ -95,6 +119,8 @@ def run_in_process(args) -> int:
         duration=args.duration, estimate_factor=args.estimate_factor, progress=bar,
         current=args.current, actuator_limits=args.actuator_limits == "on",
         nav_errors=navigation_errors.from_choice(args.nav_noise, args.nav_seed),
+        current_compensation=bool(args.current_compensation),
+        actuator_aware=(args.actuator_limits == "on") if args.actuator_aware is None else args.actuator_aware == "on",
     )
     bar.done()
     write_outputs(res.summary, res, out, plot=not args.no_plot)

@@ -54,6 +54,8 @@ class SimResult:
     #: (tau_u, tau_q, tau_r) the actuators produced per step (= taus with actuator limits off)
     applied: list[tuple[float, float, float]] = field(default_factory=list)
     saturated_steps: int = 0  #: steps at which the allocation could not reproduce the demand
+    #: the controller's current estimate (NED, m/s) per step (only with current compensation)
+    current_estimates: list[tuple[float, float, float]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
     waypoint_events: list[tuple[float, str, int]] = field(default_factory=list)
 
@@ -83,6 +85,8 @@ def run_scenario(
     actuator_limits: bool = False,
     layout: ActuatorLayout | None = None,
     nav_errors=None,
+    current_compensation: bool = False,
+    actuator_aware: bool = False,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
@@ -94,7 +98,10 @@ def run_scenario(
         raise ConfigError(f"rate: must be > 0 Hz, got {rate_hz!r}")
     dt = 1.0 / rate_hz
     steps = int(round(sc.duration_s * rate_hz))
-    ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode)
+    # current_compensation / actuator_aware: the controller options of issue 11 (docs/controller-current.md).
+    ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode,
+                              current_compensation=current_compensation,
+                              actuators=(layout or default_layout()) if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
     vehicle = make_plant(plant, sc)
     actuators = (layout or default_layout()) if actuator_limits else None
@@ -124,6 +131,8 @@ def run_scenario(
                 res.navs.append(nav)
             if record_estimates:
                 res.ratios.append(ctrl.estimate_ratios())
+            if current_compensation:
+                res.current_estimates.append(ctrl.current_ned)
             if tracks_waypoints:
                 res.waypoint_events += [(t, kind, i) for kind, i in reference.update_vehicle_progress(nav[:3])]
             vehicle.set_inputs(applied, sc.current.ned(t))
@@ -137,6 +146,7 @@ def run_scenario(
     wall = time.perf_counter() - wall0
     res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall)
     res.summary.update(world_summary(sc.current, actuator_limits, nav_errors, res))
+    res.summary.update(controller_summary(ctrl, res))
     if tracks_waypoints:
         res.summary.update(
             mission_items_total=len(reference.waypoints),
@@ -144,6 +154,17 @@ def run_scenario(
             mission_complete=len(reference.progress.reached) == len(reference.waypoints),
         )
     return res
+
+
+def controller_summary(ctrl: AdaptiveController, res: SimResult) -> dict[str, Any]:
+    """The controller options of the run and what they did (adaptation frozen, current estimate)."""
+    out: dict[str, Any] = {"current_compensation": ctrl.current_compensation,
+                           "actuator_aware": ctrl.actuators is not None,
+                           "adaptation_frozen_steps": ctrl.frozen_steps}
+    if ctrl.current_compensation:
+        out["current_estimate_ned_mps"] = list(ctrl.current_ned)
+        out["current_estimate_max_mps"] = max((sqrt(sum(c * c for c in v)) for v in res.current_estimates), default=0.0)
+    return out
 
 
 def through_actuators(layout: ActuatorLayout, tau, u_nav: float, u_true: float):
