@@ -19,6 +19,11 @@ same sample, old time of validity), ``delay_nav`` (nav samples D s old), ``inval
 source flags its solution invalid), ``corrupt_nav`` (bad checksums), ``bad_pitch`` (a nav glitch at
 the pitch singularity, which the controller must refuse), ``cut_gcs`` (the ground station stops
 sending heartbeats). Over D seconds (default: one control period).
+
+The ocean and the navigation as in-process (``--current``, ``--nav-noise``, ``--nav-seed``): the
+bridge gives the FMU the same current input and sends the daemon the navigation solution of
+:mod:`autopilot.sim.navigation_errors` with the same seed, so an in-process run with actuator
+limits on (the daemon always allocates) sees the same errors; the faults act on top of them.
 """
 
 from __future__ import annotations
@@ -101,10 +106,19 @@ def run_from_args(args) -> int:
         rate_hz=args.rate, duration=args.duration, estimate_factor=args.estimate_factor,
         realtime=args.realtime, can_interface=args.can_interface, can_channel=args.can_channel,
         faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
+        current=args.current, nav_errors=_nav_errors_from_args(args),
         progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     return 0 if result.ok else 1
+
+
+def _nav_errors_from_args(args):
+    from .navigation_errors import from_choice
+
+    if args.actuator_limits == "off":
+        raise ConfigError("--actuator-limits off: the daemon always allocates within the actuator limits")
+    return from_choice(args.nav_noise, args.nav_seed)
 
 
 @dataclass
@@ -138,12 +152,14 @@ def mission_command() -> list[str]:
 def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controller="saturated", rate_hz=100.0,
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
-            daemon_args=(), hub_mode="bridge", lockstep_spin_s=None) -> SilResult:
+            daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
     as its own process); ``lockstep_spin_s``: how long the bridge and the daemon poll before they
-    block [s] (default :data:`LOCKSTEP_SPIN_S`)."""
+    block [s] (default :data:`LOCKSTEP_SPIN_S`); ``current`` (an :class:`autopilot.sim.ocean.Current`)
+    overrides the scenario's; ``nav_errors``: what the daemon is told instead of the true state
+    (:class:`autopilot.sim.navigation_errors.NavigationErrors`, or None)."""
     spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -164,6 +180,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
                               "use a reference scenario (paper, line, helix, ...) with --scenario")
         sc_name, state0, plant_params, nominal = sc.name, sc.vehicle_initial_state, sc.plant, sc.nominal
         T, ef, reference_scenario = duration or sc.duration_s, estimate_factor or sc.estimate_factor, sc.name
+        current = sc.current if current is None else current
     dt = 1.0 / rate_hz
     steps = int(round(T * rate_hz))
 
@@ -210,7 +227,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
     try:
         bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime,
-                        spin_s)
+                        spin_s, current=current, nav_errors=nav_errors)
         prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
         daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
                                                       str(out / "flight_log.csv"), *daemon_args],
@@ -242,7 +259,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         daemon_log.close()
         if hub is not None:
             hub.stop()
-    result = _finish(out, rows, wall, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode)
+    result = _finish(out, rows, wall, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode,
+                     bridge)
     result.timing = bridge.timing_ms()
     return result
 
@@ -258,9 +276,13 @@ class Bridge:
 
     FIRST_FLIGHT_TICK = 1  # tick 0 is the handshake
 
-    def __init__(self, bus, params, state0, dt, layout, log_path, realtime, spin_s=LOCKSTEP_SPIN_S):
+    def __init__(self, bus, params, state0, dt, layout, log_path, realtime, spin_s=LOCKSTEP_SPIN_S, current=None,
+                 nav_errors=None):
         """``bus``: a bus configuration mapping, or an open python-can bus (a hub's local bus);
-        ``spin_s``: how long to poll for the daemon's answer before blocking [s]."""
+        ``spin_s``: how long to poll for the daemon's answer before blocking [s]; ``current``: the
+        ocean current (None: still water); ``nav_errors``: applied to every flight tick's nav."""
+        from .ocean import NO_CURRENT
+
         from autopilot.links.can.vehicle import CanNavPublisher
         from plant_fmu.plant import FmuPlant
 
@@ -276,6 +298,11 @@ class Bridge:
         self.spin_s = spin_s
         self._tick_s: list[float] = []  # lock step: wall time of each flight tick
         self._wait_s: list[float] = []  # of which: waiting for the daemon's answer
+        self.current = current or NO_CURRENT
+        self.nav_errors = nav_errors
+        if nav_errors is not None:
+            nav_errors.reset(dt)
+        self.navs: dict[int, tuple] = {}  #: flight tick -> the nav solution sent (with nav errors)
 
     def handshake(self, daemon, timeout_s: float) -> None:
         deadline = time.monotonic() + timeout_s
@@ -337,8 +364,13 @@ class Bridge:
         for k in range(steps):
             t = k * dt
             state = self.plant.state
-            history.append((t, state))
-            tov, sent, status, corrupt = t, state, NAV_ALL_VALID, False
+            if self.nav_errors is not None:  # the faults act on the navigation solution
+                nav = self.nav_errors.measure(state)
+                self.navs[self.FIRST_FLIGHT_TICK + k] = nav
+            else:
+                nav = state
+            history.append((t, nav))
+            tov, sent, status, corrupt = t, nav, NAV_ALL_VALID, False
             active = [f for f in faults if f.active(t, dt)]
             kinds = {f.kind for f in active}
             if "stale_nav" in kinds:
@@ -377,7 +409,7 @@ class Bridge:
                                u=state[5]) if cmd is not None else (0.0, 0.0, 0.0)
             rows.append((self.FIRST_FLIGHT_TICK + k, t, state, tau, cmd.enable if cmd else False,
                          cmd.failsafe if cmd else False, sorted(kinds)))
-            self.plant.set_inputs(tau)
+            self.plant.set_inputs(tau, self.current.ned(t))
             self.plant.step(dt)
             if progress is not None and k % 100 == 0:
                 progress(k, steps)
@@ -459,8 +491,8 @@ class GroundStation:
         return {"reached": list(self.reached), "total": self.items_total, "complete": self.mission_complete}
 
 
-def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daemon_rc) -> SilResult:
-    from .harness import SimResult, summarize, write_timeseries_csv
+def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge) -> SilResult:
+    from .harness import SimResult, summarize, world_summary, write_timeseries_csv
     from .scenarios import SCENARIOS
 
     log_rows = _read_flight_log(out / "flight_log.csv")
@@ -471,6 +503,8 @@ def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daem
         res.states.append(state)
         res.refs.append(log_rows[tick]["ref"])
         res.taus.append(log_rows[tick]["tau"])
+        if tick in bridge.navs:
+            res.navs.append(bridge.navs[tick])
         if log_rows[tick]["est"] is not None:
             res.ratios.append(list(log_rows[tick]["est"]))  # the daemon logs min and max only
     if not res.t:
@@ -480,6 +514,8 @@ def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daem
     summary["wall_time_s"] = wall
     summary["realtime_factor"] = len(rows) / rate_hz / wall if wall > 0 else None
     summary["daemon_exit_code"] = daemon_rc
+    summary.update(world_summary(bridge.current, True, bridge.nav_errors, res))
+    summary["actuator_saturated_fraction"] = None  # the daemon allocates; its log does not say
     failsafe_ticks = [r for r in rows if r[5]]
     summary["failsafe_first_t_s"] = failsafe_ticks[0][1] if failsafe_ticks else None
     if mission is not None:
