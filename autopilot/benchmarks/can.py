@@ -38,6 +38,7 @@ import subprocess
 import sys
 import time
 
+from autopilot.benchmarks.machine import percentile
 from autopilot.links.can import protocol as P
 from autopilot.links.can.hub import CanHub, hub_bus_config, start_hub_process
 from autopilot.links.can.peer import reference_state
@@ -94,13 +95,6 @@ def bench_codec(reps: int = 2000) -> dict:
     return out
 
 
-def _percentile(sorted_values: list[float], q: float) -> float:
-    if not sorted_values:
-        return float("nan")
-    k = min(len(sorted_values) - 1, max(0, int(round(q * (len(sorted_values) - 1)))))
-    return sorted_values[k]
-
-
 def bench_roundtrip(bus_config: dict, n: int, warmup: int = 50, spin_s: float = 0.0, local_hub=None) -> dict:
     """Round trips with the peer on ``bus_config``; the bridge side on the same bus, or on a
     local bus of ``local_hub`` (a :class:`~autopilot.links.can.hub.CanHub` this process drives)."""
@@ -147,7 +141,7 @@ def bench_roundtrip(bus_config: dict, n: int, warmup: int = 50, spin_s: float = 
             peer.kill()
             peer.wait()
     lat.sort()
-    return {"n": len(lat), "lost": lost, "p50_ms": _percentile(lat, 0.5) * 1e3, "p99_ms": _percentile(lat, 0.99) * 1e3,
+    return {"n": len(lat), "lost": lost, "p50_ms": percentile(lat, 50) * 1e3, "p99_ms": percentile(lat, 99) * 1e3,
             "max_ms": (lat[-1] if lat else float("nan")) * 1e3}
 
 
@@ -179,7 +173,7 @@ def bench_floor(n: int = 3000) -> dict:
         a.close()
         os.waitpid(pid, 0)
     lat.sort()
-    return {"p50_ms": _percentile(lat, 0.5) * 1e3, "p99_ms": _percentile(lat, 0.99) * 1e3}
+    return {"p50_ms": percentile(lat, 50) * 1e3, "p99_ms": percentile(lat, 99) * 1e3}
 
 
 def _vcan_available() -> bool:

@@ -23,6 +23,8 @@ import sys
 import time
 from typing import Any, Callable
 
+from autopilot.benchmarks.machine import percentile
+
 
 def machine_info() -> dict[str, Any]:
     """The shared machine description plus the interpreter and fmpy versions."""
@@ -32,13 +34,6 @@ def machine_info() -> dict[str, Any]:
 
     return shared() | {"cpus": os.cpu_count(), "implementation": platform.python_implementation(),
                        "fmpy": fmpy.__version__}
-
-
-def _percentile(sorted_values: list[float], q: float) -> float:
-    if not sorted_values:
-        return math.nan
-    k = min(len(sorted_values) - 1, max(0, int(math.ceil(q / 100.0 * len(sorted_values))) - 1))
-    return sorted_values[k]
 
 
 def _time_steps(step: Callable[[int], None], n: int, warmup: int) -> dict[str, float]:
@@ -53,7 +48,7 @@ def _time_steps(step: Callable[[int], None], n: int, warmup: int) -> dict[str, f
     samples.sort()
     return {
         "median_us": statistics.median(samples),
-        "p99_us": _percentile(samples, 99.0),
+        "p99_us": percentile(samples, 99.0),
         "mean_us": statistics.fmean(samples),
         "min_us": samples[0],
         "steps": n,
@@ -180,7 +175,7 @@ def closed_loop_split(duration_s: float = 60.0) -> dict[str, float]:
             parts["reference_us"].append((t3 - t2) / 1e3)
     finally:
         plant.close()
-    return {k: _percentile(sorted(v), 50) for k, v in parts.items()}
+    return {k: percentile(v, 50) for k, v in parts.items()}
 
 
 def main(argv: list[str] | None = None) -> int:

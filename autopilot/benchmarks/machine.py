@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import platform
 
@@ -26,9 +27,11 @@ def machine_line() -> str:
 
 
 def percentile(values, q: float) -> float:
-    """The ``q``-th percentile (0-100) by nearest rank on sorted data."""
+    """The ``q``-th percentile (``q`` in 0-100) by nearest rank: the smallest sample with at least
+    q % of the samples at or below it (so p100 is the maximum, p50 of 1..4 is 2); NaN if empty.
+    ``values`` need not be sorted. The one percentile of every benchmark."""
     data = sorted(values)
     if not data:
         return float("nan")
-    k = min(len(data) - 1, max(0, int(round(q / 100.0 * (len(data) - 1)))))
+    k = min(len(data) - 1, max(0, math.ceil(q / 100.0 * len(data)) - 1))
     return data[k]
