@@ -23,9 +23,16 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from kernel_can.routes import ROUTE_ENV, all_routes, choose_route  # noqa: E402
+from kernel_can.qemu import QemuRoute  # noqa: E402
+from kernel_can.routes import ROUTE_ENV, NativeRoute, Route, choose_route  # noqa: E402
+from kernel_can.uml import UmlRoute  # noqa: E402
 
 RC_NO_ROUTE = 3
+
+
+def all_routes(python: str) -> list[Route]:
+    """The routes in the order they are tried; ``python`` runs the guests' floating-point check."""
+    return [NativeRoute(), UmlRoute(python), QemuRoute(python)]
 
 
 def main(argv: list[str] | None = None) -> int:

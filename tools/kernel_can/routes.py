@@ -199,11 +199,3 @@ class GuestRoute:
         elif res.rc == guest.RC_TIMEOUT:
             print(f"kernel_can: timeout after {timeout} s", file=sys.stderr)
         return res.rc
-
-
-def all_routes(python: str = sys.executable) -> list[Route]:
-    """The routes in the order they are tried."""
-    from .qemu import QemuRoute
-    from .uml import UmlRoute
-
-    return [NativeRoute(), UmlRoute(python), QemuRoute(python)]
