@@ -62,6 +62,8 @@ UNITS: dict[str, dict[str, int]] = {
     "kg.m2": {"kg": 1, "m": 2},
     "kg/s": {"kg": 1, "s": -1},
     "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
+    "N/s": {"kg": 1, "m": 1, "s": -3},
+    "N.m/s": {"kg": 1, "m": 2, "s": -3},
 }
 LOG_CATEGORIES = (
     ("logStatusError", "errors (always reported)"),
@@ -77,7 +79,7 @@ class BuildError(RuntimeError):
 class Variable:
     vr: int
     c_name: str
-    kind: str  # AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP
+    kind: str  # AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP, AUV_FORCE, AUV_ACT
     start: float
     unit: str
     description: str
@@ -226,6 +228,8 @@ def _attrs(v: Variable) -> tuple[str, str, str]:
         "AUV_DAMP": ("parameter", "fixed", "exact"),
         "AUV_START": ("parameter", "fixed", "exact"),
         "AUV_STEP": ("parameter", "fixed", "exact"),
+        "AUV_FORCE": ("output", "discrete", "calculated"),  # changes at each step, not continuously
+        "AUV_ACT": ("parameter", "fixed", "exact"),
     }[v.kind]
 
 
@@ -238,6 +242,7 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
     by_name = {v.c_name: v for v in vs}
     states = [v for v in vs if v.kind == "AUV_STATE"]
     ders = [v for v in vs if v.kind == "AUV_DER"]
+    outputs = states + [v for v in vs if v.kind == "AUV_FORCE"]
     if fmi_version == 2:
         files = "".join(f'\n      <File name={quoteattr(s)}/>' for s in sources if s.endswith(".c"))
         src = f"\n    <SourceFiles>{files}\n    </SourceFiles>\n  "
@@ -257,7 +262,7 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
             real = f'unit="{escape(v.unit)}"'
             if v.kind == "AUV_DER":
                 real += f' derivative="{by_name[v.c_name[4:]].vr + 1}"'
-            if v.kind not in ("AUV_STATE", "AUV_DER"):
+            if v.kind not in ("AUV_STATE", "AUV_DER", "AUV_FORCE"):
                 real += f' start="{_fmt(v.start)}"'
             init_attr = f' initial="{init}"' if init else ""
             body.append(
@@ -267,10 +272,10 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
             )
         body.append("  </ModelVariables>")
         body.append("  <ModelStructure>")
-        body.append("    <Outputs>" + "".join(f'<Unknown index="{v.vr + 1}"/>' for v in states) + "</Outputs>")
+        body.append("    <Outputs>" + "".join(f'<Unknown index="{v.vr + 1}"/>' for v in outputs) + "</Outputs>")
         body.append("    <Derivatives>" + "".join(f'<Unknown index="{v.vr + 1}"/>' for v in ders) + "</Derivatives>")
         body.append(
-            "    <InitialUnknowns>" + "".join(f'<Unknown index="{v.vr + 1}"/>' for v in states + ders)
+            "    <InitialUnknowns>" + "".join(f'<Unknown index="{v.vr + 1}"/>' for v in outputs + ders)
             + "</InitialUnknowns>"
         )
         body.append("  </ModelStructure>")
@@ -296,7 +301,7 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
         extra = ""
         if v.kind == "AUV_DER":
             extra += f' derivative="{by_name[v.c_name[4:]].vr}"'
-        if v.kind not in ("AUV_STATE", "AUV_DER"):
+        if v.kind not in ("AUV_STATE", "AUV_DER", "AUV_FORCE"):
             extra += f' start="{_fmt(v.start)}"'
         init_attr = f' initial="{init}"' if init else ""
         body.append(
@@ -305,9 +310,9 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
         )
     body.append("  </ModelVariables>")
     body.append("  <ModelStructure>")
-    body += [f'    <Output valueReference="{v.vr}"/>' for v in states]
+    body += [f'    <Output valueReference="{v.vr}"/>' for v in outputs]
     body += [f'    <ContinuousStateDerivative valueReference="{v.vr}"/>' for v in ders]
-    body += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in states + ders]
+    body += [f'    <InitialUnknown valueReference="{v.vr}"/>' for v in outputs + ders]
     body.append("  </ModelStructure>")
     return head + "\n".join(body) + "\n</fmiModelDescription>\n"
 

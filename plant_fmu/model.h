@@ -6,6 +6,12 @@
  * NED water velocity (current_n, current_e, current_d) [m/s]. u, v, w are velocities through the
  * water; the kinematics add the current. Zero current gives the paper's model (spec section A).
  *
+ * Thruster dynamics (co-simulation): the forces that act, thrust_tau_u/q/r, follow the commanded
+ * tau_u/q/r through a first-order lag (thruster_time_constant) and a rate limit per axis
+ * (thruster_rate_u/q/r), updated at every RK4 sub-step and held over it. All four at 0 (the
+ * default) make the acting forces the commanded ones exactly, as before. In model exchange the
+ * derivatives use the commanded forces (the lag and the limit are a co-simulation feature).
+ *
  * AUV_VARIABLES is the single table of variables: the C code builds its enum and start values from it
  * and the Python build script (plant_fmu/build.py) parses it to write modelDescription.xml.
  * Columns: value reference, C name, kind, start value, unit, description.
@@ -63,7 +69,14 @@
     X(44, w0,        AUV_START,  0.0,    "m/s",     "initial w") \
     X(45, q0,        AUV_START,  0.0,    "rad/s",   "initial q") \
     X(46, r0,        AUV_START,  0.0,    "rad/s",   "initial r") \
-    X(47, h,         AUV_STEP,   0.0025, "s",       "maximum internal RK4 step (co-simulation)")
+    X(47, h,         AUV_STEP,   0.0025, "s",       "maximum internal RK4 step (co-simulation)") \
+    X(48, thrust_tau_u, AUV_FORCE, 0.0,  "N",       "surge force the thrusters produce (after lag and rate limit)") \
+    X(49, thrust_tau_q, AUV_FORCE, 0.0,  "N.m",     "pitch moment the thrusters produce (after lag and rate limit)") \
+    X(50, thrust_tau_r, AUV_FORCE, 0.0,  "N.m",     "yaw moment the thrusters produce (after lag and rate limit)") \
+    X(51, thruster_time_constant, AUV_ACT, 0.0, "s", "first-order lag of the thrusters' forces (0: none)") \
+    X(52, thruster_rate_u, AUV_ACT, 0.0, "N/s",     "rate limit of the surge force (0: none)") \
+    X(53, thruster_rate_q, AUV_ACT, 0.0, "N.m/s",   "rate limit of the pitch moment (0: none)") \
+    X(54, thruster_rate_r, AUV_ACT, 0.0, "N.m/s",   "rate limit of the yaw moment (0: none)")
 
 enum {
 #define AUV_ENUM_(vr, name, kind, start, unit, desc) AUV_VR_##name = vr,
@@ -76,9 +89,11 @@ enum {
 #define AUV_VR_STATE0 AUV_VR_x     /* states are value references 0..9 */
 #define AUV_VR_DER0 AUV_VR_der_x   /* their derivatives 10..19 */
 #define AUV_VR_START0 AUV_VR_x0    /* initial-state parameters 37..46 */
+#define AUV_VR_FORCE0 AUV_VR_thrust_tau_u  /* acting forces 48..50 */
+#define AUV_VR_RATE0 AUV_VR_thruster_rate_u  /* their rate limits 52..54 */
 
 /* Variable kinds (what the glue may set and when). */
-enum { AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP };
+enum { AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP, AUV_FORCE, AUV_ACT };
 
 /* All model data: plain old data, so an FMU state is a memcpy of it. */
 typedef struct {

@@ -7,6 +7,9 @@
     state = plant.step(0.01)      # 10-tuple (x, y, z, theta, psi, u, v, w, q, r)
     plant.close()
 
+``thrusters=ThrusterDynamics(time_constant_s=0.2, rate_limit=(5000.0, 4000.0, 8000.0))`` sets the
+FMU's thruster lag and rate limits (off by default: the commanded forces act at once).
+
 Per step it makes exactly one set-real call (the 6 inputs), one doStep and one get-real call (the 10
 outputs). The value references and the ctypes buffers are built once, and the calls go straight to
 the C functions fmpy loaded from the FMU (fmpy's high-level ``setReal``/``getReal`` build new ctypes
@@ -21,6 +24,8 @@ import os
 import shutil
 import threading
 from collections import deque
+from dataclasses import dataclass
+from math import isfinite
 from pathlib import Path
 from typing import Sequence
 
@@ -32,6 +37,33 @@ INPUT_NAMES: tuple[str, ...] = ("tau_u", "tau_q", "tau_r", "current_n", "current
 START_NAMES: tuple[str, ...] = tuple(n + "0" for n in STATE_NAMES)
 
 State = tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class ThrusterDynamics:
+    """The plant FMU's thruster parameters: the forces that act follow the commanded ones through a
+    first-order lag ``time_constant_s`` [s] and at most ``rate_limit`` = (surge [N/s], pitch
+    [N m/s], yaw [N m/s]) of change; 0 is none (the default: the commands act at once)."""
+
+    time_constant_s: float = 0.0
+    rate_limit: tuple[float, float, float] = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        values = (self.time_constant_s, *self.rate_limit)
+        if len(self.rate_limit) != 3 or not all(isfinite(v) and v >= 0 for v in values):
+            raise ValueError(f"thruster dynamics: time constant and 3 rate limits must be finite and >= 0, "
+                             f"got {self.time_constant_s!r}, {self.rate_limit!r}")
+
+    @property
+    def is_off(self) -> bool:
+        return self.time_constant_s == 0 and not any(self.rate_limit)
+
+    def fmu_values(self) -> dict[str, float]:
+        return {"thruster_time_constant": float(self.time_constant_s),
+                **{f"thruster_rate_{a}": float(v) for a, v in zip("uqr", self.rate_limit)}}
+
+
+FORCE_NAMES: tuple[str, ...] = ("thrust_tau_u", "thrust_tau_q", "thrust_tau_r")
 
 
 class FmuError(RuntimeError):
@@ -81,6 +113,7 @@ class FmuPlant:
         *,
         fmu_path: str | os.PathLike[str] | None = None,
         instance_name: str = "auv",
+        thrusters: ThrusterDynamics | None = None,
     ):
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
@@ -128,6 +161,9 @@ class FmuPlant:
         self._closed = False
 
         values = {**params.to_dict(), **dict(zip(START_NAMES, state0)), "h": self.max_step}
+        if thrusters is not None:
+            values.update(thrusters.fmu_values())
+        self._vr = vr
         names = list(values)
         setter = fmu.setReal if fmi_version == 2 else fmu.setFloat64
         try:
@@ -205,6 +241,11 @@ class FmuPlant:
             raise self._fail("get outputs", rc)
         self.state = tuple(self._out)
         return self.state
+
+    def thrust_forces(self) -> tuple[float, float, float]:
+        """(tau_u [N], tau_q, tau_r [N m]) the thrusters produce now (after the lag and rate limit)."""
+        return tuple(self._call(self._fmu.getReal if self.fmi_version == 2 else self._fmu.getFloat64,
+                                [self._vr[n] for n in FORCE_NAMES]))  # type: ignore[return-value]
 
     def _read_state(self) -> State:
         rc = self._get(*self._get_args)

@@ -65,7 +65,12 @@ def test_variable_contract_names_units_defaults(fmu):
     ders = md.derivatives
     assert [d.variable.name for d in ders] == [f"der({n})" for n in STATE_NAMES]
     assert [d.variable.derivative.name for d in ders] == list(STATE_NAMES)
-    assert [o.variable.name for o in md.outputs] == list(STATE_NAMES)
+    forces = ["thrust_tau_u", "thrust_tau_q", "thrust_tau_r"]  # what the thrusters produce (after their lag)
+    assert [o.variable.name for o in md.outputs] == list(STATE_NAMES) + forces
+    assert [by[n].unit for n in forces] == ["N", "N.m", "N.m"]
+    for name, unit in [("thruster_time_constant", "s"), ("thruster_rate_u", "N/s"), ("thruster_rate_q", "N.m/s"),
+                       ("thruster_rate_r", "N.m/s")]:
+        assert by[name].causality == "parameter" and by[name].unit == unit and float(by[name].start) == 0.0
 
 
 def test_zip_carries_sources_and_build_description(fmu):

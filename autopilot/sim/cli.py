@@ -4,6 +4,7 @@
                 [--loop in-process|daemon] [--duration S] [--estimate-factor F] [--rate HZ]
                 [--current SPEED[@DIRECTION_DEG]] [--actuator-limits on|off]
                 [--nav-noise off|default|FILE.yaml] [--nav-seed N]
+                [--thruster-time-constant S] [--thruster-rate-limit U,Q,R]
                 [--current-compensation | --no-current-compensation] [--actuator-aware on|off]
                 [--out DIR] [--no-plot]
     auv-sim scenarios
@@ -79,6 +80,24 @@ def add_world_options(run: argparse.ArgumentParser) -> None:
                      help="navigation errors (noise, bias, quantisation, delay per signal); default: a DVL/INS "
                           "solution, see autopilot/sim/nav_noise_default.yaml")
     run.add_argument("--nav-seed", type=int, default=1, help="seed of the navigation errors (default 1)")
+    run.add_argument("--thruster-time-constant", type=float, default=0.0, metavar="S",
+                     help="first-order lag of the thrusters' forces in the plant FMU [s] (default 0: none)")
+    run.add_argument("--thruster-rate-limit", default="0,0,0", metavar="U,Q,R",
+                     help="rate limits of surge force [N/s], pitch and yaw moments [N m/s] (0: none, the default)")
+
+
+def thruster_dynamics(args):
+    """The FMU's thruster parameters from the command line; None when they are all off."""
+    from plant_fmu.plant import ThrusterDynamics
+
+    try:
+        rates = tuple(float(v) for v in args.thruster_rate_limit.split(","))
+        if len(rates) != 3:
+            raise ValueError(f"expected 3 rate limits U,Q,R, got {args.thruster_rate_limit!r}")
+        td = ThrusterDynamics(args.thruster_time_constant, rates)
+    except ValueError as exc:
+        raise ConfigError(f"--thruster-time-constant / --thruster-rate-limit: {exc}") from None
+    return None if td.is_off else td
 
 
 def add_daemon_options(run: argparse.ArgumentParser) -> None:
@@ -118,7 +137,7 @@ def run_in_process(args) -> int:
         scenario, controller=args.controller, plant=args.plant, rate_hz=args.rate,
         duration=args.duration, estimate_factor=args.estimate_factor, progress=bar,
         current=args.current, actuator_limits=args.actuator_limits == "on",
-        nav_errors=navigation_errors.from_choice(args.nav_noise, args.nav_seed),
+        nav_errors=navigation_errors.from_choice(args.nav_noise, args.nav_seed), thrusters=thruster_dynamics(args),
         current_compensation=bool(args.current_compensation),
         actuator_aware=(args.actuator_limits == "on") if args.actuator_aware is None else args.actuator_aware == "on",
     )

@@ -60,13 +60,17 @@ class SimResult:
     waypoint_events: list[tuple[float, str, int]] = field(default_factory=list)
 
 
-def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2):
+def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2, thrusters=None):
+    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`) needs the FMU."""
     if kind == "python":
+        if thrusters is not None and not thrusters.is_off:
+            raise ConfigError("thruster dynamics: they are parameters of the plant FMU; use --plant fmu")
         return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step)
     if kind == "fmu":
         from plant_fmu.plant import FmuPlant
 
-        return FmuPlant(scenario.plant, scenario.vehicle_initial_state, max_step=max_step, fmi_version=fmi_version)
+        return FmuPlant(scenario.plant, scenario.vehicle_initial_state, max_step=max_step, fmi_version=fmi_version,
+                        thrusters=thrusters)
     raise ConfigError(f"plant: expected one of {', '.join(PLANTS)}, got {kind!r}")
 
 
@@ -87,11 +91,13 @@ def run_scenario(
     nav_errors=None,
     current_compensation: bool = False,
     actuator_aware: bool = False,
+    thrusters=None,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
     ``current`` overrides the scenario's; ``nav_errors`` is a
-    :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation)."""
+    :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation);
+    ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only)."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     sc = with_overrides(sc, duration, estimate_factor, current)
     if not (rate_hz > 0):
@@ -103,7 +109,7 @@ def run_scenario(
                               current_compensation=current_compensation,
                               actuators=(layout or default_layout()) if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
-    vehicle = make_plant(plant, sc)
+    vehicle = make_plant(plant, sc, thrusters=thrusters)
     actuators = (layout or default_layout()) if actuator_limits else None
     if nav_errors is not None:
         nav_errors.reset(dt)
@@ -146,6 +152,8 @@ def run_scenario(
     wall = time.perf_counter() - wall0
     res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall)
     res.summary.update(world_summary(sc.current, actuator_limits, nav_errors, res))
+    res.summary["thruster_dynamics"] = None if thrusters is None else {
+        "time_constant_s": thrusters.time_constant_s, "rate_limit": list(thrusters.rate_limit)}
     res.summary.update(controller_summary(ctrl, res))
     if tracks_waypoints:
         res.summary.update(

@@ -93,7 +93,7 @@ def add_arguments(run) -> None:
 
 
 def run_from_args(args) -> int:
-    from .cli import ProgressBar, print_summary
+    from .cli import ProgressBar, print_summary, thruster_dynamics
 
     overrides = {}
     for item in args.set:
@@ -106,7 +106,7 @@ def run_from_args(args) -> int:
         rate_hz=args.rate, duration=args.duration, estimate_factor=args.estimate_factor,
         realtime=args.realtime, can_interface=args.can_interface, can_channel=args.can_channel,
         faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
-        current=args.current, nav_errors=_nav_errors_from_args(args),
+        current=args.current, nav_errors=_nav_errors_from_args(args), thrusters=thruster_dynamics(args),
         progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
@@ -152,14 +152,16 @@ def mission_command() -> list[str]:
 def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controller="saturated", rate_hz=100.0,
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
-            daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None) -> SilResult:
+            daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None,
+            thrusters=None) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
     as its own process); ``lockstep_spin_s``: how long the bridge and the daemon poll before they
     block [s] (default :data:`LOCKSTEP_SPIN_S`); ``current`` (an :class:`autopilot.sim.ocean.Current`)
     overrides the scenario's; ``nav_errors``: what the daemon is told instead of the true state
-    (:class:`autopilot.sim.navigation_errors.NavigationErrors`, or None)."""
+    (:class:`autopilot.sim.navigation_errors.NavigationErrors`, or None); ``thrusters``: the plant
+    FMU's thruster dynamics (:class:`plant_fmu.plant.ThrusterDynamics`, or None: none)."""
     spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -227,7 +229,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
     try:
         bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime,
-                        spin_s, current=current, nav_errors=nav_errors)
+                        spin_s, current=current, nav_errors=nav_errors, thrusters=thrusters)
         prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
         daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
                                                       str(out / "flight_log.csv"), *daemon_args],
@@ -277,7 +279,7 @@ class Bridge:
     FIRST_FLIGHT_TICK = 1  # tick 0 is the handshake
 
     def __init__(self, bus, params, state0, dt, layout, log_path, realtime, spin_s=LOCKSTEP_SPIN_S, current=None,
-                 nav_errors=None):
+                 nav_errors=None, thrusters=None):
         """``bus``: a bus configuration mapping, or an open python-can bus (a hub's local bus);
         ``spin_s``: how long to poll for the daemon's answer before blocking [s]; ``current``: the
         ocean current (None: still water); ``nav_errors``: applied to every flight tick's nav."""
@@ -290,7 +292,7 @@ class Bridge:
             self.pub = CanNavPublisher(bus, log_path=log_path)
         else:
             self.pub = CanNavPublisher(bus=bus, log_path=log_path)
-        self.plant = FmuPlant(params, state0, max_step=0.0025)
+        self.plant = FmuPlant(params, state0, max_step=0.0025, thrusters=thrusters)
         self.dt = dt
         self.layout = layout or default_layout()
         self.realtime = realtime
