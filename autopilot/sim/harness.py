@@ -92,12 +92,14 @@ def run_scenario(
     current_compensation: bool = False,
     actuator_aware: bool = False,
     thrusters=None,
+    initial_estimates=None,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
     ``current`` overrides the scenario's; ``nav_errors`` is a
     :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation);
-    ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only)."""
+    ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only); ``initial_estimates``
+    the controller's starting estimates per channel (default ``estimate_factor`` x nominal)."""
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     sc = with_overrides(sc, duration, estimate_factor, current)
     if not (rate_hz > 0):
@@ -106,7 +108,7 @@ def run_scenario(
     steps = int(round(sc.duration_s * rate_hz))
     # current_compensation / actuator_aware: the controller options of issue 11 (docs/controller-current.md).
     ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode,
-                              current_compensation=current_compensation,
+                              current_compensation=current_compensation, initial_estimates=initial_estimates,
                               actuators=(layout or default_layout()) if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
     vehicle = make_plant(plant, sc, thrusters=thrusters)
