@@ -1,0 +1,1 @@
+"""Robustness campaigns (``auv-campaign``): many closed-loop runs drawn from distributions, on Dask."""

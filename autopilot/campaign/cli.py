@@ -1,0 +1,126 @@
+"""``auv-campaign``: robustness campaigns, many closed-loop runs drawn from distributions, on Dask.
+
+    auv-campaign run SPEC.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--runs N] [--seed S] [--no-report]
+    auv-campaign report DIR
+    auv-campaign replay DIR RUN_ID --out RUNDIR [--no-plot]
+    auv-campaign compare DIR_A DIR_B [--out FILE.html]
+
+The default campaign is ``autopilot/campaign/examples/default.yaml`` (a minute on 2 cores).
+``run`` on a directory that holds part of the same campaign flies only the runs it lacks.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from autopilot.core.params import ConfigError
+
+EXAMPLES_DIR = Path(__file__).with_name("examples")
+DEFAULT_SPEC = EXAMPLES_DIR / "default.yaml"
+EXIT_INTERRUPTED = 130
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="auv-campaign", description="Robustness campaigns of closed-loop runs on Dask")
+    sub = p.add_subparsers(dest="command", required=True)
+    run = sub.add_parser("run", help="fly a campaign (resumes a partly flown DIR)")
+    run.add_argument("spec", nargs="?", default=str(DEFAULT_SPEC),
+                     help=f"campaign file (default: {DEFAULT_SPEC.relative_to(EXAMPLES_DIR.parent.parent.parent)})")
+    run.add_argument("--out", required=True, help="campaign directory (results.parquet, report.html)")
+    run.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default: one per core)")
+    run.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                     help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (started with `dask scheduler`)")
+    run.add_argument("--runs", type=int, default=None, help="override the campaign's run count")
+    run.add_argument("--seed", type=int, default=None, help="override the campaign's seed")
+    run.add_argument("--no-report", action="store_true", help="skip report.html at the end")
+    rep = sub.add_parser("report", help="write DIR/report.html")
+    rep.add_argument("dir")
+    rpl = sub.add_parser("replay", help="re-fly one run through the auv-sim harness")
+    rpl.add_argument("dir")
+    rpl.add_argument("run_id", type=int)
+    rpl.add_argument("--out", required=True, help="run folder: summary.json, timeseries.csv, plots")
+    rpl.add_argument("--no-plot", action="store_true")
+    cmp_ = sub.add_parser("compare", help="two campaigns side by side in one report")
+    cmp_.add_argument("dir_a")
+    cmp_.add_argument("dir_b")
+    cmp_.add_argument("--out", default=None, help="report file (default: DIR_A/compare.html)")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return COMMANDS[args.command](args)
+    except ConfigError as exc:
+        print(f"auv-campaign: {exc}", file=sys.stderr)
+        return 2
+
+
+def cmd_run(args) -> int:
+    from .executor import Progress, run_campaign
+    from .spec import load_spec
+
+    if args.scheduler is not None and args.workers is not None:
+        raise ConfigError("--workers: the cluster at --scheduler has its own workers; give one or the other")
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
+    spec = load_spec(args.spec).with_overrides(args.runs, args.seed)
+    out = Path(args.out)
+    try:
+        table = run_campaign(spec, out, args.workers, args.scheduler, Progress())
+    except KeyboardInterrupt:
+        from .results import done_run_ids
+
+        print(f"\nauv-campaign: interrupted with {len(done_run_ids(out))} of {spec.runs} runs written; "
+              f"the same command resumes", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    converged = sum(table.column("converged").to_pylist())
+    failed = sum(1 for f in table.column("failure").to_pylist() if f)
+    print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}")
+    if not args.no_report:
+        from .report import write_report
+
+        print(f"wrote {write_report(out)}")
+    return 0
+
+
+def cmd_report(args) -> int:
+    from .report import write_report
+
+    print(f"wrote {write_report(Path(args.dir))}")
+    return 0
+
+
+def cmd_replay(args) -> int:
+    from .replay import replay
+
+    out = Path(args.out)
+    result = replay(Path(args.dir), args.run_id, out, plot=not args.no_plot)
+    m, row = result["metrics"], result["row"]
+    for k, v in m.items():
+        print(f"  {k:<24} {v!r}")
+    print(f"wrote {out}/summary.json" + ("" if m["failure"] else ", timeseries.csv" + ("" if args.no_plot else " and plots")))
+    if row is None:
+        print("no results.parquet row to compare with (campaign not flown yet?)")
+        return 0
+    if result["mismatched"]:
+        print(f"DIFFERS from the campaign's row in: {', '.join(result['mismatched'])}", file=sys.stderr)
+        return 1
+    print("metrics equal the campaign's row")
+    return 0
+
+
+def cmd_compare(args) -> int:
+    from .report import write_compare
+
+    a, b = Path(args.dir_a), Path(args.dir_b)
+    print(f"wrote {write_compare(a, b, Path(args.out) if args.out else a / 'compare.html')}")
+    return 0
+
+
+COMMANDS = {"run": cmd_run, "report": cmd_report, "replay": cmd_replay, "compare": cmd_compare}
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,163 @@
+"""One campaign run, end to end: its sampled inputs -> the harness's arguments -> one result row.
+
+``fly_chunk(spec, run_ids)`` is the unit of work the executor hands to a Dask worker. Today it
+flies each run alone with the ordinary in-process harness (:func:`autopilot.sim.harness.run_scenario`);
+a batched simulator replaces it later with the same signature and the same rows.
+``replay`` calls :func:`run_arguments` too, so a replayed run is the campaign's run.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+from autopilot.core.controller import ControllerGains, true_parameter_vectors
+from autopilot.core.params import PSI, X, Y, Z, VehicleParams
+from autopilot.sim import navigation_errors
+from autopilot.sim.harness import run_scenario
+from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
+from autopilot.sim.ocean import Current
+from autopilot.sim.scenarios import SCENARIOS, Scenario, get_scenario
+
+from .spec import GROUP_INPUTS, CampaignSpec
+
+#: The metrics of a row, in column order (issue 10); all floats but ``converged`` and ``failure``.
+METRICS = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "steady_error_m",
+           "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max")
+#: Guidance defaults a mission file is flown with (the daemon's: 1.5 m/s, 4 m acceptance radius).
+MISSION_CRUISE_MPS = 1.5
+MISSION_ACCEPTANCE_M = 4.0
+
+
+def base_scenario(spec: CampaignSpec) -> Scenario:
+    """The scenario every run starts from, before its sampled inputs."""
+    if spec.mission is not None:
+        return mission_scenario(spec.mission)
+    return get_scenario(spec.scenario or "paper")
+
+
+def mission_scenario(path: str) -> Scenario:
+    """A mission file flown by waypoint guidance from rest at the origin, as the SIL flies it."""
+    from mission import formats
+    from mission import model as mm
+
+    mission = formats.load(path)
+    origin = formats.file_origin(path) or mm.Origin()
+    wps = mm.to_waypoints(mission, origin, MISSION_CRUISE_MPS, MISSION_ACCEPTANCE_M)
+    base = SCENARIOS["box_mission"]
+    settings = {"waypoints": [tuple(w) for w in wps], "guidance": {"cruise_speed_mps": MISSION_CRUISE_MPS}}
+    return replace(base, name=Path(path).stem, description=f"mission {Path(path).name}", reference_settings=settings)
+
+
+def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
+    """The keyword arguments of ``run_scenario`` for run ``run_id`` (raises if an input is impossible)."""
+    inputs = spec.sample(run_id)
+    sc = base_scenario(spec)
+    sc = replace(sc, plant=true_plant(sc.plant, inputs), vehicle_initial_state=start_state(sc, inputs))
+    limits = bool(inputs.get("actuator_limits", True))
+    aware = limits if spec.actuator_aware == "auto" else spec.actuator_aware == "on"
+    factor = inputs.get("estimate_factor", sc.estimate_factor)
+    return {
+        "scenario": sc,
+        "controller": spec.controller_kind,
+        "plant": spec.plant,
+        "rate_hz": spec.rate_hz,
+        "duration": spec.duration_s,
+        "estimate_factor": factor,
+        "initial_estimates": initial_estimates(sc.nominal, factor, inputs),
+        "gains": ControllerGains.from_dict(spec.gains, "controller.gains") if spec.gains else None,
+        "current": run_current(sc.current, inputs),
+        "actuator_limits": limits,
+        "nav_errors": run_nav_errors(spec, inputs, spec.run_seed(run_id)),
+        "current_compensation": spec.current_compensation,
+        "actuator_aware": aware,
+    }
+
+
+def true_plant(plant: VehicleParams, inputs: dict[str, Any]) -> VehicleParams:
+    """The scenario's plant with each sampled factor applied (``VehicleParams`` refuses NaN / <= 0)."""
+    prefix = GROUP_INPUTS["plant_factors"][1]
+    factors = {n: inputs[prefix + n] for n in VehicleParams.names() if prefix + n in inputs}
+    return replace(plant, **{n: getattr(plant, n) * f for n, f in factors.items()}) if factors else plant
+
+
+def start_state(sc: Scenario, inputs: dict[str, Any]) -> tuple[float, ...]:
+    """The vehicle's initial state moved by the sampled offset [m, NED] and heading error [deg]."""
+    s = list(sc.vehicle_initial_state)
+    s[X] += inputs.get("offset_north_m", 0.0)
+    s[Y] += inputs.get("offset_east_m", 0.0)
+    s[Z] += inputs.get("offset_down_m", 0.0)
+    s[PSI] += math.radians(inputs.get("heading_error_deg", 0.0))
+    return tuple(s)
+
+
+def initial_estimates(nominal: VehicleParams, factor: float, inputs: dict[str, Any]) -> list[list[float]] | None:
+    """Per-estimate starting values: each estimate's own factor, else the common one (None: all common)."""
+    prefix = GROUP_INPUTS["estimate_factors"][1]
+    if not any(k.startswith(prefix) for k in inputs):
+        return None
+    from autopilot.core.controller import PITCH_PARAMS, SURGE_PARAMS, YAW_PARAMS
+
+    names = (SURGE_PARAMS, PITCH_PARAMS, YAW_PARAMS)
+    return [[inputs.get(prefix + n, factor) * t for n, t in zip(ns, vec)]
+            for ns, vec in zip(names, true_parameter_vectors(nominal))]
+
+
+def run_current(scenario_current: Current, inputs: dict[str, Any]) -> Current | None:
+    """The sampled current (speed and direction default to the scenario's), or None: the scenario's."""
+    if "current_speed_mps" not in inputs and "current_direction_deg" not in inputs:
+        return None
+    speed = inputs.get("current_speed_mps", scenario_current.speed_mps)
+    direction = inputs.get("current_direction_deg", scenario_current.direction_deg)
+    return Current.from_dict({"speed_mps": speed, "direction_deg": direction}, "inputs.current")
+
+
+def run_nav_errors(spec: CampaignSpec, inputs: dict[str, Any], seed: int) -> NavigationErrors | None:
+    """The base model with each sampled white-noise sigma in place of its signal's ``noise``."""
+    model = navigation_errors.load_model(spec.nav_model)
+    prefix = GROUP_INPUTS["nav_sigma"][1]
+    sigmas = {k[len(prefix):]: v for k, v in inputs.items() if k.startswith(prefix)}
+    if model is None and not sigmas:
+        return None
+    from autopilot.core.params import STATE_NAMES
+
+    signals = model.signals if model is not None else (SignalErrors(),) * len(STATE_NAMES)
+    signals = tuple(replace(s, noise=sigmas[n]) if n in sigmas else s for n, s in zip(STATE_NAMES, signals))
+    if any(not (s.noise >= 0) for s in signals):
+        raise ValueError(f"nav_sigma: a sigma must be >= 0, got {sigmas}")
+    return NavigationErrors(NavErrorModel(signals, model.name if model else "campaign"), seed)
+
+
+def row_metrics(summary: dict[str, Any]) -> dict[str, Any]:
+    """The row's metrics from a harness summary; a non-finite figure is a failure."""
+    out: dict[str, Any] = {k: summary.get(k) for k in METRICS}
+    bad = [k for k in ("final_position_error_m", "steady_error_m", "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm")
+           if out[k] is None or not math.isfinite(out[k])]
+    out["failure"] = f"non-finite {', '.join(bad)}" if bad else ""
+    out["converged"] = not bad and out["settle_time_0p1m_s"] is not None
+    return out
+
+
+def failed_metrics(exc: BaseException) -> dict[str, Any]:
+    out: dict[str, Any] = {k: None for k in METRICS}
+    out.update(converged=False, failure=f"{type(exc).__name__}: {exc}")
+    return out
+
+
+def fly_run(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
+    """One row: run id, its seed, every sampled input, the metrics. A run that raises is a row too."""
+    row: dict[str, Any] = {"run_id": int(run_id), "seed": spec.run_seed(run_id), **spec.sample(run_id)}
+    try:
+        res = run_scenario(**run_arguments(spec, run_id), record_estimates=True)
+    except Exception as exc:  # noqa: BLE001 - any error of one run is that run's failure; the campaign goes on
+        row.update(failed_metrics(exc))
+        return row
+    row.update(row_metrics(res.summary))
+    return row
+
+
+def fly_chunk(spec: CampaignSpec, run_ids: list[int]) -> list[dict[str, Any]]:
+    """The rows of a chunk of runs, in ``run_ids`` order (the executor's task)."""
+    return [fly_run(spec, i) for i in run_ids]
