@@ -40,6 +40,7 @@ def test_sil_paper_with_current_and_nav_noise_lands_within_1cm_of_in_process(tmp
     assert abs(s["steady_error_m"] - ref.summary["steady_error_m"]) < 0.01
     assert s["current"] == {"speed_mps": 0.2, "direction_deg": 45.0}
     assert s["nav_noise"] == {"model": "default", "seed": 11}
+    assert s["thruster_dynamics"] is None and s["actuator_limits"] is True
     # the current is felt: the in-process run without it ends elsewhere
     calm = run_scenario("paper", plant="fmu", duration=DURATION_S, record_estimates=False, actuator_limits=True,
                         nav_errors=from_choice("default", seed=11))

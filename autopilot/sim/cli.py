@@ -160,7 +160,7 @@ def print_summary(s: dict, out: Path, plots: bool = True) -> None:
     def fmt(v):
         return "never" if v is None else (f"{v:.4g}" if isinstance(v, float) else str(v))
 
-    keys = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "peak_tau_u_N",
+    keys = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "steady_error_m", "peak_tau_u_N",
             "peak_tau_q_Nm", "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max", "realtime_factor")
     for k in keys:
         print(f"  {k:<24} {fmt(s.get(k))}")

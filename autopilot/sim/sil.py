@@ -293,6 +293,7 @@ class Bridge:
         else:
             self.pub = CanNavPublisher(bus=bus, log_path=log_path)
         self.plant = FmuPlant(params, state0, max_step=0.0025, thrusters=thrusters)
+        self.thrusters = thrusters
         self.dt = dt
         self.layout = layout or default_layout()
         self.realtime = realtime
@@ -518,6 +519,9 @@ def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daem
     summary["daemon_exit_code"] = daemon_rc
     summary.update(world_summary(bridge.current, True, bridge.nav_errors, res))
     summary["actuator_saturated_fraction"] = None  # the daemon allocates; its log does not say
+    td = bridge.thrusters
+    summary["thruster_dynamics"] = None if td is None else {"time_constant_s": td.time_constant_s,
+                                                            "rate_limit": list(td.rate_limit)}
     failsafe_ticks = [r for r in rows if r[5]]
     summary["failsafe_first_t_s"] = failsafe_ticks[0][1] if failsafe_ticks else None
     if mission is not None:
