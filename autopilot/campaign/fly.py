@@ -47,7 +47,8 @@ def mission_scenario(path: str) -> Scenario:
     origin = formats.file_origin(path) or mm.Origin()
     wps = mm.to_waypoints(mission, origin, MISSION_CRUISE_MPS, MISSION_ACCEPTANCE_M)
     base = SCENARIOS["box_mission"]
-    settings = {"waypoints": [tuple(w) for w in wps], "guidance": {"cruise_speed_mps": MISSION_CRUISE_MPS}}
+    rows = [(w.north_m, w.east_m, w.depth_m, w.acceptance_radius_m, w.speed_mps, w.seq) for w in wps]
+    settings = {"waypoints": rows, "guidance": {"cruise_speed_mps": MISSION_CRUISE_MPS}}
     return replace(base, name=Path(path).stem, description=f"mission {Path(path).name}", reference_settings=settings)
 
 
