@@ -14,6 +14,9 @@ SUMMARY_KEYS = {
     "realtime_factor", "settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m",
     "final_heading_error_rad", "final_pitch_error_rad", "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm",
     "estimate_ratio_min", "estimate_ratio_max",
+    # the ocean and the vehicle as they are (issue 11)
+    "steady_error_m", "command_rms_change", "current", "actuator_limits", "actuator_saturated_fraction",
+    "nav_noise", "nav_position_error_rms_m", "thruster_dynamics",
 }
 
 
