@@ -42,8 +42,11 @@ def dask_client(workers: int | None = None, scheduler: str | None = None) -> Ite
         with Client(scheduler) as client:
             yield client
         return
+    # The scheduler's HTTP server (health and metrics) runs even without a dashboard; on a free port
+    # rather than the fixed 8787, so campaigns side by side do not collide.
     with LocalCluster(n_workers=workers or default_workers(), threads_per_worker=1, processes=True,
-                      host="127.0.0.1", dashboard_address=None, silence_logs=logging.ERROR) as cluster:
+                      host="127.0.0.1", dashboard_address="127.0.0.1:0", scheduler_kwargs={"dashboard": False},
+                      silence_logs=logging.ERROR) as cluster:
         with Client(cluster) as client:
             yield client
 

@@ -49,11 +49,17 @@ def prepare_dir(out: Path, spec: CampaignSpec) -> None:
     (out / PARTS_DIR).mkdir(exist_ok=True)
     stored = out / SPEC_FILE
     if stored.exists():
-        old = spec_from_stored(json.loads(stored.read_text(encoding="utf-8")))
-        if old.identity() != spec.identity():
-            diff = sorted(k for k, v in spec.identity().items() if old.identity().get(k) != v)
+        old = spec_from_stored(json.loads(stored.read_text(encoding="utf-8"))).identity()
+        new = spec.identity()
+        if _canonical(old) != _canonical(new):
+            diff = sorted(k for k, v in new.items() if _canonical(old.get(k)) != _canonical(v))
             raise ConfigError(f"{out}: holds a different campaign (differs in {', '.join(diff)}); use another --out")
     write_atomic(stored, (json.dumps(spec.to_dict(), indent=2) + "\n").encode())
+
+
+def _canonical(value) -> str:
+    """JSON text, so NaN in a distribution compares equal to itself and tuples to lists."""
+    return json.dumps(value, sort_keys=True)
 
 
 def load_dir_spec(out: Path) -> CampaignSpec:
