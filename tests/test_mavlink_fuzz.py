@@ -182,19 +182,20 @@ def test_fuzz_keeps_heartbeat_state_and_a_ground_station_upload(tmp_path):
             gap = watch.max_gap(t0, t1)
             assert gap <= 1.5, f"heartbeat gap {gap:.2f} s during {t1 - t0:.1f} s of fuzzing"
             print(f"fuzz: {len(packets)} packets in {flood_s:.2f} s, worst heartbeat gap {gap:.2f} s")
-            assert watch.armed_flags(t0, t1) == {False}
+            assert watch.armed_flags(t0, t1) == {False}, watch.beats[-10:]
             # the same flood while armed: random modes and commands never disarm
             operator = Gcs(srv.url, sysid=GCS_SYSIDS[1])
             operator.connect()
-            assert operator.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == mavlink.MAV_RESULT_ACCEPTED
+            ack = operator.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1, timeout=5.0)
+            assert ack is not None and ack.result == mavlink.MAV_RESULT_ACCEPTED, ack
             operator.close()
             time.sleep(0.3)
             t2 = time.monotonic()
             send_flood(srv.port, arming)
             time.sleep(1.2)
             t3 = time.monotonic()
-            assert watch.armed_flags(t2, t3) == {True}
-            assert watch.max_gap(t2, t3) <= 1.5
+            assert watch.armed_flags(t2, t3) == {True}, watch.beats[-10:]
+            assert watch.max_gap(t2, t3) <= 1.5, watch.beats[-10:]
         finally:
             watch.close()
         assert srv.alive()
