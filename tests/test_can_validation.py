@@ -192,7 +192,7 @@ def test_status_carries_the_rejection_counts(pair):
     s = pub.latest_status()
     assert s.mode == "FAILSAFE" and not s.armed and s.faults == P.FAULT_NAV_STALE
     assert math.isnan(s.nav_age_s)  # no valid sample yet
-    assert s.overruns == 5000 % 4096 and s.loop_count == 3
+    assert s.overruns == 4095 and s.loop_count == 3  # a count saturates (never wraps); the loop count rolls
     assert s.exec_time_s == pytest.approx(0.0012) and s.exec_time_max_s == pytest.approx(0.065534)
     assert s.rejections["length"] == 1
 

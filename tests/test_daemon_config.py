@@ -16,7 +16,7 @@ def test_shipped_default_is_valid_and_commented():
     assert text.count("#") > 30  # a commented example, not a bare dump
     c = load_config()
     assert c.loop.rate_hz == 100.0 and c.controller_kind == "saturated" and c.vehicle.m11 == 1116.0
-    assert c.actuators.n_thrusters == 5 and c.failsafe.nav_lost == "zero"
+    assert c.actuators.n_thrusters == 5 and c.failsafe.nav_lost == "ascend"
 
 
 def test_user_file_overrides_key_by_key(tmp_path):
@@ -25,7 +25,7 @@ def test_user_file_overrides_key_by_key(tmp_path):
                                     "failsafe": {"gcs_lost": "surface"}}))
     c = load_config(path, {"can.channel": "can1", "mavlink.connect": "udpin:127.0.0.1:15000"})
     assert c.vehicle.m11 == 1200.0 and c.vehicle.m22 == 2133.0
-    assert c.loop.rate_hz == 250.0 and c.failsafe.gcs_lost == "surface" and c.failsafe.nav_lost == "zero"
+    assert c.loop.rate_hz == 250.0 and c.failsafe.gcs_lost == "surface" and c.failsafe.nav_lost == "ascend"
     assert c.can["channel"] == "can1" and c.mavlink["connect"] == "udpin:127.0.0.1:15000"
 
 

@@ -25,6 +25,9 @@ from autopilot.core.guidance import GuidanceSettings
 from autopilot.core.params import ConfigError, VehicleParams
 
 FAILSAFE_ACTIONS = ("zero", "surface", "hold", "return")
+#: nav_lost: ``ascend`` is the blind ascent (autopilot/daemon/navloss.py); the others, with no nav
+#: state to steer with, put the actuators at zero.
+NAV_LOST_ACTIONS = ("ascend", *FAILSAFE_ACTIONS)
 CLOCKS = ("wall", "lockstep")
 # pymavlink network transports: which ones connect out (need a host to reach)
 NETWORK_TRANSPORTS = {"udpin": False, "udp": False, "tcpin": False, "udpout": True, "udpbcast": True, "tcp": True}
@@ -50,7 +53,9 @@ class LoopConfig:
 @dataclass(frozen=True)
 class FailsafeConfig:
     nav_timeout_s: float = 0.5
-    nav_lost: str = "zero"
+    nav_lost: str = "ascend"
+    ascent_pitch_rad: float = 0.35
+    nav_reject_rate_hz: float = 10.0
     gcs_timeout_s: float = 5.0
     gcs_lost: str = "continue"
     setpoint_timeout_s: float = 1.0
@@ -296,7 +301,12 @@ def _failsafe(s: Mapping) -> FailsafeConfig:
     kw: dict[str, Any] = {}
     for key in ("nav_timeout_s", "gcs_timeout_s", "setpoint_timeout_s"):
         kw[key] = _number(s.get(key, getattr(FailsafeConfig, key)), f"failsafe.{key}", 0.0, 3600.0, strict=True)
-    for key in ("nav_lost", "setpoint_lost", "limit_exceeded", "controller_error", "overrun"):
+    kw["nav_lost"] = _choice(s.get("nav_lost", FailsafeConfig.nav_lost), "failsafe.nav_lost", NAV_LOST_ACTIONS)
+    kw["ascent_pitch_rad"] = _number(s.get("ascent_pitch_rad", FailsafeConfig.ascent_pitch_rad),
+                                     "failsafe.ascent_pitch_rad", 0.0, 1.0, strict=True)
+    kw["nav_reject_rate_hz"] = _number(s.get("nav_reject_rate_hz", FailsafeConfig.nav_reject_rate_hz),
+                                       "failsafe.nav_reject_rate_hz", 0.0, 10000.0, strict=True)
+    for key in ("setpoint_lost", "limit_exceeded", "controller_error", "overrun"):
         kw[key] = _choice(s.get(key, getattr(FailsafeConfig, key)), f"failsafe.{key}", FAILSAFE_ACTIONS)
     kw["gcs_lost"] = _choice(s.get("gcs_lost", "continue"), "failsafe.gcs_lost", ("continue", *FAILSAFE_ACTIONS))
     return FailsafeConfig(**kw)

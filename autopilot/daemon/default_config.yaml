@@ -81,11 +81,14 @@ limits:
   max_pitch_rad: 0.8       # exceeded in flight: failsafe
   max_mission_items: 1000
 
-failsafe:                  # actions: zero (actuators off, the buoyant vehicle floats up),
-                           # surface (controlled ascent where it is), hold (loiter), return (to the
-                           # origin at the surface), continue (only for gcs_lost)
+failsafe:                  # actions: zero (actuators off; the plant has no net buoyancy: it does
+                           # not float up), surface (controlled ascent where it is), hold (loiter),
+                           # return (to the origin at the surface), continue (only for gcs_lost)
   nav_timeout_s: 0.5
-  nav_lost: zero           # nav state stale or invalid: nothing to control with
+  nav_lost: ascend         # nav stale, invalid or corrupt: ascend = blind ascent (brake, hold a
+                           # nose-up pitch by the restoring moment, surge slowly); zero = off
+  ascent_pitch_rad: 0.35   # pitch of the blind ascent (at most 0.8 x max_pitch_rad)
+  nav_reject_rate_hz: 10.0 # more rejected nav groups per second than this (over 2 s): nav lost
   gcs_timeout_s: 5.0
   gcs_lost: continue       # an AUV is usually out of contact under water
   setpoint_timeout_s: 1.0

@@ -36,6 +36,7 @@ from autopilot.core.controller import AdaptiveController, ControllerGains, Contr
 from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
 
 from .config import DaemonConfig
+from .navloss import BlindAscent
 
 
 class Mode(enum.Enum):
@@ -118,6 +119,8 @@ class Pilot:
         self._guided_since = 0.0
         self._n_thrusters = config.actuators.n_thrusters
         self._n_fins = config.actuators.n_fins
+        self._last_state: tuple[float, ...] | None = None  #: the last fresh, valid nav state
+        self._ascent: BlindAscent | None = None  #: the blind ascent after a nav loss (action ``ascend``)
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
     def apply(self, req: Request, state: Sequence[float] | None, inputs: GroundInputs, events: list[str]) -> None:
@@ -157,6 +160,13 @@ class Pilot:
             self.apply(req, state if nav_ok else None, inputs, events)
         self._overruns_in_a_row = self._overruns_in_a_row + 1 if overrun else 0
         faults = 0 if nav_ok else FAULT_NAV_STALE
+        if nav_ok:
+            self._last_state = tuple(state)
+            if self._ascent is not None and self.mode == Mode.FAILSAFE:
+                # nav is back during a blind ascent: surface under control, with the real state
+                self._ascent = None
+                events.append("nav back: surfacing under control")
+                self._enter(Mode.SURFACE, state, events)
         if self.armed:
             faults |= self._check_failsafes(state if nav_ok else None, inputs, events)
         reached: list[int] = []
@@ -176,7 +186,11 @@ class Pilot:
                 self._trigger("controller_error", self.config.failsafe.controller_error, state, events)
                 tau = (0.0, 0.0, 0.0)
             reached = self._mission_progress(state, events)
-        thrusts, fins, saturated = self._allocate(tau, state)
+        surge_mps = state[5] if state is not None else 0.0
+        if self.armed and self.mode == Mode.FAILSAFE and self._ascent is not None:
+            tau = self._ascent.step()
+            surge_mps = self._ascent.predicted[5]
+        thrusts, fins, saturated = self._allocate(tau, surge_mps)
         if saturated:
             faults |= FAULT_ALLOCATION_SATURATED
         return TickOutput(thrusts, fins, tau, self.mode, self.armed, faults, self.failsafe, events, reached,
@@ -187,10 +201,14 @@ class Pilot:
         """``state`` is None when the nav state is stale or invalid."""
         fs = self.config.failsafe
         if state is None:
-            # Without a nav state nothing can be steered: whatever the configured action, the
-            # actuators go to zero (the buoyant vehicle floats up) until nav returns and the
-            # operator acts.
-            self._trigger("nav_lost", fs.nav_lost, None, events)
+            # Without a nav state nothing can be steered: ``ascend`` (default) flies the blind
+            # ascent from the last state (navloss.py: the plant has no buoyancy to float it up),
+            # any other action puts the actuators at zero until nav returns and the operator acts.
+            # Nav loss overrides a running failsafe: no other action can run without nav.
+            if self.failsafe != "nav_lost" or self.mode != Mode.FAILSAFE:
+                self.failsafe = None
+                self._trigger("nav_lost", fs.nav_lost, None, events)
+                self._start_ascent(fs.nav_lost, events)
             return FAULT_NAV_STALE
         faults = 0
         depth_max = self._param("LIM_DEPTH_MAX", self.config.limits.max_depth_m)
@@ -221,18 +239,31 @@ class Pilot:
         if self.failsafe is not None:
             return
         self.failsafe = cause
-        mode = ACTION_MODE[action] if state is not None else Mode.FAILSAFE
-        events.append(f"failsafe {cause}: {action}" + ("" if state is not None else " (no nav: actuators off)"))
+        mode = ACTION_MODE.get(action, Mode.FAILSAFE) if state is not None else Mode.FAILSAFE
+        blind = " (no nav: blind ascent)" if action == "ascend" else " (no nav: actuators off)"
+        events.append(f"failsafe {cause}: {action}" + ("" if state is not None else blind))
         if mode == Mode.FAILSAFE:
             self._set_mode(Mode.FAILSAFE, events)
         else:
             self._enter(mode, state, events)
+
+    def _start_ascent(self, action: str, events: list[str]) -> None:
+        if action != "ascend" or self._last_state is None:
+            self._ascent = None
+            return
+        pitch = min(self.config.failsafe.ascent_pitch_rad,
+                    0.8 * self._param("LIM_PITCH_MAX", self.config.limits.max_pitch_rad))
+        self._ascent = BlindAscent(self.config.vehicle, self._last_state, self.dt, pitch,
+                                   self.config.actuators.capacity(0.0))
+        events.append(f"blind ascent at pitch {pitch:.2f} rad, {self._ascent.speed_mps:.2f} m/s")
 
     # --- modes -------------------------------------------------------------------------------------
     def _set_mode(self, mode: Mode, events: list[str]) -> None:
         if mode != self.mode:
             events.append(f"mode {self.mode.value} -> {mode.value}")
             self.mode = mode
+        if mode != Mode.FAILSAFE:
+            self._ascent = None
 
     def _start_flight(self, state: Sequence[float]) -> None:
         cfg = self.config
@@ -310,10 +341,10 @@ class Pilot:
         return reached
 
     # --- helpers -----------------------------------------------------------------------------------
-    def _allocate(self, tau, state) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
+    def _allocate(self, tau, u: float) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
+        """Actuator commands for ``tau`` at surge speed ``u`` [m/s] (fin forces scale with it)."""
         if tau == (0.0, 0.0, 0.0):
             return (0.0,) * self._n_thrusters, (0.0,) * self._n_fins, False
-        u = state[5] if state is not None else 0.0
         res = allocate(self.config.actuators, tau, u)
         thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
         return thrusts, fins, res.saturated

@@ -70,7 +70,8 @@ class Daemon:
             age = math.inf  # the nav computer says its solution is not valid
         out = self.pilot.tick(now_s, state, age, self._ground.read(), self.vehicle.take_requests(), overrun)
         tick = nav.tick if nav is not None else 0
-        controlling = out.armed and out.mode != Mode.FAILSAFE
+        # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)
+        controlling = out.armed and (out.mode != Mode.FAILSAFE or any(out.tau))
         self._last_cmd = (out.thrusts, out.fins,
                           dict(enable=controlling, saturated=bool(out.faults & FAULT_ALLOCATION_SATURATED),
                                failsafe=out.failsafe is not None))

@@ -170,7 +170,14 @@ def bus_channel_name(bus: can.BusABC) -> str:
 
 
 def _mod(value: int, bits: int) -> int:
+    """A rolling counter (LoopCount): wraps by design, a reader takes differences modulo 2**bits."""
     return int(value) % (1 << bits)
+
+
+def _saturate(value: int, bits: int) -> int:
+    """A count in a ``bits``-wide field: at most its all-ones value, read as "that many or more"
+    (a count that wrapped would report 500 rejections as 244)."""
+    return min(max(int(value), 0), (1 << bits) - 1)
 
 
 def status_values(stats: RxStats, *, mode: str | int, armed: bool, faults: int, nav_age_s: float,
@@ -181,13 +188,13 @@ def status_values(stats: RxStats, *, mode: str | int, armed: bool, faults: int, 
     return {
         "Mode": int(mode), "Armed": int(bool(armed)), "Faults": int(faults) & 0xFFFF,
         "NavAge": min(age, 65.534) if not math.isnan(age) else math.nan,
-        "Overruns": _mod(overruns, 12), "LoopCount": _mod(loop_count, 20),
+        "Overruns": _saturate(overruns, 12), "LoopCount": _mod(loop_count, 20),
         "ExecTime": min(max(exec_time_s, 0.0), 0.065534), "ExecTimeMax": min(max(exec_time_max_s, 0.0), 0.065534),
-        "RejLength": _mod(stats.bad_length, 8), "RejUnknownId": _mod(stats.unknown_id, 8),
-        "RejChecksum": _mod(stats.bad_checksum, 8),
-        "RejCounter": _mod(stats.repeated_counter + stats.skipped_counter, 8),
-        "RejValue": _mod(stats.out_of_range + stats.non_finite, 8),
-        "RejIncomplete": _mod(stats.incomplete_group, 8),
+        "RejLength": _saturate(stats.bad_length, 8), "RejUnknownId": _saturate(stats.unknown_id, 8),
+        "RejChecksum": _saturate(stats.bad_checksum, 8),
+        "RejCounter": _saturate(stats.repeated_counter + stats.skipped_counter, 8),
+        "RejValue": _saturate(stats.out_of_range + stats.non_finite, 8),
+        "RejIncomplete": _saturate(stats.incomplete_group, 8),
     }
 
 

@@ -69,7 +69,7 @@ class StatusSample:
     loop_count: int
     exec_time_s: float
     exec_time_max_s: float
-    rejections: dict = field(default_factory=dict)  #: per reason, modulo 256
+    rejections: dict = field(default_factory=dict)  #: per reason, saturating at 255 ("255 or more")
 
 
 def command_from_values(v: Mapping[str, Any]) -> CommandSample:
