@@ -162,6 +162,7 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         self._rx_ident: int | None = None            # the receive thread (its sends are replies)
         self._tx_addresses: tuple = ()               # udpin: where the message being encoded goes
         self._buffered_first = False
+        self._udpin = False
         self._reply_buckets: dict[Any, _Bucket] = {}
         self._status_buckets: dict[Any, _Bucket] = {}
         self._intervals = dict(config.intervals)
@@ -181,7 +182,8 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         self.conn = mavutil.mavlink_connection(url, source_system=self.config.system_id,
                                                source_component=self.config.component_id, autoreconnect=True)
         self.conn.mav.robust_parsing = True
-        if getattr(self.conn, "udp_server", False):
+        self._udpin = bool(getattr(self.conn, "udp_server", False))  # many peers on one socket
+        if self._udpin:
             self.conn.write = self._udp_write
             self.conn.recv = self._udp_recv
         if self.config.signing_key is not None:
@@ -255,7 +257,7 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         conn = self.conn
         if conn is None:
             return
-        udp = conn.write == self._udp_write
+        udp = self._udpin
         addresses = self._destinations(to) if udp else ()
         if udp and to != GROUND and len(addresses) == 1 and threading.get_ident() == self._rx_ident:
             if not self._allowed(self._reply_buckets, addresses[0], REPLY_RATE_PER_S, REPLY_BURST):
