@@ -120,8 +120,9 @@ def test_with_everything_off_the_harness_is_the_paper_loop_bit_for_bit():
 
 def test_actuator_limits_keep_every_force_inside_the_capacity():
     cap = default_layout().capacity()
-    limited = run_scenario("paper", duration=4.0, estimate_factor=2.0, actuator_limits=True, record_estimates=False)
-    free = run_scenario("paper", duration=4.0, estimate_factor=2.0, record_estimates=False)
+    limited = run_scenario("paper", duration=4.0, estimate_factor=2.0, actuator_limits=True, actuator_aware=False,
+                           record_estimates=False)
+    free = run_scenario("paper", duration=4.0, estimate_factor=2.0, actuator_aware=False, record_estimates=False)
     # estimates at 2x demand about twice the thrusters' capacity at t = 0 (issue 11)
     assert any(abs(t[0]) > 1.5 * cap[0] for t in free.applied)
     assert limited.summary["actuator_saturated_fraction"] > 0.0 and free.summary["actuator_saturated_fraction"] == 0
@@ -133,8 +134,9 @@ def test_actuator_limits_keep_every_force_inside_the_capacity():
 
 
 def test_actuator_limits_inside_the_capacity_change_nothing_but_rounding():
-    on = run_scenario("paper", duration=20.0, actuator_limits=True, record_estimates=False)
-    off = run_scenario("paper", duration=20.0, record_estimates=False)
+    # the same controller both times (the paper's, not actuator-aware): only the harness's path differs
+    on = run_scenario("paper", duration=20.0, actuator_limits=True, actuator_aware=False, record_estimates=False)
+    off = run_scenario("paper", duration=20.0, actuator_aware=False, record_estimates=False)
     assert on.summary["actuator_saturated_fraction"] == 0.0
     gap = max(math.dist(a[:3], b[:3]) for a, b in zip(on.states, off.states))
     assert gap < 1e-6

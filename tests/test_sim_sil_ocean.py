@@ -23,10 +23,11 @@ def _rows(path):
 
 def test_sil_paper_with_current_and_nav_noise_lands_within_1cm_of_in_process(tmp_path):
     current = Current.parse("0.2@45")
+    # the same controller on both sides: the daemon's default is actuator-aware
     sil = run_sil(scenario="paper", out=tmp_path, duration=DURATION_S, plot=False, current=current,
-                  nav_errors=from_choice("default", seed=11))
+                  nav_errors=from_choice("default", seed=11), overrides={"controller.actuator_aware": True})
     ref = run_scenario("paper", plant="fmu", duration=DURATION_S, record_estimates=False, current=current,
-                       actuator_limits=True, nav_errors=from_choice("default", seed=11))
+                       actuator_limits=True, actuator_aware=True, nav_errors=from_choice("default", seed=11))
     assert sil.ok
     rows = _rows(tmp_path / "timeseries.csv")
     assert len(rows) == len(ref.states)
@@ -43,7 +44,7 @@ def test_sil_paper_with_current_and_nav_noise_lands_within_1cm_of_in_process(tmp
     assert s["thruster_dynamics"] is None and s["actuator_limits"] is True
     # the current is felt: the in-process run without it ends elsewhere
     calm = run_scenario("paper", plant="fmu", duration=DURATION_S, record_estimates=False, actuator_limits=True,
-                        nav_errors=from_choice("default", seed=11))
+                        actuator_aware=True, nav_errors=from_choice("default", seed=11))
     assert math.dist(calm.states[-1][:3], ref.states[-1][:3]) > 0.05
 
 
