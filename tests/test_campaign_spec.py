@@ -145,3 +145,11 @@ def test_a_mission_file_is_flown_by_waypoint_guidance(tmp_path):
     items = [it["waypoint"] for it in yaml.safe_load(mission.read_text())["items"] if "waypoint" in it]
     assert [(w["north"], w["east"], w["depth"]) for w in items] == [w[:3] for w in wps[:len(items)]]
     assert wps[-1][:3] == (0.0, 0.0, 0.0)  # the mission's return: the origin at the surface
+
+
+def test_converged_means_settled_before_the_steady_window():
+    from autopilot.campaign.fly import converged
+
+    assert converged(55.0, 80.0) and converged(64.0, 80.0)
+    assert not converged(75.0, 80.0)  # under 0.1 m only in its last 5 s: no evidence it stays
+    assert not converged(None, 80.0)

@@ -69,7 +69,7 @@ def cmd_run(args) -> int:
     spec = load_spec(args.spec).with_overrides(args.runs, args.seed)
     out = Path(args.out)
     try:
-        table = run_campaign(spec, out, args.workers, args.scheduler, Progress())
+        table = run_campaign(spec, out, args.workers, args.scheduler, Progress(), report=not args.no_report)
     except KeyboardInterrupt:
         from .results import done_run_ids
 
@@ -78,11 +78,8 @@ def cmd_run(args) -> int:
         return EXIT_INTERRUPTED
     converged = sum(table.column("converged").to_pylist())
     failed = sum(1 for f in table.column("failure").to_pylist() if f)
-    print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}")
-    if not args.no_report:
-        from .report import write_report
-
-        print(f"wrote {write_report(out)}")
+    print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}"
+          + ("" if args.no_report else f" and {out / 'report.html'}"))
     return 0
 
 

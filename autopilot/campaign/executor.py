@@ -56,36 +56,43 @@ def auto_chunk_size(missing: int, workers: int) -> int:
 
 
 def run_campaign(spec: CampaignSpec, out: Path, workers: int | None = None, scheduler: str | None = None,
-                 progress: "Progress | None" = None) -> pa.Table:
-    """Fly the runs of ``spec`` missing from ``out`` and return the merged results table."""
+                 progress: "Progress | None" = None, report: bool = False) -> pa.Table:
+    """Fly the runs of ``spec`` missing from ``out`` and return the merged results table; with
+    ``report``, write report.html too, its worst runs re-flown on the same cluster."""
     out = Path(out)
     prepare_dir(out, spec)
     done = done_run_ids(out)
     missing = [i for i in range(spec.runs) if i not in done]
-    if missing:
-        fly_missing(spec, out, missing, workers, scheduler, progress)
-    return merge(out, spec)
+    if not missing and not report:
+        return merge(out, spec)
+    with dask_client(workers, scheduler) as client:
+        if missing:
+            fly_missing(client, spec, out, missing, progress)
+        table = merge(out, spec)
+        if report:
+            from .report import write_report
+
+            write_report(out, client=client)
+    return table
 
 
-def fly_missing(spec: CampaignSpec, out: Path, missing: list[int], workers: int | None, scheduler: str | None,
-                progress: "Progress | None") -> None:
+def fly_missing(client, spec: CampaignSpec, out: Path, missing: list[int], progress: "Progress | None") -> None:
     from distributed import as_completed
 
-    with dask_client(workers, scheduler) as client:
-        n_workers = len(client.scheduler_info()["workers"])
-        size = spec.chunk_size or auto_chunk_size(len(missing), n_workers)
-        # pure=False: every chunk is its own task even if one with the same ids was submitted before
-        futures = [client.submit(fly_chunk, spec, ids, pure=False) for ids in chunks(missing, size)]
+    n_workers = len(client.scheduler_info()["workers"])
+    size = spec.chunk_size or auto_chunk_size(len(missing), n_workers)
+    # pure=False: every chunk is its own task even if one with the same ids was submitted before
+    futures = [client.submit(fly_chunk, spec, ids, pure=False) for ids in chunks(missing, size)]
+    if progress is not None:
+        progress.start(spec.runs, spec.runs - len(missing))
+    for fut in as_completed(futures):
+        rows = fut.result()
+        write_part(out, spec, rows)
+        fut.release()
         if progress is not None:
-            progress.start(spec.runs, spec.runs - len(missing))
-        for fut in as_completed(futures):
-            rows = fut.result()
-            write_part(out, spec, rows)
-            fut.release()
-            if progress is not None:
-                progress.advance(len(rows))
-        if progress is not None:
-            progress.finish()
+            progress.advance(len(rows))
+    if progress is not None:
+        progress.finish()
 
 
 class Progress:

@@ -16,7 +16,7 @@ from typing import Any
 from autopilot.core.controller import ControllerGains, true_parameter_vectors
 from autopilot.core.params import PSI, X, Y, Z, VehicleParams
 from autopilot.sim import navigation_errors
-from autopilot.sim.harness import run_scenario
+from autopilot.sim.harness import STEADY_FRACTION, run_scenario
 from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
 from autopilot.sim.ocean import Current
 from autopilot.sim.scenarios import SCENARIOS, Scenario, get_scenario
@@ -137,8 +137,15 @@ def row_metrics(summary: dict[str, Any]) -> dict[str, Any]:
     bad = [k for k in ("final_position_error_m", "steady_error_m", "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm")
            if out[k] is None or not math.isfinite(out[k])]
     out["failure"] = f"non-finite {', '.join(bad)}" if bad else ""
-    out["converged"] = not bad and out["settle_time_0p1m_s"] is not None
+    out["converged"] = not bad and converged(out["settle_time_0p1m_s"], summary["duration_s"])
     return out
+
+
+def converged(settle_time_0p1m_s: float | None, duration_s: float) -> bool:
+    """Below 0.1 m by the end and staying there: settled no later than the start of the last 20 %
+    of the run (the window of ``steady_error_m``), so a run that only dips under 0.1 m in its
+    final seconds, with no evidence it stays, does not count."""
+    return settle_time_0p1m_s is not None and settle_time_0p1m_s <= duration_s * (1.0 - STEADY_FRACTION)
 
 
 def failed_metrics(exc: BaseException) -> dict[str, Any]:

@@ -86,8 +86,8 @@ def convergence(rows: list[dict[str, Any]]) -> dict[str, Any]:
             "failed": sum(1 for r in rows if r["failure"])}
 
 
-def input_effects(spec: CampaignSpec, rows: list[dict[str, Any]]) -> list[tuple[str, str, float]]:
-    """(input, metric, rank correlation) for every sampled input and metric, strongest first."""
+def input_effects(spec: CampaignSpec, rows: list[dict[str, Any]]) -> list[tuple[str, str, float, int]]:
+    """(input, metric, rank correlation, runs it is over) for every sampled input and metric, strongest first."""
     out = []
     for name in sampled_inputs(spec):
         xs = [float(r[name]) if r[name] is not None else None for r in rows]
@@ -95,7 +95,7 @@ def input_effects(spec: CampaignSpec, rows: list[dict[str, Any]]) -> list[tuple[
             ys = [float(r[metric]) if r[metric] is not None else None for r in rows]
             rho = spearman(xs, ys)
             if rho is not None:
-                out.append((name, metric, rho))
+                out.append((name, metric, rho, sum(1 for x, y in zip(xs, ys) if _finite(x) and _finite(y))))
     return sorted(out, key=lambda t: -abs(t[2]))
 
 
@@ -164,24 +164,42 @@ def scatter_grid(spec: CampaignSpec, rows: list[dict[str, Any]]) -> str:
     return _png(fig)
 
 
-def trajectories(spec: CampaignSpec, runs: list[dict[str, Any]]) -> str:
-    """The worst runs re-flown (plan view, vehicle against reference); failed runs are skipped."""
+#: Every how many control steps a re-flown track keeps a point (plot only; 10 Hz at 100 Hz).
+TRACK_STRIDE = 10
+
+
+def plan_track(spec: CampaignSpec, run_id: int) -> dict[str, list[float]]:
+    """Run ``run_id`` re-flown: the vehicle's and the reference's (north, east) [m], thinned for plotting."""
     from .replay import fly_again
 
+    res = fly_again(spec, run_id)
+    return {"north": [s[0] for s in res.states[::TRACK_STRIDE]], "east": [s[1] for s in res.states[::TRACK_STRIDE]],
+            "ref_north": [r[0] for r in res.refs[::TRACK_STRIDE]], "ref_east": [r[1] for r in res.refs[::TRACK_STRIDE]]}
+
+
+def reflown_tracks(spec: CampaignSpec, run_ids: list[int], client=None) -> list[dict[str, list[float]]]:
+    """The tracks of ``run_ids``, on the Dask ``client``'s workers when there is one."""
+    if client is None:
+        return [plan_track(spec, i) for i in run_ids]
+    return client.gather(client.map(plan_track, [spec] * len(run_ids), run_ids, pure=False))
+
+
+def trajectories(spec: CampaignSpec, runs: list[dict[str, Any]], client=None) -> str:
+    """The worst runs re-flown (plan view, vehicle against reference); failed runs are skipped."""
     flyable = [r for r in runs if not r["failure"]]
     if not flyable:
         return "<p>All of the worst runs failed; nothing to re-fly.</p>"
+    tracks = reflown_tracks(spec, [r["run_id"] for r in flyable], client)
     plt = _plt()
     cols = min(5, len(flyable))
     rows_n = math.ceil(len(flyable) / cols)
     fig, axes = plt.subplots(rows_n, cols, figsize=(3.2 * cols, 3.0 * rows_n), squeeze=False)
     for ax in axes.flat:
         ax.set_visible(False)
-    for ax, run in zip(axes.flat, flyable):
-        res = fly_again(spec, run["run_id"])
+    for ax, run, track in zip(axes.flat, flyable, tracks):
         ax.set_visible(True)
-        ax.plot([s[1] for s in res.refs], [s[0] for s in res.refs], "k--", lw=0.8, label="reference")
-        ax.plot([s[1] for s in res.states], [s[0] for s in res.states], "C3", lw=1.0, label="vehicle")
+        ax.plot(track["ref_east"], track["ref_north"], "k--", lw=0.8, label="reference")
+        ax.plot(track["east"], track["north"], "C3", lw=1.0, label="vehicle")
         ax.set_title(f"run {run['run_id']}: {run['steady_error_m']:.3g} m", fontsize=8)
         ax.set_xlabel("east [m]", fontsize=7)
         ax.set_ylabel("north [m]", fontsize=7)
@@ -253,13 +271,14 @@ def _quantile(sorted_vals: list[float], q: float) -> float:
 
 def effects_section(spec: CampaignSpec, rows: list[dict[str, Any]]) -> str:
     eff = input_effects(spec, rows)
-    table = _table(["input", "metric", "rank correlation"], [[a, b, r] for a, b, r in eff[:20]], left=2)
+    table = _table(["input", "metric", "rank correlation", "runs"], [list(e) for e in eff[:20]], left=2)
     return ("<h2>What hurts most</h2><p>Spearman rank correlation of each sampled input with each metric "
-            "(converged counts as 1), strongest first; then every metric against every input "
+            "(converged counts as 1; settle times only exist for the runs that settled), strongest first; "
+            "then every metric against every input "
             "(red: not converged).</p>" + table + scatter_grid(spec, rows))
 
 
-def worst_section(spec: CampaignSpec, rows: list[dict[str, Any]], campaign_dir: Path, refly: bool) -> str:
+def worst_section(spec: CampaignSpec, rows: list[dict[str, Any]], campaign_dir: Path, refly: bool, client=None) -> str:
     worst = worst_runs(rows)
     names = list(spec.inputs)
     header = ["run", *names, "steady_error_m", "settle_time_0p1m_s", "failure", "replay"]
@@ -268,23 +287,26 @@ def worst_section(spec: CampaignSpec, rows: list[dict[str, Any]], campaign_dir: 
             for r in worst]
     out = f"<h2>The worst {len(worst)} runs</h2>" + _table(header, body, left=1)
     if refly:
-        out += "<h3>Re-flown</h3>" + trajectories(spec, worst)
+        out += "<h3>Re-flown</h3>" + trajectories(spec, worst, client)
     return out
 
 
-def render_report(spec: CampaignSpec, rows: list[dict[str, Any]], campaign_dir: Path, refly: bool = True) -> str:
+def render_report(spec: CampaignSpec, rows: list[dict[str, Any]], campaign_dir: Path, refly: bool = True,
+                  client=None) -> str:
     intro = (f"<p>{html.escape(spec.description)}</p><p>Replay any run alone through the auv-sim harness: "
              f"<code>auv-campaign replay {html.escape(str(campaign_dir))} RUN_ID --out RUNDIR</code></p>")
     body = (intro + inputs_section(spec) + convergence_section(rows) + "<h2>Distributions</h2>"
-            + histograms({spec.name: rows}) + effects_section(spec, rows) + worst_section(spec, rows, campaign_dir, refly))
+            + histograms({spec.name: rows}) + effects_section(spec, rows)
+            + worst_section(spec, rows, campaign_dir, refly, client))
     return _page(f"Campaign {spec.name}: {len(rows)} runs", body)
 
 
-def write_report(campaign_dir: Path, refly: bool = True) -> Path:
+def write_report(campaign_dir: Path, refly: bool = True, client=None) -> Path:
+    """Write ``DIR/report.html``; the worst runs are re-flown on ``client`` (a Dask client) if given."""
     spec = load_dir_spec(campaign_dir)
     rows = read_results(campaign_dir).to_pylist()
     path = Path(campaign_dir) / "report.html"
-    path.write_text(render_report(spec, rows, Path(campaign_dir), refly), encoding="utf-8")
+    path.write_text(render_report(spec, rows, Path(campaign_dir), refly, client), encoding="utf-8")
     return path
 
 

@@ -1,19 +1,19 @@
-# The default campaign (auv-campaign run --out runs/campaign): 40 runs of the paper scenario,
-# 60 s each, with everything the autopilot cannot know drawn at random: initial estimates from
-# 40 % to 200 % of the truth, a true plant 20 % off the nominal model in mass and damping, an
-# ocean current up to 0.3 m/s in any direction, a start up to 10 m off and 45 deg off heading,
-# and the default DVL/INS navigation errors. About a minute on 2 cores.
+# The default campaign (auv-campaign run --out runs/campaign): 32 runs of the paper scenario,
+# 80 s each, with what the autopilot cannot know drawn at random: initial estimates from 40 % to
+# 200 % of the nominal values, a true plant up to 20 % off the nominal model in mass and damping,
+# an ocean current up to 0.3 m/s in any direction, a start up to 10 m off and 45 deg off heading,
+# white navigation noise (the heading's sigma drawn over two decades), actuator limits on in
+# about half of the runs. About a minute on 2 cores; results.parquet and report.html in --out.
 name: default
-description: paper scenario, 60 s, estimates 0.4-2.0, plant +-20 %, currents to 0.3 m/s, offsets, nav errors
-runs: 40
+description: paper scenario, 80 s, estimates 0.4-2.0, plant +-20 %, currents to 0.3 m/s, offsets, nav noise
+runs: 32
 seed: 1
 scenario: paper
-duration_s: 60
+duration_s: 80
 rate_hz: 100
-nav_model: default
 controller:
   kind: saturated
-  actuator_aware: auto
+  actuator_aware: auto        # on in the runs with actuator limits
 inputs:
   estimate_factor: {uniform: [0.4, 2.0]}
   plant_factors:
@@ -27,4 +27,11 @@ inputs:
   offset_north_m: {uniform: [-10.0, 10.0]}
   offset_east_m: {uniform: [-10.0, 10.0]}
   heading_error_deg: {uniform: [-45.0, 45.0]}
-  actuator_limits: true
+  nav_sigma:                  # white noise per signal [m, rad, m/s, rad/s], as a DVL/INS filter output
+    x: 0.002
+    y: 0.002
+    z: 0.005
+    psi: {loguniform: [1.0e-4, 1.0e-2]}
+    u: 0.002
+    r: 2.0e-4
+  actuator_limits: {choice: [true, false]}
