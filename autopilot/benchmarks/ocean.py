@@ -12,9 +12,10 @@ controller) unless a table says otherwise.
 * ``limits``: estimates starting at 2.0x on ``paper`` and ``line``: unlimited actuators, then the
   daemon's allocation and limits with the actuator-aware controller: time to 0.1 m, peak demand and
   peak force produced against the capacity;
-* ``noise``: ``--nav-noise default`` on ``line`` and ``paper`` (position rms over the second half,
-  command rms change against the noise-free run), and a long ``line`` run (600 s; ``--full``:
-  30 min) with and without the robust modification: how close any estimate comes to its bound.
+* ``noise``: ``--nav-noise default`` on ``line`` and ``paper`` with compensation on, with and
+  without the navigation pre-filter (position rms over the second half, command rms change against
+  the noise-free run), and a long ``line`` run (600 s; ``--full``: 30 min) without the filter, with
+  it, and with it and the dead zone: how close any estimate comes to its projection bound.
 
 Every tracking figure is computed from the true state. Runs go to ``--jobs`` worker processes
 (default: the CPU count). ``--out DIR`` also writes the long runs' estimate traces (CSV and PNG).
@@ -42,8 +43,10 @@ from autopilot.sim.ocean import Current
 from .machine import machine_info, machine_line
 
 SECTIONS = ("current", "settle", "limits", "noise")
-#: The robust modification the benchmark compares against none (the daemon's shipped choice).
-ROBUST = {"adapt_deadzone": 0.02}
+#: The navigation pre-filter bandwidth the noise table flies with (and compares against none).
+FILTER = {"nav_filter_bw": 4.0}
+#: The robust modification the long noise run compares against none.
+ROBUST = {"adapt_deadzone": 0.01}
 
 
 @dataclass(frozen=True)
@@ -116,13 +119,15 @@ def limits_cases() -> list[Case]:
 
 
 def noise_cases(full: bool) -> list[Case]:
-    cases = [Case("noise", f"{sc} {noise}", sc, nav_noise=noise, actuator_limits=True)
-             for sc in ("line", "paper") for noise in ("off", "default")]
+    cases = []
+    for sc in ("line", "paper"):
+        for noise, gains, tag in (("off", FILTER, "filter"), ("default", {}, "no filter"), ("default", FILTER, "filter")):
+            cases.append(Case("noise", f"{sc} noise {noise}, {tag}", sc, nav_noise=noise, actuator_limits=True,
+                              compensation=True, gains=dict(gains)))
     long_s = 1800.0 if full else 600.0
-    for robust in (False, True):
-        cases.append(Case("noise", f"line {long_s:.0f} s {'robust' if robust else 'plain'}", "line",
-                          nav_noise="default", actuator_limits=True, duration_s=long_s,
-                          gains=dict(ROBUST) if robust else {}, traces=True))
+    for gains, tag in (({}, "no filter, plain"), (FILTER, "filter, plain"), (FILTER | ROBUST, "filter, dead zone")):
+        cases.append(Case("noise", f"line {long_s:.0f} s {tag}", "line", nav_noise="default", actuator_limits=True,
+                          compensation=True, duration_s=long_s, gains=dict(gains), traces=True))
     return cases
 
 

@@ -25,6 +25,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from .allocation import ActuatorLayout, allocate
 from .current import CurrentTerms, current_estimate_rate, project_to_ball, virtual_controls_current
+from .navfilter import NavFilter
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import (
     ErrorTerms,
@@ -75,6 +76,8 @@ class ControllerGains:
     adapt_leakage: float = 0.0
     #: share of each axis' actuator capacity the part-2 feedback may use (actuator-aware levels), in (0, 1]
     feedback_share: float = 1.0
+    #: bandwidth of the navigation pre-filter (autopilot/core/navfilter.py) [1/s], >= 0; 0 = off
+    nav_filter_bw: float = 0.0
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -88,7 +91,7 @@ class ControllerGains:
         for name in ("d1", "d2"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name}: must be in (0, 1), got {getattr(self, name)!r}")
-        for name in ("gamma_a", "current_gain", "adapt_deadzone", "adapt_leakage"):
+        for name in ("gamma_a", "current_gain", "adapt_deadzone", "adapt_leakage", "nav_filter_bw"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         if not 0.0 < self.feedback_share <= 1.0:
@@ -264,6 +267,9 @@ class AdaptiveController:
             raise ConfigError(f"actuators: every axis needs some capacity, got (tau_u, tau_q, tau_r) = {self.capacity}")
         self.feedback_levels = self._feedback_levels()
         self.frozen_steps = 0  #: steps at which some channel's adaptation was frozen (demand beyond capacity)
+        bw = self.gains.nav_filter_bw
+        self.nav_filter = NavFilter(nominal, bw, 0.5 * bw, bw) if bw > 0.0 else None
+        self._applied = (0.0, 0.0, 0.0)  #: the torques the actuators produce for the last demand
 
     def _feedback_levels(self) -> tuple[float, float, float]:
         """Scale ``k`` of the part-2 feedback ``k tanh(e / k)`` per channel [m/s, rad/s, rad/s].
@@ -301,6 +307,8 @@ class AdaptiveController:
         Raises :class:`ControllerInputError` on a non-finite input or a pitch beyond
         ``PITCH_SINGULARITY_GUARD_RAD``; the estimates are left untouched in that case.
         """
+        if self.nav_filter is not None:
+            state = self.nav_filter.update(_checked(state, "state"), self._applied, dt)
         out, regressors, signals, current_rate = self._evaluate(state, ref)
         if dt > 0.0:
             frozen = self._allocation_saturated(out, state[5])
@@ -324,10 +332,12 @@ class AdaptiveController:
 
     def _allocation_saturated(self, out: "ControlOutput", u: float) -> tuple[bool, bool, bool]:
         """Per channel: the allocation cannot reproduce the demand (its adaptation is frozen)."""
-        if self.actuators is None:
-            return (False, False, False)
         demand = (out.tau_u, out.tau_q, out.tau_r)
+        if self.actuators is None:
+            self._applied = demand
+            return (False, False, False)
         res = allocate(self.actuators, demand, u)
+        self._applied = res.achieved
         if not res.saturated:
             return (False, False, False)
         return tuple(abs(loss) > 1e-6 * (1.0 + abs(d)) for loss, d in zip(res.loss, demand))  # type: ignore[return-value]

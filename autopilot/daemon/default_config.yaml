@@ -21,7 +21,8 @@ vehicle:
 controller:
   kind: saturated          # saturated (paper part 2) | unsaturated (part 1)
   estimate_factor: 0.4     # initial parameter estimates as a fraction of the nominal values
-  current_compensation: false  # adapt an ocean-current estimate (docs/controller-current.md)
+  # Beyond the paper (docs/controller-current.md; measured with auv-bench ocean, README):
+  current_compensation: true  # adapt an ocean-current estimate: 0.3 m/s leaves < 3 cm, not 0.3-0.6 m
   actuator_aware: true     # part-2 levels from the actuator capacity; no adaptation while saturated
   gains:                   # also MAVLink parameters CTL_*; a value set over MAVLink persists and wins
     d0: 0.8
@@ -33,6 +34,11 @@ controller:
     rho_q: 5.0
     rho_r: 5.0
     gamma_a: 0.001
+    current_gain: 0.05     # current estimate: Vh' = current_gain (p - pd) / (1 + |p - pd|^2) [m^2/s^2]
+    current_max_mps: 1.0   # projection radius of the current estimate [m/s]
+    nav_filter_bw: 4.0     # navigation pre-filter [1/s]; 0 = off (commands then jitter 20x with DVL/INS noise)
+    adapt_deadzone: 0.0    # robust modifications, off: with the filter no estimate drifts (30 min measured)
+    adapt_leakage: 0.0
 
 guidance:                  # line-of-sight guidance of the virtual vehicle (GUI_* parameters)
   cruise_speed_mps: 1.5
@@ -88,7 +94,8 @@ failsafe:                  # actions: zero (actuators off; the plant has no net 
   nav_lost: ascend         # nav stale, invalid or corrupt: ascend = blind ascent (brake, hold a
                            # nose-up pitch by the restoring moment, surge slowly); zero = off
   ascent_pitch_rad: 0.35   # pitch of the blind ascent (at most 0.8 x max_pitch_rad)
-  nav_reject_rate_hz: 10.0 # more rejected nav groups per second than this (over 2 s): nav lost
+  nav_reject_rate_hz: 25.0 # more rejected nav frames per second than this (over 2 s): nav lost,
+                           # though valid groups still arrive (a corrupt group costs 2-3 frames)
   gcs_timeout_s: 5.0
   gcs_lost: continue       # an AUV is usually out of contact under water
   setpoint_timeout_s: 1.0

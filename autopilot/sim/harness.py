@@ -90,7 +90,7 @@ def run_scenario(
     layout: ActuatorLayout | None = None,
     nav_errors=None,
     current_compensation: bool = False,
-    actuator_aware: bool = False,
+    actuator_aware: bool | None = None,
     thrusters=None,
     initial_estimates=None,
 ) -> SimResult:
@@ -106,7 +106,10 @@ def run_scenario(
         raise ConfigError(f"rate: must be > 0 Hz, got {rate_hz!r}")
     dt = 1.0 / rate_hz
     steps = int(round(sc.duration_s * rate_hz))
-    # current_compensation / actuator_aware: the controller options of issue 11 (docs/controller-current.md).
+    # current_compensation / actuator_aware: the controller options of issue 11 (docs/controller-current.md);
+    # actuator_aware follows actuator_limits unless given: the daemon, which allocates, is aware by default.
+    if actuator_aware is None:
+        actuator_aware = actuator_limits
     ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode,
                               current_compensation=current_compensation, initial_estimates=initial_estimates,
                               actuators=(layout or default_layout()) if actuator_aware else None)

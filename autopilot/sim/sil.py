@@ -203,7 +203,10 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     mav_port = free_udp_port()
     cfg = {
         "vehicle": nominal.to_dict(),
-        "controller": {"kind": controller, "estimate_factor": ef},
+        # the simulation flies the paper's controller unless asked (--current-compensation, --set), as
+        # in-process does; the daemon's own defaults are the vehicle's (docs/controller-current.md)
+        "controller": {"kind": controller, "estimate_factor": ef, "current_compensation": False,
+                       "gains": {"nav_filter_bw": 0.0}},
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep",
                  # two processes in lock step: each may poll its CPU, where there are two
                  "lockstep_spin_s": spin_s},
