@@ -84,10 +84,11 @@ class PeerRouting:
     def _ground_addresses(self) -> list:
         """udpin: the addresses that sent a GCS HEARTBEAT within PEER_TIMEOUT_S (telemetry goes there)."""
         now = time.monotonic()
-        stale = [a for a, t in self._gcs_addresses.items() if now - t > PEER_TIMEOUT_S]
+        heard = list(self._gcs_addresses.items())  # one C call: the receive thread may add meanwhile
+        stale = [a for a, t in heard if now - t > PEER_TIMEOUT_S]
         for a in stale:
             self._gcs_addresses.pop(a, None)
-        return list(self._gcs_addresses)
+        return [a for a, t in heard if now - t <= PEER_TIMEOUT_S]
 
     def _destinations(self, to) -> tuple:
         replying = threading.get_ident() == self._rx_ident
