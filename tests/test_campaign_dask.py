@@ -77,8 +77,9 @@ def identical(a, b) -> bool:
     return True
 
 
-def campaign_command(spec_file: Path, out: Path, *extra: str) -> list[str]:
-    return [sys.executable, "-m", "autopilot.campaign", "run", str(spec_file), "--out", str(out), "--no-report", *extra]
+def campaign_command(spec_file: Path, out: Path, *extra: str, report: bool = False) -> list[str]:
+    return [sys.executable, "-m", "autopilot.campaign", "run", str(spec_file), "--out", str(out),
+            *([] if report else ["--no-report"]), *extra]
 
 
 def start_campaign(spec_file: Path, out: Path) -> subprocess.Popen:
@@ -94,8 +95,9 @@ def wait_for_parts(out: Path, count: int, proc: subprocess.Popen, timeout_s: flo
         time.sleep(0.05)
 
 
-def resume(spec_file: Path, out: Path) -> None:
-    done = subprocess.run(campaign_command(spec_file, out, "--workers", "2"), capture_output=True, text=True, timeout=120)
+def resume(spec_file: Path, out: Path, report: bool = False) -> None:
+    done = subprocess.run(campaign_command(spec_file, out, "--workers", "2", report=report), capture_output=True,
+                          text=True, timeout=180)
     assert done.returncode == 0, done.stderr
 
 
@@ -133,9 +135,11 @@ def test_resume_after_sigint_gives_the_uninterrupted_table(reference, spec_file,
     assert proc.returncode == 130, err
     assert "interrupted" in err
     assert 2 <= len(part_files(tmp_path)) < RUNS
-    resume(spec_file, tmp_path)
+    resume(spec_file, tmp_path, report=True)
     assert identical(pq.read_table(tmp_path / "results.parquet"), reference[1])
     assert sorted(part_run_ids(tmp_path)) == list(range(RUNS))  # nothing flown twice
+    html = (tmp_path / "report.html").read_text()  # the worst runs re-flown on the campaign's workers
+    assert "<h3>Re-flown</h3><img" in html
 
 
 def test_resume_after_sigkill_gives_the_uninterrupted_table(reference, spec_file, tmp_path):
@@ -199,3 +203,31 @@ def test_report_and_compare_are_self_contained(reference, tmp_path):
     assert f"auv-campaign replay {out}" in html
     cmp_html = write_compare(out, out, tmp_path / "c.html").read_text()
     assert "same seed and inputs" in cmp_html and "only in A</td><td class=\"\">0" in cmp_html
+
+
+def test_an_existing_cluster_given_by_scheduler_address(reference, spec_file, tmp_path):
+    """``dask scheduler`` + ``dask worker`` as the README starts them (on 127.0.0.1), then ``--scheduler``."""
+    dask_cli = Path(sys.executable).with_name("dask")
+    sched = subprocess.Popen([str(dask_cli), "scheduler", "--host", "127.0.0.1", "--port", "0",
+                              "--dashboard-address", "127.0.0.1:0", "--scheduler-file", str(tmp_path / "s.json")],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    worker = None
+    try:
+        deadline = time.monotonic() + 60
+        while not (tmp_path / "s.json").exists():
+            assert time.monotonic() < deadline and sched.poll() is None, "dask scheduler did not start"
+            time.sleep(0.1)
+        time.sleep(0.2)  # the file is written in one go, but give its writer a moment to close it
+        address = json.loads((tmp_path / "s.json").read_text())["address"]
+        worker = subprocess.Popen([str(dask_cli), "worker", address, "--nworkers", "1", "--nthreads", "1",
+                                   "--host", "127.0.0.1", "--no-dashboard"],
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        done = subprocess.run(campaign_command(spec_file, tmp_path / "out", "--scheduler", address, "--runs", "3"),
+                              capture_output=True, text=True, timeout=120)
+        assert done.returncode == 0, done.stderr
+        assert identical(pq.read_table(tmp_path / "out" / "results.parquet"), reference[1].slice(0, 3))
+    finally:
+        for p in (worker, sched):
+            if p is not None:
+                p.terminate()
+                p.wait(timeout=30)
