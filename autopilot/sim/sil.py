@@ -78,49 +78,6 @@ class Fault:
         return self.start_s <= t < self.start_s + max(self.duration_s, dt)
 
 
-def add_arguments(run) -> None:
-    g = run.add_argument_group("software in the loop (--loop daemon)")
-    g.add_argument("--mission", help="mission file (QGC WPL, .plan, YAML) uploaded to the daemon and flown")
-    g.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lock step")
-    g.add_argument("--can-interface", default=None, help="CAN bus for the run (default: the loopback hub)")
-    g.add_argument("--can-channel", default="vcan0")
-    g.add_argument("--can-hub", choices=("bridge", "process"), default="bridge",
-                   help="where the loopback hub runs: inside the bridge (default; the bridge is on the bus "
-                        "without a socket) or as its own auv-can-hub process")
-    g.add_argument("--fault", action="append", default=[], help="inject a fault: KIND@T[:D] (repeatable)")
-    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
-                   help="daemon config override, e.g. failsafe.nav_lost=surface (repeatable)")
-
-
-def run_from_args(args) -> int:
-    from .cli import ProgressBar, print_summary, thruster_dynamics
-
-    overrides = {}
-    for item in args.set:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
-        overrides[key] = yaml.safe_load(value)
-    result = run_sil(
-        scenario=args.scenario, mission=args.mission, out=Path(args.out), controller=args.controller,
-        rate_hz=args.rate, duration=args.duration, estimate_factor=args.estimate_factor,
-        realtime=args.realtime, can_interface=args.can_interface, can_channel=args.can_channel,
-        faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
-        current=args.current, nav_errors=_nav_errors_from_args(args), thrusters=thruster_dynamics(args),
-        progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
-    )
-    print_summary(result.summary, Path(args.out), plots=not args.no_plot)
-    return 0 if result.ok else 1
-
-
-def _nav_errors_from_args(args):
-    from .navigation_errors import from_choice
-
-    if args.actuator_limits == "off":
-        raise ConfigError("--actuator-limits off: the daemon always allocates within the actuator limits")
-    return from_choice(args.nav_noise, args.nav_seed)
-
-
 @dataclass
 class SilResult:
     summary: dict
