@@ -6,6 +6,7 @@ campaign goes on. Runs are short (10 s of simulated time) so each test takes sec
 from __future__ import annotations
 
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -231,3 +232,21 @@ def test_an_existing_cluster_given_by_scheduler_address(reference, spec_file, tm
             if p is not None:
                 p.terminate()
                 p.wait(timeout=30)
+
+
+def test_a_chunk_whose_workers_keep_dying_is_left_for_the_next_run(reference, spec_file, tmp_path):
+    """With retries off (allowed-failures 0) a killed worker's chunks fail as tasks: the campaign
+    finishes the others, exits 1 naming the runs, and the next ``run`` flies just those."""
+    env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0")
+    proc = subprocess.Popen(campaign_command(spec_file, tmp_path, "--workers", "2"), stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True, env=env)
+    wait_for_parts(tmp_path, 1, proc)
+    victim = worker_processes(proc.pid)[0]
+    victim.kill()
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 1, err
+    assert "runs not flown" in err and "the same command retries them" in err
+    assert len(set(part_run_ids(tmp_path))) < RUNS
+    resume(spec_file, tmp_path)
+    assert identical(pq.read_table(tmp_path / "results.parquet"), reference[1])
+    assert sorted(part_run_ids(tmp_path)) == list(range(RUNS))

@@ -59,7 +59,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 def cmd_run(args) -> int:
-    from .executor import Progress, run_campaign
+    from .executor import ChunksLost, Progress, run_campaign
     from .spec import load_spec
 
     if args.scheduler is not None and args.workers is not None:
@@ -70,6 +70,9 @@ def cmd_run(args) -> int:
     out = Path(args.out)
     try:
         table = run_campaign(spec, out, args.workers, args.scheduler, Progress(), report=not args.no_report)
+    except ChunksLost as exc:
+        print(f"auv-campaign: {exc}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:
         from .results import done_run_ids
 

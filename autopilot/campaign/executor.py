@@ -82,17 +82,30 @@ def fly_missing(client, spec: CampaignSpec, out: Path, missing: list[int], progr
     n_workers = len(client.scheduler_info()["workers"])
     size = spec.chunk_size or auto_chunk_size(len(missing), n_workers)
     # pure=False: every chunk is its own task even if one with the same ids was submitted before
-    futures = [client.submit(fly_chunk, spec, ids, pure=False) for ids in chunks(missing, size)]
+    futures = {client.submit(fly_chunk, spec, ids, pure=False): ids for ids in chunks(missing, size)}
     if progress is not None:
         progress.start(spec.runs, spec.runs - len(missing))
+    lost: list[tuple[list[int], BaseException]] = []
     for fut in as_completed(futures):
-        rows = fut.result()
+        try:
+            rows = fut.result()
+        except Exception as exc:  # noqa: BLE001 - e.g. KilledWorker: the chunk's workers kept dying
+            lost.append((futures[fut], exc))  # its runs stay missing, so the next `run` retries them
+            continue
         write_part(out, spec, rows)
         fut.release()
         if progress is not None:
             progress.advance(len(rows))
     if progress is not None:
         progress.finish()
+    if lost:
+        ids = sorted(i for chunk, _ in lost for i in chunk)
+        raise ChunksLost(f"{len(ids)} runs not flown ({type(lost[0][1]).__name__}: {lost[0][1]}); "
+                         f"run ids {ids[:10]}{' ...' if len(ids) > 10 else ''}; the same command retries them")
+
+
+class ChunksLost(RuntimeError):
+    """Some chunks failed as tasks (not as runs: a run's own error is its row's ``failure``)."""
 
 
 class Progress:
