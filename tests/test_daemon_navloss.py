@@ -29,8 +29,11 @@ def fly_then_lose_nav(cfg, fly_s=20.0, lost_s=120.0):
         lost = k >= n_fly
         if lost and z_loss is None:
             z_loss = plant.state[2]
-        age = 0.0 if not lost else 1.0 + (k - n_fly) * DT
-        out = pilot.tick(k * DT, plant.state, age, inputs, [Request("arm"), Request("start")] if k == 0 else ())
+        if not lost:
+            frozen = plant.state
+        # a frozen source: the same sample again and again, older each tick (detected after FS_NAV_TMO)
+        age = 0.0 if not lost else (k - n_fly) * DT
+        out = pilot.tick(k * DT, frozen, age, inputs, [Request("arm"), Request("start")] if k == 0 else ())
         if lost:
             depths.append(plant.state[2])
             pitches.append(plant.state[3])

@@ -55,7 +55,7 @@ class FailsafeConfig:
     nav_timeout_s: float = 0.5
     nav_lost: str = "ascend"
     ascent_pitch_rad: float = 0.35
-    nav_reject_rate_hz: float = 10.0
+    nav_reject_rate_hz: float = 25.0
     gcs_timeout_s: float = 5.0
     gcs_lost: str = "continue"
     setpoint_timeout_s: float = 1.0

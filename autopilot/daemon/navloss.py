@@ -10,13 +10,15 @@ away, dives, and reaches the 90 degree singularity (issue 14, defect 7).
 
 What the vehicle still knows is its last valid nav state and its model. :class:`BlindAscent`:
 
-1. brakes the surge (``-BRAKE_DECEL_MPS2 * m11``) to ``ascent_speed_mps``, a fraction of the
-   critical speed, so the pitch-heave motion becomes stable on its own;
+1. brakes the surge hard (``BRAKE_FRACTION`` of the surge capacity: the faster it leaves the
+   unstable speeds the less the pitch can run away) to a fraction of the critical speed, where the
+   pitch-heave motion is stable on its own;
 2. commands the pitch moment ``G sin(theta_a)`` that holds the nose-up pitch ``theta_a`` in steady
    state (the restoring moment balances it), and surges at ``ascent_speed_mps`` (``tau_u = d11 u``):
    the vehicle climbs at ``u sin(theta_a)``;
 3. adds a slow PD on the *dead-reckoned* pitch (the model integrated from the last state with the
-   commands it sends): it damps the transient of the first tens of seconds. As the prediction
+   commands it sends), with the Munk moment of the prediction cancelled while it is large: it damps
+   the transient of the first tens of seconds. As the prediction
    settles the PD fades and what remains is the constant, open-loop stable equilibrium, so errors
    in the prediction cannot build up into the command;
 4. stops (zero forces) when the dead-reckoned depth reaches the surface.
@@ -35,7 +37,7 @@ import numpy as np
 from autopilot.core.dynamics import derivatives, rk4_step
 from autopilot.core.params import VehicleParams
 
-BRAKE_DECEL_MPS2 = 2.0        #: surge deceleration while braking [m/s^2]
+BRAKE_FRACTION = 0.8          #: braking surge force, as a fraction of the surge capacity
 SPEED_FRACTION = 0.6          #: ascent speed as a fraction of the critical speed
 PITCH_PD_OMEGA_RADPS = 0.15   #: natural frequency of the PD on the dead-reckoned pitch [rad/s]
 SURGE_GAIN_PER_S = 0.5        #: surge-speed feedback on the dead-reckoned speed [1/s]
@@ -93,11 +95,15 @@ class BlindAscent:
         if self.braking and u <= self.speed_mps:
             self.braking = False
         if self.braking:
-            tau_u = -BRAKE_DECEL_MPS2 * p.m11
+            tau_u = -BRAKE_FRACTION * self.limits[0]
         else:
             tau_u = p.d11 * self.speed_mps - SURGE_GAIN_PER_S * p.m11 * (u - self.speed_mps)
         wn = PITCH_PD_OMEGA_RADPS
-        tau_q = p.G * math.sin(self.pitch_rad) + p.m55 * (wn * wn * (self.pitch_rad - x[3]) - 2.0 * wn * x[8])
+        # cancel the (predicted) destabilising Munk moment only while braking from speed; after it the
+        # moment is small and a wrong model would only add error
+        munk = (p.m33 - p.m11) * u * x[7] if self.braking else 0.0
+        tau_q = (p.G * math.sin(self.pitch_rad) + p.m55 * (wn * wn * (self.pitch_rad - x[3]) - 2.0 * wn * x[8])
+                 - munk)
         return _clip(tau_u, self.limits[0]), _clip(tau_q, self.limits[1]), 0.0
 
 

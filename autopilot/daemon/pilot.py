@@ -37,6 +37,7 @@ from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
 
 from .config import DaemonConfig
 from .navloss import BlindAscent
+from autopilot.core.dynamics import derivatives, rk4_step
 
 
 class Mode(enum.Enum):
@@ -119,7 +120,9 @@ class Pilot:
         self._guided_since = 0.0
         self._n_thrusters = config.actuators.n_thrusters
         self._n_fins = config.actuators.n_fins
-        self._last_state: tuple[float, ...] | None = None  #: the last fresh, valid nav state
+        self._last_state: tuple[float, ...] | None = None  #: the last nav state, dead-reckoned when it repeats
+        self._last_seen: tuple[float, ...] | None = None
+        self._last_tau = (0.0, 0.0, 0.0)
         self._ascent: BlindAscent | None = None  #: the blind ascent after a nav loss (action ``ascend``)
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
@@ -160,8 +163,8 @@ class Pilot:
             self.apply(req, state if nav_ok else None, inputs, events)
         self._overruns_in_a_row = self._overruns_in_a_row + 1 if overrun else 0
         faults = 0 if nav_ok else FAULT_NAV_STALE
+        self._dead_reckon(state)
         if nav_ok:
-            self._last_state = tuple(state)
             if self._ascent is not None and self.mode == Mode.FAILSAFE:
                 # nav is back during a blind ascent: surface under control, with the real state
                 self._ascent = None
@@ -190,6 +193,7 @@ class Pilot:
         if self.armed and self.mode == Mode.FAILSAFE and self._ascent is not None:
             tau = self._ascent.step()
             surge_mps = self._ascent.predicted[5]
+        self._last_tau = tau
         thrusts, fins, saturated = self._allocate(tau, surge_mps)
         if saturated:
             faults |= FAULT_ALLOCATION_SATURATED
@@ -246,6 +250,17 @@ class Pilot:
             self._set_mode(Mode.FAILSAFE, events)
         else:
             self._enter(mode, state, events)
+
+    def _dead_reckon(self, state) -> None:
+        """Keep the best guess of the present state: a new nav sample, or the last one carried forward
+        with the model and the forces sent since (a frozen source repeats its sample until the nav
+        timeout; the blind ascent must start from where the vehicle is, not where it was)."""
+        if state is not None and tuple(state) != self._last_seen:
+            self._last_seen = self._last_state = tuple(state)
+        elif self._last_state is not None:
+            tau = self._last_tau
+            self._last_state = rk4_step(lambda _t, s: derivatives(s, *tau, self.config.vehicle), 0.0,
+                                        self._last_state, self.dt)
 
     def _start_ascent(self, action: str, events: list[str]) -> None:
         if action != "ascend" or self._last_state is None:

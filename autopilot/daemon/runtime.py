@@ -14,6 +14,7 @@ result for MAVLink. Two clocks:
 
 from __future__ import annotations
 
+import collections
 import logging
 import math
 import threading
@@ -54,6 +55,8 @@ class Daemon:
         self._ground = GroundReader(server)
         self._bus_errors_logged = 0
         self.flight_log = FlightLog(flight_log) if flight_log else None
+        self._rejections = RejectionRate(NAV_REJECT_WINDOW_S)
+        self._corrupt_reported = False
 
     # --- one iteration -------------------------------------------------------------------------------
     def iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
@@ -68,6 +71,8 @@ class Daemon:
             state = nav.state
         elif nav is not None:
             age = math.inf  # the nav computer says its solution is not valid
+        if self._nav_corrupt(now_s):
+            age = math.inf  # valid groups still come, but too many are rejected: the source is failing
         out = self.pilot.tick(now_s, state, age, self._ground.read(), self.vehicle.take_requests(), overrun)
         tick = nav.tick if nav is not None else 0
         # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)
@@ -99,6 +104,18 @@ class Daemon:
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
                                           (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0))
         self.last_output = out
+
+    def _nav_corrupt(self, now_s: float) -> bool:
+        """More rejected nav groups per second than ``failsafe.nav_reject_rate_hz`` over the window."""
+        rate = self._rejections.update(now_s, self.link.stats.rejected)
+        corrupt = rate > self.config.failsafe.nav_reject_rate_hz
+        if corrupt != self._corrupt_reported:
+            self._corrupt_reported = corrupt
+            text = (f"nav rejected at {rate:.0f}/s: nav lost" if corrupt else "nav rejections back below the limit")
+            log.warning("%s", text)
+            if self.server is not None:
+                self.server.statustext(text[:50])
+        return corrupt
 
     def _report_bus_errors(self) -> None:
         """Log a failing bus (the socketcand server gone, an interface down) at 1, 10, 100, ... failures."""
@@ -173,6 +190,24 @@ class Daemon:
         if self.flight_log is not None:
             self.flight_log.close()
         log.info("shut down: zero commands sent; loop %s", self.stats.summary_ms())
+
+
+NAV_REJECT_WINDOW_S = 2.0  #: window of the nav rejection rate [s]
+
+
+class RejectionRate:
+    """Rejections per second over the last ``window_s`` of a cumulative count (no clock: the caller's
+    time, so lock step stays deterministic)."""
+
+    def __init__(self, window_s: float):
+        self.window_s = window_s
+        self._samples: collections.deque[tuple[float, int]] = collections.deque()
+
+    def update(self, now_s: float, total: int) -> float:
+        self._samples.append((now_s, total))
+        while len(self._samples) > 1 and self._samples[0][0] < now_s - self.window_s:
+            self._samples.popleft()
+        return (total - self._samples[0][1]) / self.window_s
 
 
 class FlightLog:
