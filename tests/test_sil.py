@@ -96,8 +96,10 @@ def test_fault_injection_triggers_the_failsafe_in_time(tmp_path, fault, settings
 
 
 def test_corrupt_frames_are_rejected_and_the_run_goes_on(tmp_path):
-    res = run_sil(scenario="line", out=tmp_path, duration=8.0, plot=False, faults=[Fault.parse("corrupt_nav@3:1")])
-    assert res.summary["failsafe_first_t_s"] is None  # each corrupt group is replaced in time
+    # a short burst (10 groups): each corrupt group is replaced in time and the rejection rate stays
+    # below failsafe.nav_reject_rate_hz; a sustained one is a nav loss (test_daemon_sil_navloss.py)
+    res = run_sil(scenario="line", out=tmp_path, duration=8.0, plot=False, faults=[Fault.parse("corrupt_nav@3:0.1")])
+    assert res.summary["failsafe_first_t_s"] is None
     assert res.summary["steps"] == 800
 
 
