@@ -236,7 +236,8 @@ def test_an_existing_cluster_given_by_scheduler_address(reference, spec_file, tm
 
 def test_a_chunk_whose_workers_keep_dying_is_left_for_the_next_run(reference, spec_file, tmp_path):
     """With retries off (allowed-failures 0) a killed worker's chunks fail as tasks: the campaign
-    finishes the others, exits 1 naming the runs, and the next ``run`` flies just those."""
+    finishes the others and exits 1 naming the runs, which stay missing (resume flies the missing
+    runs: the SIGINT / SIGKILL tests)."""
     env = dict(os.environ, DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES="0")
     proc = subprocess.Popen(campaign_command(spec_file, tmp_path, "--workers", "2"), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True, env=env)
@@ -246,7 +247,6 @@ def test_a_chunk_whose_workers_keep_dying_is_left_for_the_next_run(reference, sp
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, err
     assert "runs not flown" in err and "the same command retries them" in err
-    assert len(set(part_run_ids(tmp_path))) < RUNS
-    resume(spec_file, tmp_path)
-    assert identical(pq.read_table(tmp_path / "results.parquet"), reference[1])
-    assert sorted(part_run_ids(tmp_path)) == list(range(RUNS))
+    written = part_run_ids(tmp_path)
+    assert len(written) == len(set(written)) < RUNS
+    assert len(written) >= 2, "the chunks of the surviving worker should have been flown"
