@@ -70,11 +70,15 @@ class BlindAscent:
     """The forces ``(tau_u [N], tau_q [N m], tau_r [N m])`` of a blind ascent, one call per tick."""
 
     def __init__(self, p: VehicleParams, last_state: Sequence[float], dt_s: float, pitch_rad: float,
-                 tau_limits: Sequence[float]):
+                 tau_limits: Sequence[float], critical_speed_mps: float | None = None):
+        """``critical_speed_mps``: :func:`critical_speed` at ``pitch_rad`` or a higher pitch (it falls
+        as the pitch grows, so that is conservative); computed here when None (a few ms)."""
         self.p = p
         self.dt = float(dt_s)
         self.pitch_rad = float(pitch_rad)
-        self.speed_mps = SPEED_FRACTION * critical_speed(p, pitch_rad)
+        if critical_speed_mps is None:
+            critical_speed_mps = critical_speed(p, pitch_rad)
+        self.speed_mps = SPEED_FRACTION * critical_speed_mps
         self.limits = tuple(float(v) for v in tau_limits)
         self.predicted = tuple(float(v) for v in last_state)
         self.braking = self.predicted[5] > self.speed_mps

@@ -36,7 +36,7 @@ from autopilot.core.controller import AdaptiveController, ControllerGains, Contr
 from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
 
 from .config import DaemonConfig
-from .navloss import BlindAscent
+from .navloss import BlindAscent, critical_speed
 from autopilot.core.dynamics import derivatives, rk4_step
 
 
@@ -123,6 +123,9 @@ class Pilot:
         self._last_state: tuple[float, ...] | None = None  #: the last nav state, dead-reckoned when it repeats
         self._last_seen: tuple[float, ...] | None = None
         self._last_tau = (0.0, 0.0, 0.0)
+        # what the blind ascent needs, computed once (milliseconds: not inside the tick that loses nav)
+        self._tau_capacity = config.actuators.capacity(0.0)
+        self._ascent_critical_mps = critical_speed(config.vehicle, config.failsafe.ascent_pitch_rad)
         self._ascent: BlindAscent | None = None  #: the blind ascent after a nav loss (action ``ascend``)
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
@@ -268,8 +271,8 @@ class Pilot:
             return
         pitch = min(self.config.failsafe.ascent_pitch_rad,
                     0.8 * self._param("LIM_PITCH_MAX", self.config.limits.max_pitch_rad))
-        self._ascent = BlindAscent(self.config.vehicle, self._last_state, self.dt, pitch,
-                                   self.config.actuators.capacity(0.0))
+        self._ascent = BlindAscent(self.config.vehicle, self._last_state, self.dt, pitch, self._tau_capacity,
+                                   self._ascent_critical_mps)
         events.append(f"blind ascent at pitch {pitch:.2f} rad, {self._ascent.speed_mps:.2f} m/s")
 
     # --- modes -------------------------------------------------------------------------------------
