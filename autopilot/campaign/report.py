@@ -148,11 +148,15 @@ def scatter_grid(spec: CampaignSpec, rows: list[dict[str, Any]]) -> str:
     for i, metric in enumerate(SCATTER_METRICS):
         for j, name in enumerate(names):
             ax = axes[i][j]
-            ok = [(float(r[name]), r[metric]) for r in rows if r[name] is not None and _finite(r[metric])]
+            points = [(float(r[name]), r[metric], r["converged"]) for r in rows
+                      if r[name] is not None and _finite(r[metric])]
             bad = [float(r[name]) for r in rows if r[name] is not None and not r["converged"]]
-            if ok:
-                ax.scatter([p[0] for p in ok], [p[1] for p in ok], s=8, c=["C0" if r else "C3" for r in
-                           [row["converged"] for row in rows if row[name] is not None and _finite(row[metric])]])
+            if points:
+                ax.scatter([p[0] for p in points], [p[1] for p in points], s=8,
+                           c=["C0" if p[2] else "C3" for p in points])
+            ys = [p[1] for p in points if p[1] > 0]
+            if ys and max(ys) > 100 * min(ys):  # errors from centimetres to hundreds of metres
+                ax.set_yscale("log")
             if metric == "settle_time_0p1m_s" and bad:  # no settle time: mark the unconverged at the axis
                 ax.plot(bad, [0.0] * len(bad), "x", color="C3", ms=4)
             if i == len(SCATTER_METRICS) - 1:
