@@ -84,3 +84,15 @@ def test_export_of_a_folder_without_logs_is_a_clear_error(tmp_path, capsys):
     assert "none of timeseries.csv" in capsys.readouterr().err
     (tmp_path / "junk.mcap").write_bytes(b"not an mcap file")
     assert auv_log(["info", str(tmp_path / "junk.mcap")]) == 2
+
+
+def test_auv_sim_writes_run_mcap_unless_told_not_to(tmp_path):
+    from autopilot.sim.cli import main as auv_sim
+
+    base = ["run", "--scenario", "line", "--duration", "3", "--plant", "python", "--no-plot"]
+    assert auv_sim([*base, "--out", str(tmp_path / "a")]) == 0
+    summary, msgs = _messages(tmp_path / "a" / "run.mcap")
+    assert {ch.topic for ch in summary.channels.values()} >= {"/plant/state", "/reference", "/wrench/demanded"}
+    assert sum(1 for topic, _, _ in msgs if topic == "/plant/state") == 300
+    assert auv_sim([*base, "--no-mcap", "--out", str(tmp_path / "b")]) == 0
+    assert not (tmp_path / "b" / "run.mcap").exists()

@@ -43,6 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
     run.add_argument("--out", default="runs/latest", help="output folder")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
+    run.add_argument("--no-mcap", action="store_true",
+                     help="skip OUT/run.mcap (every log of the run in one MCAP file: auv-log export)")
     add_controller_options(run)
     add_world_options(run)
     add_daemon_options(run)
@@ -136,6 +138,7 @@ def run_daemon_loop(args) -> int:
         progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
+    write_mcap_log(args)
     return 0 if result.ok else 1
 
 
@@ -180,6 +183,7 @@ def run_in_process(args) -> int:
     bar.done()
     write_outputs(res.summary, res, out, plot=not args.no_plot)
     print_summary(res.summary, out, plots=not args.no_plot)
+    write_mcap_log(args)
     return 0
 
 
@@ -190,6 +194,17 @@ def write_outputs(summary: dict, res, out: Path, plot: bool = True) -> None:
         from .plots import write_plots
 
         write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"])
+
+
+def write_mcap_log(args) -> None:
+    """OUT/run.mcap from the run's logs, after the run (off the control path), unless --no-mcap."""
+    if args.no_mcap:
+        return
+    from autopilot.logs.export import export_run
+
+    counts = export_run(args.out, Path(args.out) / "run.mcap")
+    print(f"wrote {args.out}/run.mcap ({sum(counts.values())} messages, {len(counts)} channels; "
+          "PlotJuggler and Foxglove open it)")
 
 
 def print_summary(s: dict, out: Path, plots: bool = True) -> None:
