@@ -160,7 +160,8 @@ def _v3(ctrl, s, ref):
             + P.m66 * h(out.re_tilde))
 
 
-@pytest.mark.parametrize("current_gain, steady_reference, rel", [(0.0, True, 1e-5), (0.05, True, 1e-5), (0.05, False, 2e-3)])
+@pytest.mark.parametrize("current_gain, steady_reference, rel",
+                         [(0.0, True, 1e-5), (0.05, True, 1e-5), (0.05, False, 2e-3)])
 def test_lyapunov_decreases_with_the_current_known(current_gain, steady_reference, rel):
     """Estimate = true current: dV3/dt along the closed loop with the current equals the spec's formula.
 

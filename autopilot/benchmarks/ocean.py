@@ -121,7 +121,8 @@ def limits_cases() -> list[Case]:
 def noise_cases(full: bool) -> list[Case]:
     cases = []
     for sc in ("line", "paper"):
-        for noise, gains, tag in (("off", FILTER, "filter"), ("default", {}, "no filter"), ("default", FILTER, "filter")):
+        variants = (("off", FILTER, "filter"), ("default", {}, "no filter"), ("default", FILTER, "filter"))
+        for noise, gains, tag in variants:
             cases.append(Case("noise", f"{sc} noise {noise}, {tag}", sc, nav_noise=noise, actuator_limits=True,
                               compensation=True, gains=dict(gains)))
     long_s = 1800.0 if full else 600.0

@@ -340,7 +340,8 @@ class AdaptiveController:
         self._applied = res.achieved
         if not res.saturated:
             return (False, False, False)
-        return tuple(abs(loss) > 1e-6 * (1.0 + abs(d)) for loss, d in zip(res.loss, demand))  # type: ignore[return-value]
+        lost = tuple(abs(loss) > 1e-6 * (1.0 + abs(d)) for loss, d in zip(res.loss, demand))
+        return lost  # type: ignore[return-value]
 
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
