@@ -35,7 +35,8 @@ def test_replay_writes_the_auv_sim_outputs_and_says_they_equal_the_row(campaign_
     run = tmp_path / "run"
     assert cli.main(["replay", str(out), str(flown["run_id"]), "--out", str(run)]) == 0
     assert "metrics equal the campaign's row" in capsys.readouterr().out
-    for name in ("summary.json", "timeseries.csv", "trajectory_plan.png", "position_errors.png", "torques.png"):
+    for name in ("summary.json", "timeseries.csv", "trajectory_plan.png", "position_errors.png", "torques.png",
+                 "run.mcap"):
         assert (run / name).stat().st_size > 0, name
     summary = json.loads((run / "summary.json").read_text())
     assert summary["final_position_error_m"] == flown["final_position_error_m"]

@@ -2,7 +2,7 @@
 
     auv-campaign run SPEC.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--runs N] [--seed S] [--no-report]
     auv-campaign report DIR
-    auv-campaign replay DIR RUN_ID --out RUNDIR [--no-plot]
+    auv-campaign replay DIR RUN_ID --out RUNDIR [--no-plot] [--no-mcap]
     auv-campaign compare DIR_A DIR_B [--out FILE.html]
 
 The default campaign is ``autopilot/campaign/examples/default.yaml`` (a minute on 2 cores).
@@ -42,6 +42,7 @@ def build_parser() -> argparse.ArgumentParser:
     rpl.add_argument("run_id", type=int)
     rpl.add_argument("--out", required=True, help="run folder: summary.json, timeseries.csv, plots")
     rpl.add_argument("--no-plot", action="store_true")
+    rpl.add_argument("--no-mcap", action="store_true", help="skip RUNDIR/run.mcap (as auv-sim run --no-mcap)")
     cmp_ = sub.add_parser("compare", help="two campaigns side by side in one report")
     cmp_.add_argument("dir_a")
     cmp_.add_argument("dir_b")
@@ -102,6 +103,10 @@ def cmd_replay(args) -> int:
     for k, v in m.items():
         print(f"  {k:<24} {v!r}")
     print(f"wrote {out}/summary.json" + ("" if m["failure"] else ", timeseries.csv" + ("" if args.no_plot else " and plots")))
+    if not m["failure"]:
+        from autopilot.sim.cli import write_mcap_log
+
+        write_mcap_log(args)
     if row is None:
         print("no results.parquet row to compare with (campaign not flown yet?)")
         return 0
