@@ -55,12 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
 def add_controller_options(run: argparse.ArgumentParser) -> None:
     """Controller options beyond the paper (docs/controller-current.md)."""
     run.add_argument("--current-compensation", action=argparse.BooleanOptionalAction, default=None,
-                     help="adapt an ocean-current estimate in the controller (in-process default: off, the "
-                          "paper's law; --loop daemon: the daemon config's controller.current_compensation)")
+                     help="adapt an ocean-current estimate in the controller (default off, the paper's law, "
+                          "in-process and --loop daemon alike; the daemon on a vehicle ships it on)")
     run.add_argument("--actuator-aware", choices=("on", "off"), default=None,
                      help="part-2 saturation levels from the actuator capacity and adaptation frozen while the "
-                          "allocation saturates (in-process default: on with --actuator-limits on; --loop daemon: "
-                          "controller.actuator_aware)")
+                          "allocation saturates (default: on with --actuator-limits on; --loop daemon: on)")
 
 
 def daemon_controller_overrides(args) -> list[str]:
