@@ -110,7 +110,9 @@ def test_strict_build_fails_on_a_broken_link_anchor_or_page(docs_copy, page, old
 
 def test_readme_points_only_inside_the_repository():
     text = (REPO / "README.md").read_text()
-    assert "../" not in text and "/work/" not in text and "://" not in text
+    assert "../" not in text and "/work/" not in text
+    # no web links either (a Dask scheduler address such as tcp://HOST:8786 in a command is not a link)
+    assert not re.search(r"https?://", text)
     links = re.findall(r"\]\(([^)\s]+)\)", text)
     assert any(link.startswith("docs/") for link in links), "the README links into docs/"
     for link in links:
