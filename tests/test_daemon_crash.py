@@ -50,13 +50,17 @@ def stored(state):
     return mission.items, (raw or {}).get("values", {}).get(PARAM)
 
 
-def upload_and_set(port, mission, value, connected, errors):
+def upload_and_set(port, mission, value, connected, sent, errors):
+    """Set the parameter, then upload; ``sent[0]`` counts the items the vehicle asked for."""
+    def progress(seq, _n):
+        sent[0] = seq
+
     try:
         with MissionClient(f"udpout:127.0.0.1:{port}", timeout_s=0.3, retries=1, connect_timeout_s=20.0) as c:
             c.connect()
             connected.set()
             c.set_param(PARAM, value)
-            c.upload(mission)
+            c.upload(mission, progress)
     except Exception as exc:  # noqa: BLE001 - the daemon is killed under it: any error is expected
         errors.append(exc)
 
@@ -71,14 +75,22 @@ def test_kill_9_during_uploads_and_parameter_writes_leaves_old_or_new(tmp_path, 
         proc = start_daemon(tmp_path, hub, port)
         new = mission_of_round(r, rng.choice((200, 500, 1000)))
         value = 5.0 + 0.25 * r
-        errors, connected = [], threading.Event()
-        worker = threading.Thread(target=upload_and_set, args=(port, new, value, connected, errors))
+        errors, connected, sent = [], threading.Event(), [0]
+        worker = threading.Thread(target=upload_and_set, args=(port, new, value, connected, sent, errors))
         try:
             worker.start()
-            # once the vehicle serves MAVLink, kill it at a random point of the parameter write and
-            # the upload (1000 items take about 0.35 s)
+            # Kill at a random point of the protocol, not of the clock (the machine's load must not
+            # decide which side of the commit is hit): after a random share of the items, or (one
+            # round in three) just after the upload finished, while the files may still be written.
             assert connected.wait(30.0), "the daemon never answered"
-            time.sleep(rng.uniform(0.0, 0.02 + len(new.items) * 4e-4))
+            if r % 3 == 2:
+                worker.join(timeout=30)
+                time.sleep(rng.uniform(0.0, 0.005))
+            else:
+                target = rng.uniform(0.0, 1.0) * len(new.items)
+                deadline = time.monotonic() + 30.0
+                while sent[0] < target and worker.is_alive() and time.monotonic() < deadline:
+                    time.sleep(0.0005)
         finally:
             proc.send_signal(signal.SIGKILL)
             out, _ = proc.communicate(timeout=20)
