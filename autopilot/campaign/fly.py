@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from pathlib import Path
 from typing import Any
 
 from autopilot.core.controller import ControllerGains, true_parameter_vectors
@@ -19,39 +18,14 @@ from autopilot.sim import navigation_errors
 from autopilot.sim.harness import STEADY_FRACTION, run_scenario
 from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
 from autopilot.sim.ocean import Current
-from autopilot.sim.scenarios import SCENARIOS, Scenario, get_scenario
+from autopilot.sim.scenarios import Scenario
 
+from .scenario import base_scenario
 from .spec import GROUP_INPUTS, CampaignSpec
 
 #: The metrics of a row, in column order (issue 10); all floats but ``converged`` and ``failure``.
 METRICS = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "steady_error_m",
            "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max")
-#: Guidance defaults a mission file is flown with (the daemon's: 1.5 m/s, 4 m acceptance radius).
-MISSION_CRUISE_MPS = 1.5
-MISSION_ACCEPTANCE_M = 4.0
-
-
-def base_scenario(spec: CampaignSpec) -> Scenario:
-    """The scenario every run starts from, before its sampled inputs."""
-    if spec.mission is not None:
-        return mission_scenario(spec.mission)
-    return get_scenario(spec.scenario or "paper")
-
-
-def mission_scenario(path: str) -> Scenario:
-    """A mission file flown by waypoint guidance from rest at the origin, as the SIL flies it."""
-    from mission import formats
-    from mission import model as mm
-
-    mission = formats.load(path)
-    origin = formats.file_origin(path) or mm.Origin()
-    wps = mm.to_waypoints(mission, origin, MISSION_CRUISE_MPS, MISSION_ACCEPTANCE_M)
-    base = SCENARIOS["box_mission"]
-    rows = [(w.north_m, w.east_m, w.depth_m, w.acceptance_radius_m, w.speed_mps, w.seq) for w in wps]
-    settings = {"waypoints": rows, "guidance": {"cruise_speed_mps": MISSION_CRUISE_MPS}}
-    return replace(base, name=Path(path).stem, description=f"mission {Path(path).name}", reference_settings=settings)
-
-
 def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     """The keyword arguments of ``run_scenario`` for run ``run_id`` (raises if an input is impossible)."""
     inputs = spec.sample(run_id)

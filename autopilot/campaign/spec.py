@@ -269,7 +269,7 @@ def parse_distribution(value: Any, key: str, boolean: bool = False) -> Distribut
 
 def _check_scenario_loads(spec: CampaignSpec) -> None:
     """Fail at load time, not in every run, when the scenario or mission cannot be built."""
-    from .fly import base_scenario
+    from .scenario import base_scenario
 
     base_scenario(spec)
 
