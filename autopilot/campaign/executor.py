@@ -111,8 +111,8 @@ class ChunksLost(RuntimeError):
 class Progress:
     """Runs done, runs/s and time left on one terminal line (a line per 10 % when not a terminal)."""
 
-    def __init__(self, stream=sys.stderr):
-        self.stream = stream
+    def __init__(self, stream=None):
+        self.stream = stream if stream is not None else sys.stderr  # looked up now: it may have been replaced
         self.tty = stream.isatty()
 
     def start(self, total: int, already: int) -> None:
