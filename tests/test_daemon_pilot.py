@@ -65,6 +65,9 @@ def test_mission_flies_and_reports_waypoints():
         modes.append(out.mode)
     assert reached == [1, 2]
     assert pilot.mode == Mode.HOLD  # mission complete -> hold
+    # flown in MISSION the whole way, then HOLD from the tick the last waypoint is reached on
+    first_hold = modes.index(Mode.HOLD)
+    assert set(modes[:first_hold]) == {Mode.MISSION} and set(modes[first_hold:]) == {Mode.HOLD}
 
 
 @pytest.mark.parametrize("action, mode", [("zero", Mode.FAILSAFE), ("surface", Mode.FAILSAFE)])
