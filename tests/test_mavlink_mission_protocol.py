@@ -197,7 +197,15 @@ def test_garbage_and_truncated_packets(server, client):
         s.sendto(data, ("127.0.0.1", server.port))
     s.close()
     g.close()
-    time.sleep(0.3)
+    # The server reads its socket in order: once it has answered a request sent after the garbage,
+    # it has consumed all of it. (A fixed sleep here failed once under load: the check then raced
+    # the backlog.)
+    probe = Gcs(server.url, sysid=253)
+    probe.connect()
+    probe.mav.mission_request_list_send(1, 1, 0)
+    count = probe.recv("MISSION_COUNT", 10.0)
+    probe.close()
+    assert count is not None and count.count == len(base.items)
     assert_intact(server, client, base)
 
 
