@@ -2,16 +2,19 @@
 
 from __future__ import annotations
 
+import gc
 import math
+import pickle
+import weakref
 
 import numpy as np
 import pytest
 import yaml
 from hypothesis import given, settings, strategies as st
 
-from autopilot.core.allocation import (ActuatorLayout, achieved_tau, achieved_wrench, allocate,
-                                       default_layout, load_layout_yaml)
+from autopilot.core.allocation import ActuatorLayout, achieved_tau, achieved_wrench, allocate, default_layout
 from autopilot.core.params import ConfigError
+from autopilot.vehicle_files import load_layout_yaml
 
 L = default_layout()
 CAP = (12000.0, 9200.0, 16000.0)  # surge [N], pitch [N m], yaw [N m] of the default layout
@@ -114,6 +117,19 @@ def test_inverse_clips_to_the_actuator_limits_and_refuses_commands_for_missing_a
         achieved_wrench(L, [0, 0, 0, 0, 0, 5.0])
     with pytest.raises(ValueError):
         achieved_wrench(L, [math.nan])
+
+
+def test_a_layout_carries_its_fast_path_and_is_freed_when_dropped():
+    layout = default_layout(6.0)
+    tau = (100.0, 50.0, -20.0)
+    first = allocate(layout, tau)
+    copy = pickle.loads(pickle.dumps(layout))   # as a Dask worker gets it
+    assert copy == layout and allocate(copy, tau) == first
+    assert achieved_tau(copy, first.thrust) == achieved_tau(layout, first.thrust)
+    alive = weakref.ref(layout)
+    del layout
+    gc.collect()
+    assert alive() is None, "something outside the layout (a module-level cache) still holds it"
 
 
 def test_yaml_roundtrip(tmp_path):

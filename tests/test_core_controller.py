@@ -16,8 +16,9 @@ from autopilot.core.controller import (
     true_parameter_vectors,
 )
 from autopilot.core.dynamics import PythonPlant, derivatives, rk4_step
-from autopilot.core.params import ConfigError, VehicleParams, load_params_yaml, save_params_yaml
+from autopilot.core.params import ConfigError, VehicleParams
 from autopilot.core.reference import CommandedReferenceTorques, VirtualVehicle
+from autopilot.vehicle_files import load_params_yaml, save_params_yaml
 
 P = VehicleParams()
 

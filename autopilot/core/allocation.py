@@ -7,7 +7,8 @@ equations of motion. A generalized force is the 6-vector ``(X, Y, Z, K, M, N)`` 
 N m, N m]; the controller commands ``tau_u = X``, ``tau_q = M``, ``tau_r = N`` and the vehicle is
 underactuated in sway and heave, so the allocation asks for ``Y = Z = K = 0``.
 
-Actuators (:class:`ActuatorLayout`, loadable from a YAML mapping, :meth:`ActuatorLayout.from_dict`):
+Actuators (:class:`ActuatorLayout`, built from a plain mapping by :meth:`ActuatorLayout.from_dict`;
+``autopilot/vehicle_files.py`` reads it from YAML):
 
 * a thruster ``i`` at position ``r_i`` [m] pushing along unit ``d_i`` with thrust
   ``f_i`` in ``[min_thrust, max_thrust]`` [N] contributes ``f_i (d_i, r_i x d_i)``;
@@ -44,17 +45,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from .params import ConfigError, _finite_number, load_yaml_section
+from .params import ConfigError, _finite_number
 
 #: Names of the 6 generalized force components, and the weights' keys.
 WRENCH_NAMES: tuple[str, ...] = ("X", "Y", "Z", "K", "M", "N")
 WEIGHT_KEYS: tuple[str, ...] = ("surge", "sway", "heave", "roll", "pitch", "yaw")
-DEFAULT_WEIGHTS: dict[str, float] = {"surge": 1.0, "sway": 10.0, "heave": 10.0, "roll": 10.0, "pitch": 1.0, "yaw": 1.0}
+#: The default weights, in the order of WEIGHT_KEYS: sway, heave and roll weigh 10, so the
+#: unactuated axes are held at zero before the commanded ones.
+DEFAULT_WEIGHTS: tuple[float, ...] = (1.0, 10.0, 10.0, 10.0, 1.0, 1.0)
 #: Rows of the 6-vector the controller commands: tau_u = X, tau_q = M, tau_r = N.
 TAU_ROWS: tuple[int, int, int] = (0, 4, 5)
 
@@ -152,11 +154,15 @@ class Fin:
 
 @dataclass(frozen=True)
 class ActuatorLayout:
-    """Thrusters (in command-slot order), optional fins, and the allocation weights."""
+    """Thrusters (in command-slot order), optional fins, and the allocation weights.
+
+    A fin-less layout carries its allocation's fast path, computed once when it is made (derived
+    from the fields, so neither compared nor shown): the allocation of every tick reuses it."""
 
     thrusters: tuple[Thruster, ...]
     fins: tuple[Fin, ...] = ()
-    weights: tuple[float, ...] = tuple(DEFAULT_WEIGHTS[k] for k in WEIGHT_KEYS)
+    weights: tuple[float, ...] = DEFAULT_WEIGHTS
+    _linear: "_Linear | None" = field(init=False, repr=False, compare=False, default=None)
 
     def __post_init__(self) -> None:
         names = [a.name for a in self.thrusters] + [f.name for f in self.fins]
@@ -174,6 +180,8 @@ class ActuatorLayout:
                 raise ConfigError(f"actuators: the layout produces no {axis} {'force' if axis == 'surge' else 'moment'}")
             if self.weights[row] <= 0:
                 raise ConfigError(f"actuators.weights.{axis}: must be > 0 (it is a controlled axis)")
+        # fins make B depend on the speed: no fixed linear map then
+        object.__setattr__(self, "_linear", None if self.fins else _Linear(self))
 
     @property
     def n_thrusters(self) -> int:
@@ -214,7 +222,7 @@ class ActuatorLayout:
         fins = data.get("fins", []) or []
         if not isinstance(fins, Sequence) or isinstance(fins, (str, bytes)):
             raise ConfigError(f"{where}.fins: expected a list")
-        weights = dict(DEFAULT_WEIGHTS)
+        weights = dict(zip(WEIGHT_KEYS, DEFAULT_WEIGHTS))
         w = data.get("weights", {}) or {}
         _check_keys(w, f"{where}.weights", (), WEIGHT_KEYS)
         for k, v in w.items():
@@ -247,12 +255,6 @@ def default_layout(length: float = 5.56) -> ActuatorLayout:
         Thruster("bow_lateral", (2.0 * s, 0.0, 0.0), (0.0, 1.0, 0.0), -4000.0, 4000.0),
         Thruster("stern_lateral", (-2.0 * s, 0.0, 0.0), (0.0, 1.0, 0.0), -4000.0, 4000.0),
     ))
-
-
-def load_layout_yaml(path: str | Path, key: str | None = "actuators") -> ActuatorLayout:
-    """Load a layout from YAML (from the sub-mapping ``key`` if given)."""
-    data, where = load_yaml_section(path, key)
-    return ActuatorLayout.from_dict(data, where=where)
 
 
 @dataclass(frozen=True)
@@ -311,10 +313,11 @@ def _box_lsq(A: np.ndarray, b: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np
 
 
 class _Linear:
-    """Cached pieces of a fin-less layout (B does not depend on u): the unconstrained solution is
-    linear in tau, ``cmd = K @ tau``, and the wrench is ``B @ cmd``; both in plain floats."""
+    """Precomputed pieces of a fin-less layout (B does not depend on u): the unconstrained solution
+    is linear in tau, ``cmd = K @ tau``, and the wrench is ``B @ cmd``; both in plain floats, which
+    beat numpy on these 3 x 5 products. Built by :class:`ActuatorLayout` itself."""
 
-    __slots__ = ("layout", "K", "B", "lo", "hi", "names")
+    __slots__ = ("K", "B", "lo", "hi", "names")
 
     def __init__(self, layout: ActuatorLayout):
         B = layout.effectiveness(0.0)
@@ -328,23 +331,10 @@ class _Linear:
         # least squares the active-set method solves when no limit is active.
         G = np.linalg.solve(A.T @ A + eps * np.eye(n), A.T)
         K = scale[:, None] * (G[:, list(TAU_ROWS)] * W[list(TAU_ROWS)][None, :])
-        self.layout = layout
         self.K = [tuple(float(v) for v in row) for row in K]
         self.B = [tuple(float(v) for v in row) for row in B]
         self.lo, self.hi = [float(v) for v in lo], [float(v) for v in hi]
         self.names = [a.name for a in layout.thrusters]
-
-
-_LINEAR: dict[int, _Linear] = {}
-
-
-def _linear(layout: ActuatorLayout) -> _Linear | None:
-    if layout.fins:
-        return None
-    lin = _LINEAR.get(id(layout))
-    if lin is None or lin.layout is not layout:
-        lin = _LINEAR[id(layout)] = _Linear(layout)
-    return lin
 
 
 def _fast_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
@@ -373,7 +363,7 @@ def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> Al
     t = [float(v) for v in tau]
     if len(t) != 3 or not all(math.isfinite(v) for v in t):
         raise ValueError(f"tau: expected 3 finite values (tau_u, tau_q, tau_r), got {tau!r}")
-    lin = _linear(layout)
+    lin = layout._linear
     if lin is not None:
         fast = _fast_allocate(lin, t)
         if fast is not None:
@@ -422,7 +412,7 @@ def achieved_wrench(layout: ActuatorLayout, thrusts: Sequence[float], fin_angles
             raise ValueError(f"non-zero {kind} command for an actuator the layout does not have")
     th = (th + [0.0] * nt)[:nt]
     fa = (fa + [0.0] * nf)[:nf]
-    lin = _linear(layout)
+    lin = layout._linear
     if lin is not None:
         if not all(math.isfinite(v) for v in th):
             raise ValueError("non-finite actuator command")

@@ -8,17 +8,15 @@ Three parameter sets are kept apart on purpose:
 * initial estimates: what the adaptive law starts from (``estimate_factor`` x nominal by default).
 
 All values are SI. ``VehicleParams.from_dict`` refuses a missing key, an unknown key, a non-number,
-NaN/inf and non-positive values, naming the key in the message.
+NaN/inf and non-positive values, naming the key in the message. Pure core: no file is read here;
+``autopilot/vehicle_files.py`` loads YAML and passes the mapping in.
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass, fields
-from pathlib import Path
 from typing import Any, Mapping
-
-import yaml
 
 #: Order of the 10 plant states, used everywhere (CSV columns, FMU outputs, CAN nav frames).
 STATE_NAMES: tuple[str, ...] = ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")
@@ -95,28 +93,6 @@ class VehicleParams:
     def scaled(self, factor: float) -> "VehicleParams":
         """All parameters times ``factor`` (e.g. 0.4 for the paper's initial estimates)."""
         return VehicleParams(**{k: v * factor for k, v in self.to_dict().items()})
-
-
-def load_yaml_section(path: str | Path, key: str | None = None) -> tuple[Any, str]:
-    """A YAML file's content, or its sub-mapping ``key``, and the ``where`` prefix for error messages."""
-    with open(path, encoding="utf-8") as fh:
-        data = yaml.safe_load(fh)
-    if key is None:
-        return data, str(path)
-    if not isinstance(data, Mapping) or key not in data:
-        raise ConfigError(f"{path}: missing key {key!r}")
-    return data[key], f"{path}:{key}"
-
-
-def load_params_yaml(path: str | Path, key: str | None = None) -> VehicleParams:
-    """Load parameters from YAML, optionally from a sub-mapping ``key``."""
-    data, where = load_yaml_section(path, key)
-    return VehicleParams.from_dict(data, where=where)
-
-
-def save_params_yaml(params: VehicleParams, path: str | Path) -> None:
-    with open(path, "w", encoding="utf-8") as fh:
-        yaml.safe_dump(params.to_dict(), fh, sort_keys=False)
 
 
 def state_from_sequence(values: Any, where: str = "state") -> tuple[float, ...]:
