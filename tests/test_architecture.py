@@ -92,3 +92,139 @@ def test_the_checker_finds_a_planted_cycle(tmp_path):
     (pkg / "sil.py").write_text("def f():\n    from .cli import ProgressBar\n")   # lazy, still a cycle
     (pkg / "plots.py").write_text("from autopilot.sim.sil import f\n")
     assert cycles(import_graph(tmp_path, ("autopilot",))) == [["autopilot.sim.cli", "autopilot.sim.sil"]]
+
+
+# --- the pure core -----------------------------------------------------------------------------------
+#: Top-level modules a core module must not import: files, OS and processes, sockets, serialisation
+#: formats, clocks, threads, process-wide randomness, and the links' libraries.
+CORE_FORBIDDEN_IMPORTS = frozenset({
+    "asyncio", "builtins", "can", "concurrent", "csv", "datetime", "fmpy", "glob", "http", "importlib",
+    "io", "json", "logging", "mcap", "multiprocessing", "os", "pathlib", "pickle", "pymavlink", "random",
+    "select", "selectors", "shelve", "shutil", "signal", "socket", "sqlite3", "ssl", "subprocess", "sys",
+    "tempfile", "threading", "time", "urllib", "yaml",
+})
+#: Built-in functions that read or write a stream, or import by name (which would dodge the import rule).
+CORE_FORBIDDEN_CALLS = frozenset({"open", "print", "input", "breakpoint", "exec", "eval", "__import__"})
+#: numpy's file functions (``np.load`` ...); ``x.tofile`` is refused on any object.
+NUMPY_FILE_FUNCTIONS = frozenset({"load", "save", "savez", "savez_compressed", "loadtxt", "savetxt",
+                                  "genfromtxt", "fromfile", "memmap"})
+
+
+def core_impurities(root: Path, package: str = "autopilot/core") -> list[str]:
+    """``"file:line: what"`` for every breach of the core's rules in ``root/package``.
+
+    The rules (the core is plain values in, plain values out):
+
+    * **no I/O**: no import of a module of :data:`CORE_FORBIDDEN_IMPORTS` (anywhere in the file,
+      lazy imports count), no call of a built-in of :data:`CORE_FORBIDDEN_CALLS`, no numpy file
+      function. Files are read at the edges (``autopilot/vehicle_files.py``, the daemon config,
+      the scenario loader) and the core gets the values.
+    * **no module-level mutable state**: a module binds at its top level only immutable constants:
+      literals (numbers, strings, bytes, booleans, None), tuples of them, arithmetic on them or on
+      names, ``range(...)`` (unpacked into names), type aliases (a subscripted name such as
+      ``tuple[float, ...]``), and ``__all__``. Anything else bound there (a dict, list or set
+      literal or comprehension, any other call, a bare name) is refused, as is any other top-level
+      statement that runs code (a call such as ``CACHE.update(...)``, a loop), and a ``global``
+      statement anywhere: state the core needs lives in objects the caller holds.
+    """
+    found: list[str] = []
+    for path in sorted((root / package).rglob("*.py")):
+        tree = ast.parse(path.read_text(encoding="utf-8"))
+        where = path.relative_to(root).as_posix()
+        found += [f"{where}:{line}: {what}" for line, what in _io_uses(tree) + _module_state(tree.body)]
+    return found
+
+
+def _io_uses(tree: ast.Module) -> list[tuple[int, str]]:
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(node.lineno, f"imports {a.name}") for a in node.names
+                    if a.name.partition(".")[0] in CORE_FORBIDDEN_IMPORTS]
+        elif isinstance(node, ast.ImportFrom) and not node.level and node.module:
+            if node.module.partition(".")[0] in CORE_FORBIDDEN_IMPORTS:
+                out.append((node.lineno, f"imports {node.module}"))
+        elif isinstance(node, ast.Call):
+            fn = node.func
+            if isinstance(fn, ast.Name) and fn.id in CORE_FORBIDDEN_CALLS:
+                out.append((node.lineno, f"calls {fn.id}()"))
+            elif isinstance(fn, ast.Attribute) and (fn.attr == "tofile" or (
+                    fn.attr in NUMPY_FILE_FUNCTIONS and isinstance(fn.value, ast.Name)
+                    and fn.value.id in ("np", "numpy"))):
+                out.append((node.lineno, f"calls {ast.unparse(fn)}()"))
+        elif isinstance(node, ast.Global):
+            out.append((node.lineno, f"global {', '.join(node.names)}"))
+    return out
+
+
+def _module_state(body: list[ast.stmt]) -> list[tuple[int, str]]:
+    out = []
+    for node in body:
+        if isinstance(node, (ast.Import, ast.ImportFrom, ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            continue
+        if isinstance(node, ast.Expr) and isinstance(node.value, ast.Constant):
+            continue   # a docstring
+        if isinstance(node, ast.If):   # e.g. if TYPE_CHECKING: imports
+            out += _module_state(node.body) + _module_state(node.orelse)
+            continue
+        if isinstance(node, ast.Assign):
+            targets, value = node.targets, node.value
+        elif isinstance(node, ast.AnnAssign):
+            if node.value is None:
+                continue   # a bare annotation binds nothing
+            targets, value = [node.target], node.value
+        else:
+            out.append((node.lineno, f"runs code at module level: {ast.unparse(node)[:60]}"))
+            continue
+        names = [t.id for t in targets if isinstance(t, ast.Name)]
+        if names == ["__all__"] or _immutable(value) or _range_unpacked(targets, value):
+            continue
+        out.append((node.lineno, f"module-level mutable state: {ast.unparse(targets[0])} = {ast.unparse(value)[:40]}"))
+    return out
+
+
+def _immutable(value: ast.expr) -> bool:
+    if isinstance(value, ast.Constant):
+        return True
+    if isinstance(value, ast.Tuple):
+        return all(_immutable(v) for v in value.elts)
+    if isinstance(value, ast.UnaryOp):
+        return _immutable(value.operand) or isinstance(value.operand, ast.Name)
+    if isinstance(value, ast.BinOp):
+        return all(_immutable(v) or isinstance(v, ast.Name) for v in (value.left, value.right))
+    return isinstance(value, ast.Subscript) and isinstance(value.value, ast.Name)   # a type alias
+
+
+def _range_unpacked(targets: list[ast.expr], value: ast.expr) -> bool:
+    return (isinstance(value, ast.Call) and isinstance(value.func, ast.Name) and value.func.id == "range"
+            and all(isinstance(t, ast.Tuple) for t in targets))
+
+
+def test_the_core_does_no_io_and_holds_no_module_state():
+    found = core_impurities(REPO)
+    assert found == [], "autopilot/core breaks its rules:\n" + "\n".join(found)
+
+
+def test_the_core_checker_finds_planted_impurities(tmp_path):
+    core = tmp_path / "autopilot" / "core"
+    core.mkdir(parents=True)
+    (core / "clean.py").write_text(
+        '"""Doc."""\nfrom math import pi\nimport numpy as np\nNAMES: tuple[str, ...] = ("a", "b")\n'
+        "X, Y = range(2)\nState = tuple[float, ...]\nTWO_PI = 2 * pi\nLIMIT = -1.5\n__all__ = ['f']\n"
+        "def f(x):\n    cache = {}\n    return np.sum(x)\n")
+    (core / "dirty.py").write_text(
+        "import yaml\nfrom pathlib import Path\n_CACHE: dict[int, str] = {}\nWEIGHTS = dict(a=1)\n"
+        "ITEMS = [1, 2]\n_CACHE.update(a=1)\n"
+        "def load(p):\n    import json\n    global ITEMS\n    np.savetxt(p, ITEMS)\n    return open(p).read()\n")
+    assert core_impurities(tmp_path) == [
+        "autopilot/core/dirty.py:1: imports yaml",
+        "autopilot/core/dirty.py:2: imports pathlib",
+        "autopilot/core/dirty.py:8: imports json",
+        "autopilot/core/dirty.py:9: global ITEMS",
+        "autopilot/core/dirty.py:10: calls np.savetxt()",
+        "autopilot/core/dirty.py:11: calls open()",
+        "autopilot/core/dirty.py:3: module-level mutable state: _CACHE = {}",
+        "autopilot/core/dirty.py:4: module-level mutable state: WEIGHTS = dict(a=1)",
+        "autopilot/core/dirty.py:5: module-level mutable state: ITEMS = [1, 2]",
+        "autopilot/core/dirty.py:6: runs code at module level: _CACHE.update(a=1)",
+    ]
