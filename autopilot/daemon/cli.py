@@ -85,7 +85,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.stats_out:
             import json
 
-            Path(args.stats_out).write_text(json.dumps(daemon.stats.summary_ms()), encoding="utf-8")
+            Path(args.stats_out).write_text(json.dumps({**daemon.stats.summary_ms(), **daemon.mcap_summary()}),
+                                            encoding="utf-8")
     return 0
 
 
@@ -154,7 +155,9 @@ def open_daemon(config, flight_log=None):
     except Exception:
         link.close()
         raise
-    return Daemon(config, link, server, vehicle, params, flight_log)
+    from autopilot.logs.mcap_live import mcap_log_path
+
+    return Daemon(config, link, server, vehicle, params, flight_log, mcap_log_path(config.mcap_log, state_dir))
 
 
 def report_state_warnings(server) -> None:

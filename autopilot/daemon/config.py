@@ -91,6 +91,7 @@ class DaemonConfig:
     reference_scenario: str | None = None
     current_compensation: bool = False  #: adapt an ocean-current estimate (docs/controller-current.md)
     actuator_aware: bool = True  #: part-2 levels from the actuator capacity, adaptation frozen while saturated
+    mcap_log: str | None = None  #: ``logging.mcap``: ``auto``, a path, or None (no live MCAP log)
     source: str = "default"
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
@@ -151,7 +152,7 @@ def _merge(base: dict, user: Mapping, where: str) -> dict:
 
 def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfig:
     known = {"vehicle", "controller", "guidance", "actuators", "loop", "can", "mavlink", "origin", "limits",
-             "failsafe", "state_dir", "reference_scenario"}
+             "failsafe", "state_dir", "reference_scenario", "logging"}
     _no_unknown(data, known, "")
     ctl = _section(data, "controller", {"kind", "estimate_factor", "gains", "current_compensation", "actuator_aware"})
     kind = ctl.get("kind", "saturated")
@@ -183,6 +184,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
         reference_scenario=_scenario_name(data.get("reference_scenario")),
         current_compensation=_flag(ctl.get("current_compensation", False), "controller.current_compensation"),
         actuator_aware=_flag(ctl.get("actuator_aware", True), "controller.actuator_aware"),
+        mcap_log=_path_or_null(_section(data, "logging", {"mcap"}).get("mcap"), "logging.mcap"),
         source=source,
         raw=dict(data),
     )
@@ -253,6 +255,12 @@ def _can(s: Mapping) -> dict[str, Any]:
     out = validate_bus_config({k: v for k, v in s.items() if k != "log"}, "can")
     out["log"] = log
     return out
+
+
+def _path_or_null(value: Any, key: str) -> str | None:
+    if value is not None and (not isinstance(value, str) or not value):
+        raise ConfigError(f"{key}: expected auto, a path or null, got {value!r}")
+    return value
 
 
 def _mavlink(s: Mapping) -> dict[str, Any]:

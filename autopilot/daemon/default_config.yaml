@@ -73,6 +73,11 @@ can:
   log: auto                # bus log of every run: auto = <state_dir>/logs/can-<UTC start time>.log;
                            # or a path (.log candump, .asc, .blf); null = no log
 
+logging:
+  mcap: auto               # live MCAP flight log (nav, reference, wrench, actuators, estimates, mode,
+                           # loop timing, events; Foxglove / PlotJuggler open it): auto =
+                           # <state_dir>/logs/flight-<UTC start time>.mcap; or a path; null = none
+
 mavlink:
   connect: udpin:127.0.0.1:14550   # pymavlink connection string
   system_id: 1

@@ -25,7 +25,7 @@ from autopilot.links.mavlink.vehicle import LoopStats as MavLoopStats
 from .config import DaemonConfig
 from .ground import DaemonVehicle, GroundReader
 from .pilot import FAULT_ALLOCATION_SATURATED, Mode, Pilot
-from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings, describe_overrun
+from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings, describe_overrun, percentile
 
 log = logging.getLogger("autopilot")
 
@@ -37,7 +37,7 @@ class Daemon:
     ``server``: a started :class:`~autopilot.links.mavlink.server.MavlinkServer` or None."""
 
     def __init__(self, config: DaemonConfig, link, server=None, vehicle: DaemonVehicle | None = None, params=None,
-                 flight_log=None):
+                 flight_log=None, mcap_log=None):
         self.config = config
         self.link = link
         self.server = server
@@ -55,6 +55,8 @@ class Daemon:
         self._ground = GroundReader(server)
         self._bus_errors_logged = 0
         self.flight_log = FlightLog(flight_log) if flight_log else None
+        self.mcap_log = open_mcap_log(mcap_log, config) if mcap_log else None
+        self.mcap_enqueue_s: collections.deque[float] = collections.deque(maxlen=self.stats.exec_s.maxlen)
         self._rejections = RejectionRate(NAV_REJECT_WINDOW_S)
         self._corrupt_reported = False
 
@@ -83,6 +85,8 @@ class Daemon:
         self.link.send_commands(tick, out.thrusts, out.fins, **self._last_cmd[2])
         if self.flight_log is not None:
             self.flight_log.write(tick, now_s, out, self.pilot.controller)
+        if self.mcap_log is not None:
+            self._log_mcap(tick, now_s, nav, out)
         self._iterations += 1
         if self._iterations % self._status_every == 0:
             s = self.stats
@@ -104,6 +108,28 @@ class Daemon:
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
                                           (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0))
         self.last_output = out
+
+    def _log_mcap(self, tick: int, now_s: float, nav, out) -> None:
+        """Hand this tick to the MCAP writer thread (a tuple and a deque append; timed, it is the
+        log's whole cost to the tick). The estimates go as references: the controller replaces its
+        lists each step, never changes one. Loop timing is the previous tick's: this one is not over."""
+        start = time.perf_counter()
+        s, ctl = self.stats, self.pilot.controller
+        self.mcap_log.put((now_s, tick, out.mode.value, out.armed, out.failsafe, out.faults,
+                           nav.state if nav is not None else None, out.reference, out.tau, out.thrusts, out.fins,
+                           (ctl.nominal, ctl.surge.theta_hat, ctl.pitch.theta_hat, ctl.yaw.theta_hat)
+                           if ctl is not None and out.reference is not None else None,
+                           out.events, s.exec_s[-1] if s.exec_s else 0.0, s.jitter_s[-1] if s.jitter_s else 0.0,
+                           self.mcap_enqueue_s[-1] if self.mcap_enqueue_s else 0.0, s.overruns))
+        self.mcap_enqueue_s.append(time.perf_counter() - start)
+
+    def mcap_summary(self) -> dict[str, float | int]:
+        """The MCAP hand-over's cost per tick (median, max [us]) and the samples dropped; {} without a log."""
+        if self.mcap_log is None:
+            return {}
+        e = self.mcap_enqueue_s
+        return {"mcap_enqueue_us_median": percentile(e, 50) * 1e6 if e else 0.0,
+                "mcap_enqueue_us_max": max(e) * 1e6 if e else 0.0, "mcap_dropped": self.mcap_log.dropped}
 
     def _nav_corrupt(self, now_s: float) -> bool:
         """More rejected nav groups per second than ``failsafe.nav_reject_rate_hz`` over the window."""
@@ -189,10 +215,23 @@ class Daemon:
             log.warning("could not send the final zero commands: %s", exc)
         if self.flight_log is not None:
             self.flight_log.close()
+        if self.mcap_log is not None:
+            counts = self.mcap_log.close()
+            log.info("MCAP log %s: %d messages, %d samples dropped", self.mcap_log.path, sum(counts.values()),
+                     self.mcap_log.dropped)
         log.info("shut down: zero commands sent; loop %s", self.stats.summary_ms())
 
 
 NAV_REJECT_WINDOW_S = 2.0  #: window of the nav rejection rate [s]
+
+
+def open_mcap_log(path, config: DaemonConfig):
+    """The live MCAP log at ``path``; its log times are wall-clock dates of the daemon's clock (the
+    monotonic clock, or lock-step time from the start)."""
+    from autopilot.logs.mcap_live import LiveMcap
+
+    offset_ns = time.time_ns() - (time.monotonic_ns() if config.loop.clock == "wall" else 0)
+    return LiveMcap(path, config.actuators.n_thrusters, config.actuators.n_fins, offset_ns)
 
 
 class RejectionRate:
