@@ -113,7 +113,7 @@ class Progress:
 
     def __init__(self, stream=None):
         self.stream = stream if stream is not None else sys.stderr  # looked up now: it may have been replaced
-        self.tty = stream.isatty()
+        self.tty = self.stream.isatty()
 
     def start(self, total: int, already: int) -> None:
         self.total, self.done, self.already = total, already, already
