@@ -168,3 +168,13 @@ def test_logging_mcap_config_key(tmp_path):
         cfg.write_text(bad)
         with pytest.raises(ConfigError, match="logging"):
             load_config(cfg)
+
+
+def test_an_unwritable_log_path_is_a_configuration_error(tmp_path):
+    cfg = tmp_path / "c.yaml"
+    cfg.write_text(f"logging:\n  mcap: {tmp_path / 'missing' / 'x.mcap'}\ncan:\n  interface: virtual\n"
+                   f"mavlink:\n  connect: udpin:127.0.0.1:0\nstate_dir: {tmp_path / 'state'}\n")
+    p = subprocess.run([sys.executable, "-m", "autopilot", "--config", str(cfg)], capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 2, p.stderr              # not 3, "cannot open a link"
+    assert "logging.mcap" in p.stderr and "x.mcap" in p.stderr

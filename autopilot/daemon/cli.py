@@ -148,16 +148,30 @@ def open_daemon(config, flight_log=None):
         signing_key=signing_key,
         allow_non_loopback=True,  # the operator's config says where to serve; tests use 127.0.0.1
     )
+    mcap_log = open_flight_mcap(config, state_dir, link)
     server = MavlinkServer(vehicle, server_config, params)
     report_state_warnings(server)
     try:
         server.start()
     except Exception:
         link.close()
+        if mcap_log is not None:
+            mcap_log.close()
         raise
+    return Daemon(config, link, server, vehicle, params, flight_log, mcap_log)
+
+
+def open_flight_mcap(config, state_dir: Path, link):
+    """The live MCAP log ``logging.mcap`` names; a path that cannot be written is a configuration error."""
     from autopilot.logs.mcap_live import mcap_log_path
 
-    return Daemon(config, link, server, vehicle, params, flight_log, mcap_log_path(config.mcap_log, state_dir))
+    from .runtime import open_mcap_log
+
+    try:
+        return open_mcap_log(mcap_log_path(config.mcap_log, state_dir), config)
+    except OSError as exc:
+        link.close()
+        raise ConfigError(f"logging.mcap: cannot write the log ({exc.strerror or exc}: {exc.filename})") from None
 
 
 def report_state_warnings(server) -> None:

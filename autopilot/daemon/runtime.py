@@ -55,7 +55,7 @@ class Daemon:
         self._ground = GroundReader(server)
         self._bus_errors_logged = 0
         self.flight_log = FlightLog(flight_log) if flight_log else None
-        self.mcap_log = open_mcap_log(mcap_log, config) if mcap_log else None
+        self.mcap_log = mcap_log  #: a started :class:`~autopilot.logs.mcap_live.LiveMcap` (open_mcap_log) or None
         self.mcap_enqueue_s: collections.deque[float] = collections.deque(maxlen=self.stats.exec_s.maxlen)
         self._rejections = RejectionRate(NAV_REJECT_WINDOW_S)
         self._corrupt_reported = False
@@ -226,9 +226,12 @@ NAV_REJECT_WINDOW_S = 2.0  #: window of the nav rejection rate [s]
 
 
 def open_mcap_log(path, config: DaemonConfig):
-    """The live MCAP log at ``path``; its log times are wall-clock dates of the daemon's clock (the
-    monotonic clock, or lock-step time from the start)."""
+    """The live MCAP log at ``path`` (None: no log); its log times are wall-clock dates of the
+    daemon's clock (the monotonic clock, or lock-step time from the start)."""
     from autopilot.logs.mcap_live import LiveMcap
+
+    if path is None:
+        return None
 
     offset_ns = time.time_ns() - (time.monotonic_ns() if config.loop.clock == "wall" else 0)
     return LiveMcap(path, config.actuators.n_thrusters, config.actuators.n_fins, offset_ns)
