@@ -112,7 +112,6 @@ class LiveMcap:
         self.clock_offset_ns = int(clock_offset_ns)
         self.capacity = capacity
         self.dropped = 0          #: samples refused because the queue was full (or the writer failed)
-        self.written = 0          #: samples written (read from the writer thread)
         self.counts: dict[str, int] = {}  #: messages per topic (after close)
         self._queue: collections.deque[tuple] = collections.deque()
         self._failed = False
@@ -171,12 +170,11 @@ class LiveMcap:
         q = self._queue
         while q:
             self._write_sample(q.popleft())
-            self.written += 1
         self._fh.flush()  # what is written reaches the OS: a crash of the process loses only the open chunk
 
     def _write_sample(self, s: tuple) -> None:
+        log_ns = self.clock_offset_ns + int(round(s[0] * 1e9))
         for topic, data in self._messages(s):
-            log_ns = self.clock_offset_ns + int(round(s[0] * 1e9))
             self._writer.add_message(channel_id=self._ids[topic], log_time=log_ns, publish_time=log_ns,
                                      sequence=self._seq, data=json.dumps(data, allow_nan=False).encode())
             self._counts[topic] += 1
