@@ -34,6 +34,9 @@ nav:
       - Missions: guides/missions.md
       - Software in the loop: guides/sil.md
       - The plant FMU: guides/fmu.md
+      - "The ocean and the vehicle as they are": guides/ocean.md
+      - Robustness campaigns: guides/campaigns.md
+      - Tests on a kernel SocketCAN: guides/testing.md
   - Reference:
       - MAVLink support: reference/mavlink.md
       - Parameters: reference/parameters.md
