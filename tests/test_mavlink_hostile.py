@@ -143,3 +143,19 @@ def test_mission_client_upload_refused_when_denied(server):
         with pytest.raises(MissionError, match="DENIED"):
             c.upload(mm.Mission((mm.waypoint(1, 1, 1),)))
     owner.close()
+
+
+# -- a truncated frame in one datagram must not swallow the next datagram ------------------------------
+def test_a_truncated_frame_does_not_blind_the_vehicle_to_the_next_datagram(server):
+    """A MAVLink 2 header that claims 255 payload bytes and stops: the parser must not take the next
+    datagrams (another peer's heartbeat and request) as the rest of it."""
+    import socket
+
+    g = Gcs(server.url, sysid=202)
+    g.connect()
+    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    s.sendto(b"\xfd\xff\x00\x00\x07\x01\x01", ("127.0.0.1", server.port))   # 7 of 267 bytes
+    s.close()
+    time.sleep(0.2)   # the server has read the truncated datagram before the request comes
+    g.mav.mission_request_list_send(1, 1, 0)   # 14 bytes: on their own far short of what it waits for
+    assert g.recv("MISSION_COUNT", 1.0) is not None

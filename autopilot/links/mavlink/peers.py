@@ -53,12 +53,19 @@ class PeerRouting:
     def _udp_recv(self, n=None) -> bytes:
         """udpin: one datagram, remembering its source address (pymavlink's keeps no per-packet
         sender). Packets still buffered from the previous datagram are parsed first, so that each
-        message is credited to the address it came from."""
+        message is credited to the address it came from; what is left of it once the parser makes
+        no more progress is a truncated frame and is dropped: a MAVLink frame never spans two
+        datagrams, and pymavlink's stream parser would otherwise swallow the next datagram, from
+        any peer, into it (a truncated header claiming 255 bytes blinded the server to the next
+        ten heartbeats of a ground station)."""
         conn = self.conn
-        if conn.mav.buf_len() > 0 and not self._buffered_first:
-            self._buffered_first = True
+        left = conn.mav.buf_len()
+        if left > 0 and left != self._buffered_first:
+            self._buffered_first = left   # the parser gets another pass; no progress next time = truncated
             return b""
-        self._buffered_first = False
+        if left > 0:
+            self._drop_truncated_frame()
+        self._buffered_first = 0
         try:
             data, address = conn.port.recvfrom(65535)
         except (BlockingIOError, InterruptedError, ConnectionRefusedError):
@@ -66,6 +73,12 @@ class PeerRouting:
         self._rx_address = address
         self.stats["datagrams"] = self.stats.get("datagrams", 0) + 1
         return data
+
+    def _drop_truncated_frame(self) -> None:
+        mav = self.conn.mav
+        mav.buf, mav.buf_index = bytearray(), 0
+        mav.expected_length = 8   # pymavlink's initial HEADER_LEN_V1 + 2: look for a new frame
+        self.stats["truncated"] = self.stats.get("truncated", 0) + 1
 
     def _udp_write(self, buf: bytes) -> None:
         """udpin: send to the destinations :meth:`_send` chose, each one on its own (a dead peer's ICMP

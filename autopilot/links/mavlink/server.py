@@ -161,7 +161,7 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         self._rx_address: Any = None                 # udpin: where the datagram being parsed came from
         self._rx_ident: int | None = None            # the receive thread (its sends are replies)
         self._tx_addresses: tuple = ()               # udpin: where the message being encoded goes
-        self._buffered_first = False
+        self._buffered_first = 0   # bytes the parser held after its last pass over a datagram
         self._udpin = False
         self._reply_buckets: dict[Any, _Bucket] = {}
         self._status_buckets: dict[Any, _Bucket] = {}
