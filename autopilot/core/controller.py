@@ -270,6 +270,7 @@ class AdaptiveController:
         bw = self.gains.nav_filter_bw
         self.nav_filter = NavFilter(nominal, bw, 0.5 * bw, bw) if bw > 0.0 else None
         self._applied = (0.0, 0.0, 0.0)  #: the torques the actuators produce for the last demand
+        self._last_allocation = None     # (demand, surge speed, AllocationResult) of the last step
 
     def _feedback_levels(self) -> tuple[float, float, float]:
         """Scale ``k`` of the part-2 feedback ``k tanh(e / k)`` per channel [m/s, rad/s, rad/s].
@@ -338,10 +339,21 @@ class AdaptiveController:
             return (False, False, False)
         res = allocate(self.actuators, demand, u)
         self._applied = res.achieved
+        self._last_allocation = (demand, u, res)
         if not res.saturated:
             return (False, False, False)
         lost = tuple(abs(loss) > 1e-6 * (1.0 + abs(d)) for loss, d in zip(res.loss, demand))
         return lost  # type: ignore[return-value]
+
+    def allocation_for(self, layout: ActuatorLayout, demand: Sequence[float], u: float):
+        """The allocation this step already made of ``demand`` [N, N m, N m] at surge speed ``u``
+        [m/s] on ``layout`` (the very object the controller holds), so that the caller need not
+        allocate the same demand again; None when the step made none for exactly these inputs
+        (not actuator-aware, another layout, or a navigation pre-filter changed ``u``)."""
+        last = self._last_allocation
+        if last is not None and layout is self.actuators and last[0] == tuple(demand) and last[1] == u:
+            return last[2]
+        return None
 
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""

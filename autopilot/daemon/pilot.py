@@ -363,7 +363,9 @@ class Pilot:
         """Actuator commands for ``tau`` at surge speed ``u`` [m/s] (fin forces scale with it)."""
         if tau == (0.0, 0.0, 0.0):
             return (0.0,) * self._n_thrusters, (0.0,) * self._n_fins, False
-        res = allocate(self.config.actuators, tau, u)
+        res = self.controller.allocation_for(self.config.actuators, tau, u) if self.controller is not None else None
+        if res is None:
+            res = allocate(self.config.actuators, tau, u)
         thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
         return thrusts, fins, res.saturated
 

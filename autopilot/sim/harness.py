@@ -110,12 +110,13 @@ def run_scenario(
     # actuator_aware follows actuator_limits unless given: the daemon, which allocates, is aware by default.
     if actuator_aware is None:
         actuator_aware = actuator_limits
+    layout = layout or default_layout()   # one object for the controller and the actuators (allocation_for)
     ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode,
                               current_compensation=current_compensation, initial_estimates=initial_estimates,
-                              actuators=(layout or default_layout()) if actuator_aware else None)
+                              actuators=layout if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
     vehicle = make_plant(plant, sc, thrusters=thrusters)
-    actuators = (layout or default_layout()) if actuator_limits else None
+    actuators = layout if actuator_limits else None
     if nav_errors is not None:
         nav_errors.reset(dt)
     res = SimResult(sc)
@@ -131,7 +132,7 @@ def run_scenario(
             tau = (out.tau_u, out.tau_q, out.tau_r)
             applied = tau
             if actuators is not None:
-                applied, saturated = through_actuators(actuators, tau, nav[5], state[5])
+                applied, saturated = through_actuators(actuators, tau, nav[5], state[5], ctrl.allocation_for(actuators, tau, nav[5]))
                 res.saturated_steps += saturated
             res.t.append(t)
             res.states.append(state)
@@ -180,11 +181,11 @@ def controller_summary(ctrl: AdaptiveController, res: SimResult) -> dict[str, An
     return out
 
 
-def through_actuators(layout: ActuatorLayout, tau, u_nav: float, u_true: float):
+def through_actuators(layout: ActuatorLayout, tau, u_nav: float, u_true: float, allocation=None):
     """``((tau_u, tau_q, tau_r) produced, saturated)``: the daemon's allocation of the demand (at the
     surge speed it is told, ``u_nav``) and the forces those commands make at the true speed, as the
-    SIL bridge applies them."""
-    res = allocate(layout, tau, u_nav)
+    SIL bridge applies them. ``allocation``: that allocation if the controller already made it."""
+    res = allocation if allocation is not None else allocate(layout, tau, u_nav)
     return achieved_tau(layout, res.thrust, res.fin_angle, u=u_true), res.saturated
 
 
