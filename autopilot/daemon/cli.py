@@ -185,16 +185,10 @@ def report_state_warnings(server) -> None:
 
 
 def bus_log_path(setting, state_dir: Path) -> Path | None:
-    """The bus log of this run: ``auto`` names one per start (UTC time: a file name, not control)."""
-    if setting is None:
-        return None
-    if setting == "auto":
-        import time
+    """The bus log of this run: ``auto`` is ``<state_dir>/logs/can-<UTC>.log``."""
+    from autopilot.logs.mcap_live import run_log_path
 
-        logs = state_dir / "logs"
-        logs.mkdir(parents=True, exist_ok=True)
-        return logs / time.strftime("can-%Y%m%dT%H%M%SZ.log", time.gmtime())
-    return Path(setting)
+    return run_log_path(setting, state_dir, "can", "log")
 
 
 def close_daemon(daemon) -> None:

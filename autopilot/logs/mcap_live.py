@@ -63,9 +63,10 @@ DRAIN_PERIOD_S = 0.05       #: how often the writer thread empties the queue [s]
 CHUNK_SIZE_BYTES = 256 * 1024  #: uncompressed chunk size: what a crash can lose
 
 
-def mcap_log_path(setting: str | None, state_dir: Path) -> Path | None:
-    """``logging.mcap``: ``auto`` names one file per start in ``<state_dir>/logs`` (UTC: a name, not
-    control), a string is the path, None no log."""
+def run_log_path(setting: str | None, state_dir: Path, stem: str, suffix: str) -> Path | None:
+    """A daemon log's path from its setting: ``auto`` names one file per start,
+    ``<state_dir>/logs/<stem>-<UTC>.<suffix>`` (the clock gives a name, nothing of control), a string
+    is the path, None no log. The bus log (``can.log``) and the MCAP log (``logging.mcap``) alike."""
     if setting is None:
         return None
     if setting == "auto":
@@ -73,8 +74,13 @@ def mcap_log_path(setting: str | None, state_dir: Path) -> Path | None:
 
         logs = state_dir / "logs"
         logs.mkdir(parents=True, exist_ok=True)
-        return logs / time.strftime("flight-%Y%m%dT%H%M%SZ.mcap", time.gmtime())
+        return logs / time.strftime(f"{stem}-%Y%m%dT%H%M%SZ.{suffix}", time.gmtime())
     return Path(setting)
+
+
+def mcap_log_path(setting: str | None, state_dir: Path) -> Path | None:
+    """``logging.mcap``: ``auto`` is ``<state_dir>/logs/flight-<UTC>.mcap``."""
+    return run_log_path(setting, state_dir, "flight", "mcap")
 
 
 def channels(n_thrusters: int, n_fins: int) -> list[Channel]:
