@@ -12,6 +12,7 @@ from typing import Any
 
 from autopilot.links.mavlink import storage
 from autopilot.links.mavlink.peers import DEFAULT
+from mission import fence as geofence
 from mission import model as mm
 from mission.mavlink2 import mavlink
 
@@ -220,7 +221,13 @@ class MissionProtocol:
                 return self._ack(src, mavlink.MAV_MISSION_DENIED, mt)
             try:
                 mm.validate_mission(mission, self.limits())
+                refused, warning = geofence.upload_check(mission, self._lists, self.limits())
+                if refused is not None:  # leaves the fence: named in a STATUSTEXT, previous list kept
+                    self._status(refused.short, mavlink.MAV_SEVERITY_WARNING)
+                    return self._ack(src, refused.result, mt)
                 self._commit(mission)
+                if warning is not None:
+                    self._status(warning, mavlink.MAV_SEVERITY_WARNING)
             except mm.ValidationError as e:
                 return self._ack(src, e.result, mt)
             except OSError as e:
