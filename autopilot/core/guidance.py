@@ -10,8 +10,12 @@ continuous when a leg switches (only the commands jump).
   ``r_c = sat(k_psi wrap(psi_c - psd), r_max)``;
 * depth: line of sight in the vertical plane,
   ``theta_c = -atan2(z_leg(along + lookahead) - zd, lookahead)``, clipped to +-theta_max;
-* after the last waypoint, or for a position setpoint, the reference loiters on a circle of
-  ``loiter_radius_m`` around the hold point (an underactuated vehicle cannot hover).
+* after the last waypoint, for a position setpoint, on :meth:`WaypointGuidance.hold` and
+  :meth:`WaypointGuidance.loiter_at`, the reference loiters on a circle around the point (an
+  underactuated vehicle cannot hover): the course law of :mod:`autopilot.core.loiter`, no faster
+  than the circle allows;
+* a velocity setpoint is flown as a course over ground: the loop closes on the reference's course
+  (heading plus sideslip), so the sideslip after a turn does not bend the ground track.
 """
 
 from __future__ import annotations
@@ -21,6 +25,7 @@ from math import atan, atan2, cos, hypot, sin, sqrt
 from typing import NamedTuple, Sequence
 
 from .controller import ReferenceSample
+from . import loiter as circle
 from .params import ConfigError, VehicleParams
 from .reference import CommandedReferenceTorques, VirtualVehicle
 from .virtual_controls import wrap_angle
@@ -48,15 +53,24 @@ class GuidanceSettings:
     r_max_radps: float = 0.12
     theta_max_rad: float = 0.35
     loiter_radius_m: float = 15.0
+    #: a position setpoint's reference comes this close to the point before it loiters about it
+    approach_distance_m: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("cruise_speed_mps", "min_speed_mps", "lookahead_m", "k_psi", "r_max_radps",
-                     "theta_max_rad", "loiter_radius_m"):
+                     "theta_max_rad", "loiter_radius_m", "approach_distance_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v == v and 0 < v < float("inf")):
                 raise ConfigError(f"guidance.{name}: must be a finite number > 0, got {v!r}")
         if self.cruise_speed_mps < self.min_speed_mps:
             raise ConfigError("guidance.cruise_speed_mps: must be >= min_speed_mps")
+        if not APPROACH_RANGE_M[0] <= self.approach_distance_m <= APPROACH_RANGE_M[1]:
+            raise ConfigError(f"guidance.approach_distance_m: must be in [{APPROACH_RANGE_M[0]:g}, "
+                              f"{APPROACH_RANGE_M[1]:g}] m, got {self.approach_distance_m!r}")
+
+
+#: Range of ``guidance.approach_distance_m`` (and GUI_APPR_DIST) [m].
+APPROACH_RANGE_M = (0.1, 50.0)
 
 
 @dataclass
@@ -108,24 +122,75 @@ class WaypointGuidance:
         self.progress = _Progress()
         self._hold_point = self._leg_start
         self._velocity_target: tuple[float, float, float, float | None] | None = None
+        self._approach_m: float | None = None
+        self._loiter: circle.Loiter | None = None
         self._apply_speed(0)
+        if not self.waypoints:
+            self._start_loiter(self._hold_point, None, True)
 
-    def set_position_target(self, north_m: float, east_m: float, depth_m: float, radius_m: float = 4.0) -> None:
-        """Go to a point, then loiter around it (guided mode)."""
+    def set_position_target(self, north_m: float, east_m: float, depth_m: float, radius_m: float = 4.0,
+                            approach_m: float | None = None) -> None:
+        """Go to a point until the reference is within ``approach_m`` [m] of it (None: the configured
+        ``approach_distance_m``), then loiter around it; ``radius_m`` is the point's acceptance radius."""
+        approach = self.settings.approach_distance_m if approach_m is None else approach_m
+        _check_positive(approach, "approach_m")
         self.set_waypoints([Waypoint(north_m, east_m, depth_m, radius_m)])
+        self._approach_m = approach
 
     def set_velocity_target(self, vn: float, ve: float, vd: float, yaw: float | None = None) -> None:
-        """Follow a NED velocity [m/s] (speed clamped to >= min speed); ``yaw`` [rad] overrides the course."""
-        self.waypoints = []
+        """Follow a NED velocity [m/s] as a course over ground (speed clamped to >= min speed);
+        ``yaw`` [rad] overrides the course with a heading."""
+        self.waypoints, self._loiter = [], None
         self._velocity_target = (vn, ve, vd, yaw)
+
+    def set_speed(self, speed_mps: float) -> None:
+        """Speed command [m/s] for the following legs and loiters (a waypoint's own speed still wins)."""
+        _check_positive(speed_mps, "speed_mps")
+        self._speed = float(speed_mps)
+        self.law.speed_mps = max(self.settings.min_speed_mps, self._speed)
 
     def hold(self) -> None:
         """Loiter around the current reference position (stream lost, mission paused)."""
         sd = self.vehicle.sd
         self.waypoints, self._velocity_target = [], None
         self._hold_point = (sd[0], sd[1], sd[2])
+        self._start_loiter(self._hold_point, None, True)
+
+    def loiter_at(self, north_m: float, east_m: float, depth_m: float, radius_m: float | None = None,
+                  clockwise: bool = True) -> None:
+        """Circle the point at ``radius_m`` [m] (None: ``loiter_radius_m``), clockwise seen from above
+        when ``clockwise``; a radius below :meth:`min_loiter_radius_m` is refused (ConfigError)."""
+        if radius_m is not None:
+            _check_positive(radius_m, "radius_m")
+            r_min = self.min_loiter_radius_m()
+            if radius_m < r_min:
+                raise ConfigError(f"radius_m: {radius_m:g} m is tighter than this vehicle can circle at "
+                                  f"{max(self.settings.min_speed_mps, self._speed):g} m/s (at least {r_min:.1f} m)")
+        self.waypoints, self._velocity_target = [], None
+        self._hold_point = (float(north_m), float(east_m), float(depth_m))
+        self._start_loiter(self._hold_point, radius_m, clockwise)
+
+    def min_loiter_radius_m(self, speed_mps: float | None = None) -> float:
+        """Smallest circle [m] the reference can loiter on at ``speed_mps`` (None: the speed command)."""
+        speed = max(self.settings.min_speed_mps, self._speed if speed_mps is None else speed_mps)
+        return circle.min_loiter_radius_m(self.vehicle.params, speed, self.settings.r_max_radps)
+
+    def _start_loiter(self, centre: Sequence[float], radius_m: float | None, clockwise: bool) -> None:
+        radius = self.settings.loiter_radius_m if radius_m is None else float(radius_m)
+        self._loiter = circle.Loiter((centre[0], centre[1], centre[2]), radius, clockwise)
 
     # --- outputs -----------------------------------------------------------------------------------
+    @property
+    def loiter_angle_rad(self) -> float:
+        """Angle [rad] the vehicle swept about the loiter centre since it first came onto the circle
+        (within 20 % of the radius; positive in the loiter direction, 2 pi a turn); 0 when not loitering."""
+        return self._loiter.swept_rad if self._loiter is not None else 0.0
+
+    @property
+    def loiter_settled(self) -> bool:
+        """The vehicle (last position given to update_vehicle_progress) is on the loiter circle."""
+        return self._loiter is not None and self._loiter.settled
+
     @property
     def finished(self) -> bool:
         """The reference has passed the last waypoint and is loitering."""
@@ -163,6 +228,8 @@ class WaypointGuidance:
             else:
                 break
             pr.next_index += 1
+        if self._loiter is not None and self._velocity_target is None and self.active >= len(self.waypoints):
+            self._loiter.track_vehicle(position)
         return events
 
     def _vehicle_past(self, i: int, position: Sequence[float]) -> bool:
@@ -186,16 +253,13 @@ class WaypointGuidance:
         s = self.settings
         xd, yd, zd, _, psd = self.vehicle.sd[:5]
         if self._velocity_target is not None:
-            vn, ve, vdown, yaw = self._velocity_target
-            speed = max(s.min_speed_mps, hypot(vn, ve))
-            psi_c = yaw if yaw is not None else atan2(ve, vn)
-            theta_c = -atan2(vdown, speed)
-            self.law.speed_mps = speed
-            self._set(psi_c, psd, theta_c)
+            self._follow_velocity(psd, zd)
             return
         self._advance_leg(xd, yd, zd)
         if self.active >= len(self.waypoints):
-            self._loiter(xd, yd, zd, psd)
+            if self._loiter is None:
+                self._start_loiter(self._hold_point, None, True)
+            self._fly_loiter()
             return
         a, b = self._leg_start, self.waypoints[self.active]
         dn, de = b.north_m - a[0], b.east_m - a[1]
@@ -209,6 +273,17 @@ class WaypointGuidance:
         z_ahead = a[2] + frac * (b.depth_m - a[2])
         self._set(psi_c, psd, -atan2(z_ahead - zd, s.lookahead_m))
 
+    def _follow_velocity(self, psd: float, zd: float) -> None:
+        s = self.settings
+        vn, ve, vdown, yaw = self._velocity_target
+        speed = max(s.min_speed_mps, hypot(vn, ve))
+        theta_c = -atan2(vdown, speed)
+        self.law.speed_mps = speed
+        if yaw is not None:
+            self._set(yaw, psd, theta_c)
+        else:
+            self._set_course(atan2(ve, vn), 0.0, theta_c)
+
     def _advance_leg(self, xd: float, yd: float, zd: float) -> None:
         while self.active < len(self.waypoints):
             a, b = self._leg_start, self.waypoints[self.active]
@@ -216,23 +291,41 @@ class WaypointGuidance:
             dn, de = b.north_m - a[0], b.east_m - a[1]
             length = hypot(dn, de)
             along = ((xd - a[0]) * dn + (yd - a[1]) * de) / length if length > 1e-6 else 0.0
-            if d > b.acceptance_radius_m and (length < 1e-6 or along < length):
+            switch_m = b.acceptance_radius_m if self._approach_m is None else self._approach_m
+            if d > switch_m and (length < 1e-6 or along < length):
                 return
             self._leg_start = (b.north_m, b.east_m, b.depth_m)
             self._hold_point = self._leg_start
             self.active += 1
             self._apply_speed(self.active)
+            if self.active >= len(self.waypoints):
+                self._start_loiter(self._hold_point, None, True)
 
-    def _loiter(self, xd: float, yd: float, zd: float, psd: float) -> None:
+    def _fly_loiter(self) -> None:
+        s, lo = self.settings, self._loiter
+        xd, yd, zd, _, _, ud, vd = self.vehicle.sd[:7]
+        # no faster than the circle allows (a default radius may be tighter than the speed command's)
+        cap = circle.max_loiter_speed_mps(self.vehicle.params, lo.radius_m, s.r_max_radps)
+        self.law.speed_mps = max(s.min_speed_mps, min(self._speed, cap))
+        chi_d, rate = lo.course(xd, yd, self._course(), hypot(ud, vd), self._loiter_lookahead_m())
+        self._set_course(chi_d, rate, -atan2(lo.centre[2] - zd, s.lookahead_m))
+
+    def _loiter_lookahead_m(self) -> float:
+        """Width [m] of the circle field's transition: wide enough that turning onto the circle needs
+        no more than the loiter's yaw rate (the field's curvature scales with 1 / lookahead)."""
+        return max(self.settings.lookahead_m, 0.5 * self._loiter.radius_m)
+
+    def _course(self) -> float:
+        """The reference's course over ground [rad]: heading plus the sideslip ``atan2(vd, ud)``."""
+        psd, ud, vd = self.vehicle.sd[4], self.vehicle.sd[5], self.vehicle.sd[6]
+        return psd + atan2(vd, ud)
+
+    def _set_course(self, chi_c: float, rate_ff: float, theta_c: float) -> None:
+        """Yaw-rate and pitch commands from a course command ``chi_c`` [rad] and its rate [rad/s]."""
         s = self.settings
-        cn, ce, cz = self._hold_point
-        dist = hypot(cn - xd, ce - yd)
-        to_centre = atan2(ce - yd, cn - xd)
-        # Clockwise circle: tangent heading, turned toward the centre when outside the radius.
-        psi_c = to_centre - 1.5707963267948966 + atan((dist - s.loiter_radius_m) / s.lookahead_m)
-        # Feed forward the circle's own turn rate U / R, so no steady heading error widens it.
-        r_ff = self.law.speed_mps / s.loiter_radius_m
-        self._set(psi_c, psd, -atan2(cz - zd, s.lookahead_m), r_ff)
+        r_c = rate_ff + s.k_psi * wrap_angle(chi_c - self._course())
+        self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
+        self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
 
     def _set(self, psi_c: float, psd: float, theta_c: float, r_ff: float = 0.0) -> None:
         """Yaw-rate and pitch commands from a heading command ``psi_c`` [rad] and a feed-forward rate."""
@@ -240,3 +333,8 @@ class WaypointGuidance:
         r_c = r_ff + s.k_psi * wrap_angle(psi_c - psd)
         self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
         self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
+
+
+def _check_positive(value: float, name: str) -> None:
+    if not (isinstance(value, (int, float)) and value == value and 0 < value < float("inf")):
+        raise ConfigError(f"{name}: must be a finite number > 0, got {value!r}")

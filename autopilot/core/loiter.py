@@ -1,0 +1,90 @@
+"""Circle (loiter) guidance for the virtual vehicle: what circle it can fly, and the course law onto it.
+
+Turn dynamics of the model (``autopilot.core.dynamics``): in a steady turn at surge ``u`` and yaw
+rate ``r`` the sway settles at ``v = -m11 u r / d22`` (about -8 u r for Table A1: a 40 degree
+sideslip at 1.5 m/s and 0.1 rad/s), so the ground speed is ``u sqrt(1 + (m11 r / d22)^2)`` and the
+ground-track radius is ``R = u sqrt(1 / r^2 + (m11 / d22)^2)``. Even an unbounded yaw rate gives no
+circle tighter than ``u m11 / d22``; with ``r_max = 0.12 rad/s`` the tightest circle at 1.5 m/s is
+17.4 m. A loiter therefore keeps ``TURN_MARGIN`` of ``r_max`` for the feedback (the yaw rate lags its
+command with the reference's ``k_r``) and flies the circle no faster than it allows.
+
+The law works on the reference's *course* (heading plus sideslip ``atan2(vd, ud)``), not its heading,
+so the sideslip of the turn does not widen the circle:
+``chi_d = gamma + lam (pi/2 + atan((d - R) / L))`` (``gamma`` the bearing from the centre, ``d`` the
+distance, ``lam = +1`` clockwise seen from above), a vector field whose curves meet the circle
+tangentially, with its own rate along the motion fed forward.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from math import atan, atan2, cos, hypot, pi, sin, sqrt
+from typing import Sequence
+
+from .params import VehicleParams
+from .virtual_controls import wrap_angle
+
+#: Share of r_max a loiter may use for the circle's own turn rate; the rest is for the feedback.
+TURN_MARGIN = 0.75
+#: The vehicle counts as on the circle within this share of the radius (issue 12: radius + 20 %).
+ON_CIRCLE_FRACTION = 0.2
+
+
+def steady_turn_radius_m(params: VehicleParams, speed_mps: float, yaw_rate_radps: float) -> float:
+    """Ground-track radius [m] of the model's steady turn at surge ``speed_mps`` and ``yaw_rate_radps``."""
+    k = params.m11 / params.d22
+    return speed_mps * sqrt(1.0 / (yaw_rate_radps * yaw_rate_radps) + k * k)
+
+
+def min_loiter_radius_m(params: VehicleParams, speed_mps: float, r_max_radps: float) -> float:
+    """Smallest loiter circle [m] at ``speed_mps`` that leaves the feedback its share of ``r_max``."""
+    return steady_turn_radius_m(params, speed_mps, TURN_MARGIN * r_max_radps)
+
+
+def max_loiter_speed_mps(params: VehicleParams, radius_m: float, r_max_radps: float) -> float:
+    """Highest surge speed [m/s] at which a circle of ``radius_m`` is a feasible loiter."""
+    return radius_m / steady_turn_radius_m(params, 1.0, TURN_MARGIN * r_max_radps)
+
+
+@dataclass
+class Loiter:
+    """An active loiter circle and the vehicle's progress around it (NED, depth positive down)."""
+
+    centre: tuple[float, float, float]
+    radius_m: float
+    clockwise: bool = True
+    swept_rad: float = 0.0  #: angle the vehicle swept about the centre since it first came onto the circle
+    settled: bool = False  #: the vehicle is on the circle now
+    _bearing: float | None = None
+
+    @property
+    def direction(self) -> float:
+        """+1 clockwise seen from above (bearing from the centre increasing), -1 counter-clockwise."""
+        return 1.0 if self.clockwise else -1.0
+
+    def track_vehicle(self, position: Sequence[float]) -> None:
+        """Update ``settled`` and ``swept_rad`` from the vehicle's (north, east, ...) position [m]."""
+        dn, de = position[0] - self.centre[0], position[1] - self.centre[1]
+        self.settled = abs(hypot(dn, de) - self.radius_m) <= ON_CIRCLE_FRACTION * self.radius_m
+        if self._bearing is None and not self.settled:
+            return
+        bearing = atan2(de, dn)
+        if self._bearing is not None:
+            self.swept_rad += self.direction * wrap_angle(bearing - self._bearing)
+        self._bearing = bearing
+
+    def course(self, north_m: float, east_m: float, chi: float, ground_speed_mps: float,
+               lookahead_m: float) -> tuple[float, float]:
+        """Course command ``chi_d`` [rad] at a point, and its rate [rad/s] along a motion at course ``chi``."""
+        lam = self.direction
+        dn, de = north_m - self.centre[0], east_m - self.centre[1]
+        d = max(hypot(dn, de), 1e-6)
+        gamma = atan2(de, dn)
+        x = (d - self.radius_m) / lookahead_m
+        chi_d = gamma + lam * (0.5 * pi + atan(x))
+        # d gamma / dt and d d / dt of the motion; near the centre the bearing rate is unbounded and
+        # is capped at the circle's own rate (the field there only says "go out").
+        gamma_dot = ground_speed_mps * sin(chi - gamma) / max(d, self.radius_m * 0.5)
+        d_dot = ground_speed_mps * cos(chi - gamma)
+        rate = gamma_dot + lam * d_dot / (lookahead_m * (1.0 + x * x))
+        return chi_d, rate
