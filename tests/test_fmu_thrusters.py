@@ -88,7 +88,6 @@ def test_harness_and_cli_fly_the_thruster_dynamics(tmp_path):
     import subprocess
     import sys
 
-    from autopilot.core.params import ConfigError
     from autopilot.sim.harness import run_scenario
 
     td = ThrusterDynamics(0.5, (2000.0, 1000.0, 2000.0))
@@ -97,8 +96,8 @@ def test_harness_and_cli_fly_the_thruster_dynamics(tmp_path):
     assert lagged.summary["thruster_dynamics"] == {"time_constant_s": 0.5, "rate_limit": [2000.0, 1000.0, 2000.0]}
     assert plain.summary["thruster_dynamics"] is None
     assert math.dist(lagged.states[-1][:3], plain.states[-1][:3]) > 0.05
-    with pytest.raises(ConfigError, match="plant FMU"):
-        run_scenario("paper", plant="python", duration=1.0, thrusters=td)
+    # the python plant has them too (tests/test_ocean_python_thrusters.py checks that it agrees)
+    assert run_scenario("paper", plant="python", duration=1.0, thrusters=td).summary["thruster_dynamics"]
     cli = [sys.executable, "-m", "autopilot.sim.cli", "run", "--scenario", "line", "--duration", "1", "--no-plot"]
     p = subprocess.run(cli + ["--thruster-time-constant", "0.2", "--thruster-rate-limit", "1000,500,500",
                               "--out", str(tmp_path)], capture_output=True, text=True, timeout=120)

@@ -13,7 +13,7 @@ the same equations term for term.
 
 from __future__ import annotations
 
-from math import ceil, cos, sin
+from math import ceil, cos, expm1, isfinite, sin
 from typing import Callable, Sequence
 
 from .params import VehicleParams
@@ -63,23 +63,45 @@ class PythonPlant:
 
     ``step(dt)`` advances by one communication step ``dt`` [s] using ``ceil(dt / max_step)`` equal
     RK4 sub-steps (the FMU does the same, so the two agree to round-off).
+
+    Thruster dynamics, as the plant FMU's parameters of the same names (``plant_fmu/model.c``): the
+    forces that act (:attr:`forces`) follow the commanded ones through a first-order lag
+    ``thruster_time_constant`` [s] and change by at most ``thruster_rate_limit`` = (surge [N/s],
+    pitch [N m/s], yaw [N m/s]) per second, updated once per RK4 sub-step and held over it. 0 is
+    none; all 0 (the default) and the commanded forces act at once, exactly the plant of before.
     """
 
-    def __init__(self, params: VehicleParams, state0: Sequence[float], max_step: float = 0.0025):
+    def __init__(self, params: VehicleParams, state0: Sequence[float], max_step: float = 0.0025,
+                 thruster_time_constant: float = 0.0,
+                 thruster_rate_limit: Sequence[float] = (0.0, 0.0, 0.0)):
         if not max_step > 0.0:
             raise ValueError(f"max_step must be > 0 s, got {max_step!r}")
+        rates = tuple(float(v) for v in thruster_rate_limit)
+        if len(rates) != 3 or not all(isfinite(v) and v >= 0.0 for v in (thruster_time_constant, *rates)):
+            raise ValueError("thruster dynamics: time constant and 3 rate limits must be finite and >= 0, "
+                             f"got {thruster_time_constant!r}, {thruster_rate_limit!r}")
         self.params = params
         self.state: State = tuple(float(v) for v in state0)
         self.max_step = float(max_step)
         self.tau = (0.0, 0.0, 0.0)
         self.current_ned = (0.0, 0.0, 0.0)
         self.time = 0.0
+        self.thruster_time_constant = float(thruster_time_constant)
+        self.thruster_rate_limit = rates
+        #: the forces the thrusters produce now [N, N m, N m]; they start at the (zero) command, as the FMU's
+        self.forces = self.tau
+
+    @property
+    def has_thruster_dynamics(self) -> bool:
+        return self.thruster_time_constant > 0.0 or any(self.thruster_rate_limit)
 
     def set_inputs(self, tau: Sequence[float], current_ned: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
         self.tau = tuple(float(v) for v in tau)
         self.current_ned = tuple(float(v) for v in current_ned)
 
     def step(self, dt: float) -> State:
+        if self.has_thruster_dynamics:
+            return self._step_with_thrusters(dt)
         n = substeps(dt, self.max_step)
         h = dt / n
         tu, tq, tr = self.tau
@@ -92,8 +114,46 @@ class PythonPlant:
         for i in range(n):
             s = rk4_step(f, self.time + i * h, s, h)
         self.state = s
+        self.forces = self.tau
         self.time += dt
         return s
+
+    def _step_with_thrusters(self, dt: float) -> State:
+        n = substeps(dt, self.max_step)
+        h = dt / n
+        T = self.thruster_time_constant
+        # the exact response of the lag to a held command over one sub-step (the FMU's expm1 form)
+        gain = -expm1(-h / T) if T > 0.0 else 1.0
+        p, c, s = self.params, self.current_ned, self.state
+        for i in range(n):
+            f3 = thruster_update(self.forces, self.tau, self.thruster_rate_limit, gain, h)
+            self.forces = f3
+
+            def f(_t: float, x: State, f3=f3) -> State:
+                return derivatives(x, f3[0], f3[1], f3[2], p, c)
+
+            s = rk4_step(f, self.time + i * h, s, h)
+        self.state = s
+        self.time += dt
+        return s
+
+
+def thruster_update(forces: Sequence[float], command: Sequence[float], rate_limit: Sequence[float],
+                    lag_gain: float, h: float) -> tuple[float, float, float]:
+    """The acting forces one sub-step ``h`` [s] later: the lag (``lag_gain = 1 - exp(-h / T)``, 1 for
+    none) towards the held command, then at most ``rate * h`` of change (``rate`` 0: no limit).
+    The same arithmetic, in the same order, as ``thruster_update`` in ``plant_fmu/model.c``."""
+    out = []
+    for f, cmd, rate in zip(forces, command, rate_limit):
+        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
+        if rate > 0.0:
+            step = rate * h
+            if nxt > f + step:
+                nxt = f + step
+            if nxt < f - step:
+                nxt = f - step
+        out.append(nxt)
+    return (out[0], out[1], out[2])
 
 
 def substeps(dt: float, max_step: float) -> int:

@@ -61,10 +61,11 @@ class SimResult:
 
 
 def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2, thrusters=None):
-    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`) needs the FMU."""
+    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`): the thrusters' lag and rate limit."""
     if kind == "python":
         if thrusters is not None and not thrusters.is_off:
-            raise ConfigError("thruster dynamics: they are parameters of the plant FMU; use --plant fmu")
+            return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step,
+                               thrusters.time_constant_s, thrusters.rate_limit)
         return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step)
     if kind == "fmu":
         from plant_fmu.plant import FmuPlant
