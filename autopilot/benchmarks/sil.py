@@ -1,12 +1,16 @@
 """``auv-bench sil``: how fast the daemon flies in lock-step software in the loop, and where a tick goes.
 
 The paper scenario is flown by the real daemon process against the plant FMU over the loopback
-socketcand hub (:func:`autopilot.sim.sil.run_sil`), in lock step, in three setups:
+socketcand hub (:func:`autopilot.sim.sil.run_sil`), in lock step, in these setups:
 
 * ``bridge``: the bridge hosts the hub (the default of ``auv-sim run --loop daemon``), and the
   bridge and the daemon poll up to 2 ms before they block (where there are 2 CPUs);
 * ``bridge-nospin``: the same, both block at once;
-* ``process``: the hub as its own ``auv-can-hub`` process, spinning as ``bridge``.
+* ``process``: the hub as its own ``auv-can-hub`` process, spinning as ``bridge``;
+* ``bridge-pair``: two ``bridge`` runs at once (two bridges, two daemons on the 2 CPUs), as SIL
+  runs side by side on a busy worker: the figures are the first run's, ``runs`` the mean factor
+  of the pair. Both sides poll only while that pays and block otherwise
+  (:class:`~autopilot.daemon.lockstep_wait.AdaptiveSpin`); a fixed 2 ms spin fell to about 1x here.
 
 Runs of the setups are interleaved (so a burst of load on this shared machine hits them alike)
 and each figure is the median over ``--repeat`` runs: the real-time factor (simulated time /
@@ -24,7 +28,8 @@ wake-ups, Python's per-frame work around the codec, the daemon's bookkeeping bef
 
 ``--json``: one object with ``setups`` (per setup: ``realtime_factor``, ``tick_ms``, ``wait_ms``,
 ``bridge_ms``, ``daemon_exec_ms``, ``runs``), ``split`` (``tick_ms``, ``compute_ms``,
-``encoding_ms``, ``bridge_other_ms``, ``transport_ms``), ``target_met`` (the ``bridge`` setup at
+``encoding_ms``, ``bridge_other_ms``, ``transport_ms``), ``pair_ratio`` (``bridge-pair`` over
+``bridge``, with both), ``target_met`` (the ``bridge`` setup at
 least 20x) and ``machine``.
 """
 
@@ -45,8 +50,22 @@ SETUPS = {
     "bridge": {"hub_mode": "bridge", "lockstep_spin_s": None},
     "bridge-nospin": {"hub_mode": "bridge", "lockstep_spin_s": 0.0},
     "process": {"hub_mode": "process", "lockstep_spin_s": None},
+    "bridge-pair": {"hub_mode": "bridge", "lockstep_spin_s": None},
 }
+PAIRED = {"bridge-pair"}  #: setups flown as two runs at once
 TARGET_RTF = 20.0
+
+
+def run_setup(setup: str, duration_s: float) -> dict:
+    """One run of ``setup`` (a paired setup: two at once, each in its own process)."""
+    if setup not in PAIRED:
+        return run_once(setup, duration_s)
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(2, mp_context=multiprocessing.get_context("spawn")) as pool:
+        first, second = pool.map(run_once, [setup] * 2, [duration_s] * 2)
+    return first | {"realtime_factor": (first["realtime_factor"] + second["realtime_factor"]) / 2}
 
 
 def run_once(setup: str, duration_s: float) -> dict:
@@ -99,7 +118,7 @@ def main(argv: list[str] | None = None) -> int:
     runs: dict[str, list[dict]] = {s: [] for s in setups}
     for _ in range(args.repeat):
         for s in setups:  # interleaved
-            runs[s].append(run_once(s, args.duration))
+            runs[s].append(run_setup(s, args.duration))
     result: dict = {"duration_s": args.duration, "repeat": args.repeat, "setups": {}, "machine": machine_info()}
     for s, rs in runs.items():
         med = {k: statistics.median(r[k] for r in rs) for k in rs[0]}
@@ -114,6 +133,9 @@ def main(argv: list[str] | None = None) -> int:
     result["split"] = {"tick_ms": base["tick_ms"], "compute_ms": compute_ms, "encoding_ms": encoding_ms,
                        "bridge_other_ms": base["bridge_ms"],
                        "transport_ms": max(base["tick_ms"] - compute_ms - encoding_ms - base["bridge_ms"], 0.0)}
+    sets = result["setups"]
+    if "bridge" in sets and "bridge-pair" in sets:  # each run's speed with a second one beside it
+        result["pair_ratio"] = sets["bridge-pair"]["realtime_factor"] / sets["bridge"]["realtime_factor"]
     result["target_met"] = ("bridge" in result["setups"]
                             and result["setups"]["bridge"]["realtime_factor"] >= TARGET_RTF)
     if args.json:
@@ -139,6 +161,8 @@ def _print_table(result: dict) -> None:
     print(f"  bridge    commands applied, plant FMU step, fault schedule        {sp['bridge_other_ms']:.3f} ms")
     print(f"  transport the rest: sockets, hub, wake-ups, per-frame Python      {sp['transport_ms']:.3f} ms")
     print(f"  tick                                                              {sp['tick_ms']:.3f} ms")
+    if "pair_ratio" in result:
+        print(f"\nwith a second SIL beside it each run flies at {result['pair_ratio']:.2f}x its speed alone")
     if "bridge" in result["setups"]:
         verdict = "met" if result["target_met"] else "NOT met"
         print(f"\ntarget >= {TARGET_RTF:g}x real time (setup 'bridge'): {verdict}")

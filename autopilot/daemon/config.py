@@ -63,6 +63,9 @@ class FailsafeConfig:
     limit_exceeded: str = "surface"
     controller_error: str = "zero"
     overrun: str = "hold"
+    #: a geofence breach: back towards the origin (inside the fence), climbing to the surface on the
+    #: way; ``surface``/``hold`` would keep a vehicle a current pushed out where it is, outside
+    fence_action: str = "return"
 
 
 @dataclass(frozen=True)
@@ -314,7 +317,7 @@ def _failsafe(s: Mapping) -> FailsafeConfig:
                                      "failsafe.ascent_pitch_rad", 0.0, 1.0, strict=True)
     kw["nav_reject_rate_hz"] = _number(s.get("nav_reject_rate_hz", FailsafeConfig.nav_reject_rate_hz),
                                        "failsafe.nav_reject_rate_hz", 0.0, 10000.0, strict=True)
-    for key in ("setpoint_lost", "limit_exceeded", "controller_error", "overrun"):
+    for key in ("setpoint_lost", "limit_exceeded", "controller_error", "overrun", "fence_action"):
         kw[key] = _choice(s.get(key, getattr(FailsafeConfig, key)), f"failsafe.{key}", FAILSAFE_ACTIONS)
     kw["gcs_lost"] = _choice(s.get("gcs_lost", "continue"), "failsafe.gcs_lost", ("continue", *FAILSAFE_ACTIONS))
     return FailsafeConfig(**kw)
@@ -334,6 +337,15 @@ def _scenario_name(value: Any) -> str | None:
         return None
     from autopilot.sim.scenarios import SCENARIOS
 
+    if isinstance(value, str) and value.endswith((".yaml", ".yml")):  # a scenario file (auv-sim's, too)
+        from autopilot.sim.scenarios import load_scenario_yaml
+
+        try:
+            load_scenario_yaml(value)
+        except OSError as exc:
+            raise ConfigError(f"reference_scenario: cannot read {value!r}: {exc.strerror}") from None
+        return value
     if value not in SCENARIOS:
-        raise ConfigError(f"reference_scenario: expected one of {', '.join(SCENARIOS)} or null, got {value!r}")
+        raise ConfigError(f"reference_scenario: expected one of {', '.join(SCENARIOS)}, a scenario YAML file "
+                          f"or null, got {value!r}")
     return value

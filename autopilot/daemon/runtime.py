@@ -75,6 +75,8 @@ class Daemon:
             age = math.inf  # the nav computer says its solution is not valid
         if self._nav_corrupt(now_s):
             age = math.inf  # valid groups still come, but too many are rejected: the source is failing
+        if self.server is not None:  # the stored fence: a new object only when one is accepted
+            self.pilot.set_fence(self.server.fence())
         out = self.pilot.tick(now_s, state, age, self._ground.read(), self.vehicle.take_requests(), overrun)
         tick = nav.tick if nav is not None else 0
         # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)
@@ -170,20 +172,27 @@ class Daemon:
     def run_lockstep(self, idle_timeout_s: float = 0.5) -> None:
         """Run one iteration per nav group received; wait (bounded) for the next one.
 
-        With ``loop.lockstep_spin_s > 0`` it first polls without sleeping for that long (wall
-        time): waking from ``select`` costs tens of microseconds per tick on a VM, which is a
-        tenth of a lock-step tick; the spin only decides how the daemon waits, never what it
-        computes."""
-        spin_s = self.config.loop.lockstep_spin_s
+        With ``loop.lockstep_spin_s > 0`` it first polls without sleeping for up to that long (wall
+        time), while that pays (:class:`~autopilot.daemon.lockstep_wait.AdaptiveSpin`: the nav came
+        inside the window and the CPU was ours meanwhile; otherwise it blocks at once for a while):
+        waking from ``select`` costs tens of microseconds per tick on a VM, a tenth of a lock-step
+        tick, but spinning on contended CPUs starves the simulator. The wait only decides how the
+        daemon waits, never what it computes."""
+        from .lockstep_wait import AdaptiveSpin
+
+        self.lockstep_wait = policy = AdaptiveSpin(self.config.loop.lockstep_spin_s)
         while not self.stop_event.is_set():
             before = self.link.latest_nav()
             taken = 0
+            spin_s = policy.spin_s()
+            wall0, cpu0 = time.monotonic(), time.thread_time()
             if spin_s > 0:
-                spin_until = time.monotonic() + spin_s
+                spin_until = wall0 + spin_s
                 while not taken and time.monotonic() < spin_until and not self.stop_event.is_set():
                     taken = self.link.poll(0.0)
             if not taken:
                 taken = self.link.poll(0.0, timeout_s=idle_timeout_s)
+            policy.record(time.monotonic() - wall0, time.thread_time() - cpu0, bool(taken))
             nav = self.link.latest_nav()
             if not taken or nav is None or nav is before:
                 continue

@@ -45,10 +45,12 @@ import yaml
 
 from autopilot.core.allocation import achieved_tau, default_layout
 from autopilot.core.params import STATE_NAMES, ConfigError
+from autopilot.daemon.lockstep_wait import AdaptiveSpin
 
-#: How long the bridge and the lock-step daemon poll without sleeping before they block [s]: in
+#: How long the bridge and the lock-step daemon may poll without sleeping before they block [s]: in
 #: lock step the answer comes within a millisecond, and a wake-up from select costs tens of us
-#: on a VM. 0 on one CPU (User-Mode Linux), where spinning only delays the other side.
+#: on a VM. 0 on one CPU (User-Mode Linux), where spinning only delays the other side; on
+#: contended CPUs both back off to blocking (:class:`~autopilot.daemon.lockstep_wait.AdaptiveSpin`).
 LOCKSTEP_SPIN_S = 0.002 if len(os.sched_getaffinity(0)) > 1 else 0.0
 
 FAULT_KINDS = ("stale_nav", "delay_nav", "invalid_nav", "corrupt_nav", "bad_pitch", "cut_gcs")
@@ -128,7 +130,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     out.mkdir(parents=True, exist_ok=True)
     if mission is not None:
         base = SCENARIOS["box_mission"]
-        sc_name, state0, plant_params = Path(mission).stem, (0.0,) * 10, base.plant
+        sc, sc_name, state0, plant_params = base, Path(mission).stem, (0.0,) * 10, base.plant
         nominal, T = base.nominal, duration or 600.0
         ef = estimate_factor or base.estimate_factor
         reference_scenario = None
@@ -138,7 +140,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             raise ConfigError("--loop daemon flies waypoint missions from --mission FILE; "
                               "use a reference scenario (paper, line, helix, ...) with --scenario")
         sc_name, state0, plant_params, nominal = sc.name, sc.vehicle_initial_state, sc.plant, sc.nominal
-        T, ef, reference_scenario = duration or sc.duration_s, estimate_factor or sc.estimate_factor, sc.name
+        # a scenario file: the daemon loads the same file (by absolute path) for its reference
+        reference_scenario = sc.name if (scenario or "paper") in SCENARIOS else str(Path(scenario).resolve())
+        T, ef = duration or sc.duration_s, estimate_factor or sc.estimate_factor
         current = sc.current if current is None else current
     dt = 1.0 / rate_hz
     steps = int(round(T * rate_hz))
@@ -221,7 +225,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         daemon_log.close()
         if hub is not None:
             hub.stop()
-    result = _finish(out, rows, wall, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode,
+    result = _finish(out, rows, wall, sc, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode,
                      bridge)
     result.timing = bridge.timing_ms()
     return result
@@ -259,6 +263,7 @@ class Bridge:
         self.realtime = realtime
         self.resends = 0
         self.spin_s = spin_s
+        self.wait_policy = AdaptiveSpin(spin_s)  # spin only while it pays (contended CPUs: block)
         self._tick_s: list[float] = []  # lock step: wall time of each flight tick
         self._wait_s: list[float] = []  # of which: waiting for the daemon's answer
         self.current = current or NO_CURRENT
@@ -308,8 +313,10 @@ class Bridge:
             self.pub.send_nav(tick, tov, state, **kw)
             if meanwhile is not None and attempt == 0:
                 meanwhile()
+            wall0, cpu0 = time.monotonic(), time.thread_time()
             cmd = self.pub.receive_commands(tick, timeout_s=0.01 if corrupt and attempt == 0 else 0.5,
-                                            spin_s=self.spin_s)
+                                            spin_s=self.wait_policy.spin_s())
+            self.wait_policy.record(time.monotonic() - wall0, time.thread_time() - cpu0, cmd is not None)
             if cmd is not None:
                 return cmd
             self.resends += 1
@@ -454,12 +461,11 @@ class GroundStation:
         return {"reached": list(self.reached), "total": self.items_total, "complete": self.mission_complete}
 
 
-def _finish(out, rows, wall, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge) -> SilResult:
+def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge) -> SilResult:
     from .harness import SimResult, summarize, world_summary, write_timeseries_csv
-    from .scenarios import SCENARIOS
 
     log_rows = _read_flight_log(out / "flight_log.csv")
-    res = SimResult(SCENARIOS.get(name) or SCENARIOS["box_mission"])
+    res = SimResult(scenario)
     flight = [r for r in rows if r[0] in log_rows and log_rows[r[0]]["ref"] is not None]
     for tick, t, state, tau, *_ in flight:
         res.t.append(t)
