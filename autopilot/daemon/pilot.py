@@ -19,7 +19,8 @@ FAILSAFE              actuators at zero, armed, until the operator disarms or ch
 
 Failsafes, in priority order, each with its configured action (``zero``, ``surface``, ``hold``,
 ``return``; ``continue`` for the ground link): nav state stale or missing; the controller refusing
-its input; depth or pitch limit exceeded; repeated loop overruns; ground link lost; setpoint
+its input; depth or pitch limit exceeded; geofence breached (:meth:`Pilot.set_fence`); repeated
+loop overruns; ground link lost; setpoint
 stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite and
 inside the actuator limits, whatever happened upstream.
 """
@@ -36,6 +37,8 @@ from autopilot.core.controller import AdaptiveController, ControllerGains, Contr
 from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
 
 from .config import DaemonConfig
+from mission import fence as geofence
+from mission import model as mission_model
 from .navloss import BlindAscent, critical_speed
 from autopilot.core.dynamics import derivatives, rk4_step
 
@@ -127,6 +130,9 @@ class Pilot:
         self._tau_capacity = config.actuators.capacity(0.0)
         self._ascent_critical_mps = critical_speed(config.vehicle, config.failsafe.ascent_pitch_rad)
         self._ascent: BlindAscent | None = None  #: the blind ascent after a nav loss (action ``ascend``)
+        self._fence_list = None  #: the fence list last given to set_fence (rebuilt only when it changes)
+        self._fence: geofence.Geofence | None = None
+        self._fence_tripped = False  #: the fence failsafe ran and the vehicle has not been back inside since
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
     def apply(self, req: Request, state: Sequence[float] | None, inputs: GroundInputs, events: list[str]) -> None:
@@ -223,6 +229,7 @@ class Pilot:
         if state[2] > depth_max or abs(state[3]) > pitch_max:
             faults |= FAULT_LIMIT
             self._trigger("limit_exceeded", fs.limit_exceeded, state, events)
+        faults |= self._check_fence(state, events)
         if self._overruns_in_a_row >= self.config.loop.overrun_limit:
             faults |= FAULT_LOOP_OVERRUN
             self._trigger("overrun", fs.overrun, state, events)
@@ -240,6 +247,33 @@ class Pilot:
             faults |= FAULT_SETPOINT_LOST
             self._trigger("setpoint_lost", self._action("FS_SP_ACTION", SP_ACTIONS, fs.setpoint_lost), state, events)
         return faults
+
+    def set_fence(self, fence_list) -> None:
+        """The fence the vehicle stores (a :class:`mission.model.Mission` of fence items; empty: none).
+        Cheap when it is the same object as last time (the daemon passes it every tick). Its depth
+        limit is LIM_DEPTH_MAX, checked above as ``limit_exceeded``; here only the zones count."""
+        if fence_list is self._fence_list:
+            return
+        self._fence_list = fence_list
+        try:
+            g = geofence.from_mission(fence_list, mission_model.Origin(*self.config.origin))
+        except mission_model.ValidationError:
+            g = None  # a broken fence is refused at upload; never stored
+        self._fence = None if g is None or g.empty else g
+
+    def _check_fence(self, state, events: list[str]) -> int:
+        """A breach (a current, a bad reference) runs ``failsafe.fence_action`` in this tick. Once the
+        operator takes over outside (a mode change clears the failsafe), the fence is waived until
+        the vehicle is back inside: otherwise no command could bring it back."""
+        why = self._fence.breach(state[0], state[1], state[2]) if self._fence is not None else None
+        if why is None:
+            self._fence_tripped = False
+            return 0
+        if not self._fence_tripped and self.failsafe is None:
+            events.append(f"fence breach: {why}")
+            self._trigger("fence", self.config.failsafe.fence_action, state, events)
+            self._fence_tripped = self.failsafe == "fence"
+        return FAULT_LIMIT  # the CAN status has no fence bit: the fence is a limit
 
     def _trigger(self, cause: str, action: str, state, events: list[str]) -> None:
         """Enter the failsafe ``action`` for ``cause``, once (a running failsafe is not re-entered)."""
