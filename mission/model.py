@@ -4,25 +4,42 @@ A :class:`Mission` is an ordered tuple of :class:`MissionItem` (MAVLink's missio
 units: x/y are degrees for global frames and metres for local frames, z is metres). The same model is
 used by the vehicle (``autopilot.links.mavlink``), the upload tool and the file formats.
 
-What this vehicle flies (anything else is refused at upload, with the MAV_MISSION_RESULT a MAVLink
-client expects):
+Positions are in ``MAV_FRAME_LOCAL_NED`` (x north, y east, z depth, metres from the configured
+origin) or in a global frame (``GLOBAL``/``GLOBAL_INT``: altitude AMSL; ``GLOBAL_RELATIVE_ALT``/
+``GLOBAL_RELATIVE_ALT_INT``: altitude relative to the origin, which is at the surface; depth =
+-altitude). Depth must be within ``[0, depth_max]``. What this vehicle flies (anything else is
+refused at upload, with the MAV_MISSION_RESULT a MAVLink client expects and a STATUSTEXT naming the
+item, the field and the reason; :mod:`mission.executor` flies them):
 
-* ``MAV_CMD_NAV_WAYPOINT`` (16) in ``MAV_FRAME_LOCAL_NED`` (x north, y east, z depth, metres from
-  the configured origin) or in a global frame (``GLOBAL``/``GLOBAL_INT``: altitude AMSL;
-  ``GLOBAL_RELATIVE_ALT``/``GLOBAL_RELATIVE_ALT_INT``: altitude relative to the origin, which is at
-  the surface; depth = -altitude). param1 (hold time) must be 0, param2 is the acceptance radius
-  (0 = configured default), param3 (pass radius) must be 0, param4 (yaw) is ignored (the heading of
-  an underactuated vehicle follows the path). Depth must be within ``[0, depth_max]``.
+* ``MAV_CMD_NAV_WAYPOINT`` (16): param1 hold time [s]: the vehicle cannot hover, so it holds by
+  circling the point at reduced speed on a circle that fits inside the acceptance radius (radius =
+  acceptance / :data:`HOLD_MARGIN`); an explicit acceptance radius too small for the tightest circle
+  the vehicle can fly (``MissionLimits.min_loiter_radius_m`` times :data:`HOLD_MARGIN`) is refused
+  (INVALID_PARAM2), and 0 (the configured default) is widened to it. param2 acceptance radius
+  (0 = configured default). param3 pass radius: the vehicle passes beside the point at that
+  distance (positive: the point on its right, as a clockwise orbit; negative: on its left).
+  param4 yaw is ignored (the heading of an underactuated vehicle follows its path).
+* ``MAV_CMD_NAV_LOITER_UNLIM`` (17), ``NAV_LOITER_TURNS`` (18, param1 turns),
+  ``NAV_LOITER_TIME`` (19, param1 seconds, counted from when the vehicle is on the circle): circle
+  the point, param3 radius (0 = configured loiter radius; positive clockwise, negative
+  counter-clockwise seen from above, as MAVLink says), flown no faster than the circle allows; a
+  radius below ``min_loiter_radius_m`` is refused (INVALID_PARAM3). The heading/exit params
+  (param2, param4) are ignored. LOITER_UNLIM never completes: the operator moves the mission on.
+* ``MAV_CMD_NAV_DELAY`` (93): param1 seconds (time-of-day delays, param1 = -1, are refused):
+  circles where it is for that long.
+* ``MAV_CMD_DO_JUMP`` (177): param1 target item, param2 repeat count (the jumps made: the items in
+  between are flown 1 + repeat times; -1 = forever). The loop must hold a navigation item.
 * ``MAV_CMD_DO_CHANGE_SPEED`` (178): param1 speed type 0 or 1, param2 speed in m/s in
-  ``(0, speed_max]`` (-1 = no change, -2 = back to the default cruise speed); applies to the following
-  waypoints.
-* ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` (20): back to the origin, at the surface.
+  ``(0, speed_max]`` (-1 = no change, -2 = back to the default cruise speed); applies to the
+  following items.
+* ``MAV_CMD_NAV_RETURN_TO_LAUNCH`` (20): to the rally point nearest the vehicle when rally points
+  exist, else to the origin; at the surface.
 
 Fence (``MAV_MISSION_TYPE_FENCE``) and rally (``MAV_MISSION_TYPE_RALLY``) lists are kept apart and
-checked for their own commands (fence vertices/circles, rally points); the control core does not use
-them yet.
+checked for their own commands (fence vertices/circles, rally points).
 
-:func:`to_waypoints` turns a mission into the waypoint list guidance consumes.
+:func:`to_waypoints` gives the positions of the waypoints and returns (``auv-mission`` length and
+plots); the vehicle flies the items with :mod:`mission.executor`.
 """
 
 from __future__ import annotations
@@ -47,8 +64,22 @@ NAV_FRAMES = GLOBAL_FRAMES | {MAV_FRAME_LOCAL_NED}
 DO_FRAMES = NAV_FRAMES | {MAV_FRAME_MISSION}
 
 CMD_NAV_WAYPOINT = 16
+CMD_NAV_LOITER_UNLIM = 17
+CMD_NAV_LOITER_TURNS = 18
+CMD_NAV_LOITER_TIME = 19
 CMD_NAV_RETURN_TO_LAUNCH = 20
+CMD_NAV_DELAY = 93
+CMD_DO_JUMP = 177
 CMD_DO_CHANGE_SPEED = 178
+LOITER_COMMANDS = frozenset({CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_TIME})
+#: Items the vehicle navigates to or waits at (MISSION_ITEM_REACHED is sent for these).
+NAV_COMMANDS = frozenset({CMD_NAV_WAYPOINT, CMD_NAV_RETURN_TO_LAUNCH, CMD_NAV_DELAY}) | LOITER_COMMANDS
+#: A hold circles the point on a circle of acceptance radius / HOLD_MARGIN: the swing about the
+#: circle (at most 20 % of its radius once settled, the guidance's bound) stays inside the radius.
+HOLD_MARGIN = 1.25
+MAX_WAIT_S = 86400.0      #: longest hold, loiter time or delay accepted [s]
+MAX_TURNS = 1000.0        #: most loiter turns accepted
+MAX_REPEAT = 10000        #: highest DO_JUMP repeat count accepted (-1 = forever)
 CMD_NAV_FENCE_RETURN_POINT = 5000
 CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION = 5001
 CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION = 5002
@@ -133,6 +164,15 @@ class MissionLimits:
     range_max_m: float = 20000.0
     acceptance_max_m: float = 100.0
     origin: Origin = field(default_factory=Origin)
+    default_acceptance_m: float = 4.0  #: GUI_ACC_RAD: what an acceptance radius of 0 means
+    #: the tightest circle the vehicle can loiter on (at its lowest speed) [m]
+    min_loiter_radius_m: float = 4.2
+    loiter_radius_max_m: float = 1000.0
+
+    @property
+    def min_hold_acceptance_m(self) -> float:
+        """The smallest acceptance radius a waypoint with a hold time can have [m]."""
+        return HOLD_MARGIN * self.min_loiter_radius_m
 
 
 @dataclass(frozen=True)
@@ -300,33 +340,10 @@ def validate_item(item: MissionItem, limits: MissionLimits, seq: int | None = No
         bad(UNSUPPORTED, f"mission type {mt} not supported")
     cmd, fr = item.command, item.frame
     if mt == MISSION_TYPE_MISSION:
-        if cmd == CMD_NAV_WAYPOINT:
-            if fr not in NAV_FRAMES:
-                bad(UNSUPPORTED_FRAME, f"frame {fr} not supported for NAV_WAYPOINT")
-            if not _finite(item.param1) or item.param1 != 0:
-                bad(INVALID_PARAM1, f"hold time {item.param1} not supported (must be 0)")
-            if not _finite(item.param2) or item.param2 < 0 or item.param2 > limits.acceptance_max_m:
-                bad(INVALID_PARAM2, f"acceptance radius {item.param2} outside [0, {limits.acceptance_max_m}] m")
-            if not (_finite(item.param3) and item.param3 == 0) and not math.isnan(item.param3):
-                bad(INVALID_PARAM3, f"pass radius {item.param3} not supported (must be 0)")
-            if math.isinf(item.param4):
-                bad(INVALID_PARAM4, "yaw must be finite or NaN")
-            _check_position(item, limits, bad)
-        elif cmd == CMD_DO_CHANGE_SPEED:
-            if fr not in DO_FRAMES:
-                bad(UNSUPPORTED_FRAME, f"frame {fr} not supported for DO_CHANGE_SPEED")
-            if item.param1 not in (0.0, 1.0):
-                bad(INVALID_PARAM1, f"speed type {item.param1} not supported (0 or 1)")
-            sp = item.param2
-            if not _finite(sp) or not (sp in (-1.0, -2.0) or 0 < sp <= limits.speed_max_mps + 1e-6):
-                bad(INVALID_PARAM2, f"speed {sp} m/s outside (0, {limits.speed_max_mps}]")
-            if not (math.isnan(item.param4) or item.param4 == 0):
-                bad(INVALID_PARAM4, "relative speed change not supported")
-        elif cmd == CMD_NAV_RETURN_TO_LAUNCH:
-            if fr not in DO_FRAMES:
-                bad(UNSUPPORTED_FRAME, f"frame {fr} not supported for NAV_RETURN_TO_LAUNCH")
-        else:
+        check = _MISSION_CHECKS.get(cmd)
+        if check is None:
             bad(UNSUPPORTED, f"command {cmd} not supported in a mission")
+        check(item, limits, bad)
     elif mt == MISSION_TYPE_FENCE:
         if cmd in (CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION):
             if not _finite(item.param1) or item.param1 < 3 or item.param1 != int(item.param1):
@@ -345,6 +362,101 @@ def validate_item(item: MissionItem, limits: MissionLimits, seq: int | None = No
         if fr not in NAV_FRAMES:
             bad(UNSUPPORTED_FRAME, f"frame {fr} not supported for a rally point")
         _check_position(item, limits, bad)
+
+
+def _frame(item: MissionItem, frames, name: str, bad) -> None:
+    if item.frame not in frames:
+        bad(UNSUPPORTED_FRAME, f"frame {item.frame} not supported for {name}")
+
+
+def _wait(v: float, result: int, what: str, bad) -> None:
+    if not _finite(v) or not 0 <= v <= MAX_WAIT_S:
+        bad(result, f"{what} {v} s outside [0, {MAX_WAIT_S:g}]")
+
+
+def _check_waypoint(item: MissionItem, limits: MissionLimits, bad) -> None:
+    _frame(item, NAV_FRAMES, "NAV_WAYPOINT", bad)
+    _wait(item.param1, INVALID_PARAM1, "param1 hold time", bad)
+    acc = item.param2
+    if not _finite(acc) or acc < 0 or acc > limits.acceptance_max_m:
+        bad(INVALID_PARAM2, f"param2 acceptance radius {acc} outside [0, {limits.acceptance_max_m}] m")
+    if item.param1 > 0 and 0 < acc < limits.min_hold_acceptance_m - 1e-6:
+        bad(INVALID_PARAM2, f"param2 acceptance radius {acc:g} m too small to hold: "
+                            f"use >= {limits.min_hold_acceptance_m:.1f} m")
+    if not (_finite(item.param3) or math.isnan(item.param3)) or abs(item.param3) > limits.acceptance_max_m:
+        bad(INVALID_PARAM3, f"param3 pass radius {item.param3} outside +-{limits.acceptance_max_m:g} m")
+    if math.isinf(item.param4):
+        bad(INVALID_PARAM4, "param4 yaw must be finite or NaN")
+    _check_position(item, limits, bad)
+
+
+def _check_loiter(item: MissionItem, limits: MissionLimits, bad) -> None:
+    _frame(item, NAV_FRAMES, "a loiter", bad)
+    if item.command == CMD_NAV_LOITER_TURNS:
+        t = item.param1
+        if not _finite(t) or not 0 < t <= MAX_TURNS:
+            bad(INVALID_PARAM1, f"param1 turns {t} outside (0, {MAX_TURNS:g}]")
+    elif item.command == CMD_NAV_LOITER_TIME:
+        _wait(item.param1, INVALID_PARAM1, "param1 loiter time", bad)
+    r = 0.0 if math.isnan(item.param3) else item.param3
+    if not _finite(r) or (r != 0 and not limits.min_loiter_radius_m - 1e-6 <= abs(r) <= limits.loiter_radius_max_m):
+        bad(INVALID_PARAM3, f"param3 radius {r:g} m: the vehicle circles on "
+                            f"{limits.min_loiter_radius_m:.1f}..{limits.loiter_radius_max_m:g} m (0 = default)")
+    _check_position(item, limits, bad)
+
+
+def _check_delay(item: MissionItem, limits: MissionLimits, bad) -> None:
+    _frame(item, DO_FRAMES, "NAV_DELAY", bad)
+    if item.param1 == -1:
+        bad(INVALID_PARAM1, "param1 -1: a time-of-day delay is not supported")
+    _wait(item.param1, INVALID_PARAM1, "param1 delay", bad)
+
+
+def _check_jump(item: MissionItem, limits: MissionLimits, bad) -> None:
+    _frame(item, DO_FRAMES, "DO_JUMP", bad)
+    t, n = item.param1, item.param2
+    if not _finite(t) or t < 0 or t != int(t):
+        bad(INVALID_PARAM1, f"param1 jump target {t} not an item number")
+    if not _finite(n) or n != int(n) or not -1 <= n <= MAX_REPEAT:
+        bad(INVALID_PARAM2, f"param2 repeat count {n} not in -1..{MAX_REPEAT}")
+
+
+def _check_speed(item: MissionItem, limits: MissionLimits, bad) -> None:
+    _frame(item, DO_FRAMES, "DO_CHANGE_SPEED", bad)
+    if item.param1 not in (0.0, 1.0):
+        bad(INVALID_PARAM1, f"param1 speed type {item.param1} not supported (0 or 1)")
+    sp = item.param2
+    if not _finite(sp) or not (sp in (-1.0, -2.0) or 0 < sp <= limits.speed_max_mps + 1e-6):
+        bad(INVALID_PARAM2, f"param2 speed {sp} m/s outside (0, {limits.speed_max_mps}]")
+    if not (math.isnan(item.param4) or item.param4 == 0):
+        bad(INVALID_PARAM4, "param4: relative speed change not supported")
+
+
+def _check_rtl(item: MissionItem, limits: MissionLimits, bad) -> None:
+    _frame(item, DO_FRAMES, "NAV_RETURN_TO_LAUNCH", bad)
+
+
+_MISSION_CHECKS = {
+    CMD_NAV_WAYPOINT: _check_waypoint, CMD_NAV_LOITER_UNLIM: _check_loiter, CMD_NAV_LOITER_TURNS: _check_loiter,
+    CMD_NAV_LOITER_TIME: _check_loiter, CMD_NAV_DELAY: _check_delay, CMD_DO_JUMP: _check_jump,
+    CMD_DO_CHANGE_SPEED: _check_speed, CMD_NAV_RETURN_TO_LAUNCH: _check_rtl,
+}
+
+
+def check_jumps(mission: Mission) -> None:
+    """Raise :class:`ValidationError` for a DO_JUMP whose target is not in the list, is itself, or
+    whose loop holds no navigation item (it would spin without the vehicle moving)."""
+    items = mission.items
+    for seq, it in enumerate(items):
+        if it.command != CMD_DO_JUMP or mission.mission_type != MISSION_TYPE_MISSION:
+            continue
+        t = int(it.param1)
+        if not 0 <= t < len(items) or t == seq:
+            raise ValidationError(INVALID_PARAM1, f"param1 jump target {t} not another item of the "
+                                                  f"{len(items)}", seq)
+        lo, hi = (t, seq) if t < seq else (seq, t)
+        if t < seq and not any(items[i].command in NAV_COMMANDS for i in range(lo, hi)):
+            raise ValidationError(INVALID_PARAM1, f"param1 jump back to {t}: no navigation item in the loop", seq)
 
 
 def _check_xy(item: MissionItem, limits: MissionLimits, bad) -> None:
@@ -382,6 +494,7 @@ def validate_mission(mission: Mission, limits: MissionLimits) -> None:
         if item.mission_type != mission.mission_type:
             raise ValidationError(INVALID, f"mission type {item.mission_type} in a {mission.mission_type} list", seq)
         validate_item(item, limits, seq)
+    check_jumps(mission)
 
 
 def mission_problems(mission: Mission, limits: MissionLimits) -> list[str]:
@@ -394,16 +507,23 @@ def mission_problems(mission: Mission, limits: MissionLimits) -> list[str]:
             validate_item(item, limits, seq)
         except ValidationError as e:
             out.append(str(e))
+    if not out:
+        try:
+            check_jumps(mission)
+        except ValidationError as e:
+            out.append(str(e))
     return out
 
 
 def to_waypoints(mission: Mission, origin: Origin, cruise_speed_mps: float,
                  default_acceptance_m: float) -> tuple[Waypoint, ...]:
-    """The waypoint list guidance flies. The mission must have been validated.
+    """The points of the navigation items, in list order (jumps not followed; for a mission's length
+    and plots: the vehicle flies the items with :mod:`mission.executor`). The mission must have been
+    validated.
 
     DO_CHANGE_SPEED sets the speed of the following waypoints (-2: back to ``cruise_speed_mps``);
-    an acceptance radius of 0 means ``default_acceptance_m``; NAV_RETURN_TO_LAUNCH is a waypoint at
-    the origin, at the surface.
+    an acceptance radius of 0 means ``default_acceptance_m``; a loiter is its centre;
+    NAV_RETURN_TO_LAUNCH is a waypoint at the origin, at the surface.
     """
     speed = cruise_speed_mps
     out: list[Waypoint] = []
@@ -413,9 +533,9 @@ def to_waypoints(mission: Mission, origin: Origin, cruise_speed_mps: float,
                 speed = cruise_speed_mps
             elif it.param2 > 0:
                 speed = float(it.param2)
-        elif it.command == CMD_NAV_WAYPOINT:
+        elif it.command == CMD_NAV_WAYPOINT or it.command in LOITER_COMMANDS:
             n, e = item_ne(it, origin)
-            r = float(it.param2) if it.param2 > 0 else default_acceptance_m
+            r = float(it.param2) if it.command == CMD_NAV_WAYPOINT and it.param2 > 0 else default_acceptance_m
             out.append(Waypoint(n, e, max(0.0, item_depth(it, origin)), r, speed, seq))
         elif it.command == CMD_NAV_RETURN_TO_LAUNCH:
             out.append(Waypoint(0.0, 0.0, 0.0, default_acceptance_m, speed, seq))

@@ -32,12 +32,16 @@ def result_of(item: mm.MissionItem, limits: mm.MissionLimits = LIM) -> int:
     (mm.waypoint(10, 20, math.nan, 4), mm.INVALID_PARAM7),
     (mm.waypoint(10, 20, 5, -1), mm.INVALID_PARAM2),              # negative acceptance radius
     (mm.waypoint(30000, 0, 5), mm.INVALID_PARAM5_X),              # beyond the range limit
-    (mm.MissionItem(16, 1, 5.0, 4, 0, 0, 1, 1, 5), mm.INVALID_PARAM1),   # hold time
-    (mm.MissionItem(16, 1, 0.0, 4, 2.0, 0, 1, 1, 5), mm.INVALID_PARAM3),  # pass radius
+    (mm.MissionItem(16, 1, 5.0, 4, 0, 0, 1, 1, 5), mm.INVALID_PARAM2),   # hold: 4 m too tight to circle in
+    (mm.MissionItem(16, 1, 5.0, 6, 0, 0, 1, 1, 5), mm.ACCEPTED),         # hold within 6 m
+    (mm.MissionItem(16, 1, -1.0, 6, 0, 0, 1, 1, 5), mm.INVALID_PARAM1),  # negative hold time
+    (mm.MissionItem(16, 1, 0.0, 4, 2.0, 0, 1, 1, 5), mm.ACCEPTED),       # pass radius
     (mm.MissionItem(16, 7, 0.0, 4, 0, 0, 1, 1, 5), mm.UNSUPPORTED_FRAME),  # LOCAL_ENU
     (mm.MissionItem(16, 10, 0.0, 4, 0, 0, 43.0, 5.0, -5), mm.UNSUPPORTED_FRAME),  # terrain alt
     (mm.MissionItem(22, 3, 0, 0, 0, 0, 43.0, 5.0, 10), mm.UNSUPPORTED),   # NAV_TAKEOFF
-    (mm.MissionItem(177, 2, 1, 3), mm.UNSUPPORTED),                       # DO_JUMP
+    (mm.MissionItem(177, 2, 1, 3), mm.ACCEPTED),                          # DO_JUMP (target checked per list)
+    (mm.MissionItem(177, 2, 1.5, 3), mm.INVALID_PARAM1),
+    (mm.MissionItem(177, 2, 1, -2), mm.INVALID_PARAM2),
     (mm.MissionItem(16, 6, 0, 4, 0, math.nan, 43.0001, 5.0001, -5), mm.ACCEPTED),
     (mm.MissionItem(16, 6, 0, 4, 0, math.nan, 43.0001, 5.0001, 5), mm.INVALID_PARAM7),  # altitude > 0
     (mm.MissionItem(16, 6, 0, 4, 0, math.nan, 95.0, 5.0, -5), mm.INVALID_PARAM5_X),
