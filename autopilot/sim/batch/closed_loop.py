@@ -1,0 +1,151 @@
+"""The compiled closed-loop step of a batch: ``run_scenario``'s loop body, run after run.
+
+Each run is flown alone, in order, on its own rows of the batch's arrays (a scalar loop per run,
+compiled once): measured on these machines this costs the same per vehicle-step at N = 1 as at
+N = 1024, where the array-over-the-batch form needs N >= 1024 to come close.
+
+A step is split in two phases around the allocation: ``A`` (navigation errors, reference sample,
+controller torques, the allocation's fast path) and ``B`` (adaptation, metrics, recording, plant
+and reference steps). A run whose step needs the allocation's active-set solver stops between
+them as ``PENDING``; Python solves it with :func:`autopilot.core.allocation.allocate` (the
+daemon's code) and the run resumes at phase ``B``.
+"""
+
+from __future__ import annotations
+
+from math import sqrt
+
+import numpy as np
+from numba import njit
+
+from .kernels import (
+    FAILED, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_CD, W_CE, W_CN, W_DT, W_LIMITS, W_NAV, W_NP, W_NR,
+    adapt, controller_eval, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
+)
+
+# integer per-run columns: step, status, last step with error >= 1 m / >= 0.1 m (-1: none), first
+# step of the steady-error window, steps of the run, Gauss-Markov errors started
+I_K, I_STATUS, I_LAST1, I_LAST01, I_STEADY0, I_STEPS, I_MINIT = range(7)
+N_INT = 7
+# float per-run columns: reference time [s], steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
+# estimate ratio min / max, last position error [m]
+F_TREF, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
+N_FLOAT = 8
+# navigation-error parameter planes of ``navp`` (N, 5, 10): white sigma, bias, Markov a, b, std
+NAV_NOISE, NAV_BIAS, NAV_A, NAV_B, NAV_STD = range(5)
+
+
+# columns of the recording of one run (``rec``, steps x REC_COLS): true state, reference, navigation
+# solution, demanded and applied torques, 22 estimate ratios
+REC_STATE, REC_REF, REC_NAV, REC_TAU, REC_APPLIED, REC_RATIO = 0, 10, 20, 30, 33, 36
+REC_COLS = 58
+
+
+@njit(cache=True)
+def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, refc, gains, world, est, K, Brows, alo, ahi,
+            navp, markov, draws, draw_k0, Y, sig, tau, ach, applied, frozen):
+    """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
+    w = world[i]
+    if w[W_NAV] != 0.0:
+        j = ints[i, I_K] - draw_k0
+        if ints[i, I_MINIT] == 0:  # stationary start of the Gauss-Markov errors
+            for c in range(10):
+                markov[i, c] = navp[i, NAV_STD, c] * draws[i, j, 10 + c]
+            ints[i, I_MINIT] = 1
+        for c in range(10):
+            nav[i, c] = s[i, c] + navp[i, NAV_BIAS, c] + markov[i, c] + navp[i, NAV_NOISE, c] * draws[i, j, c]
+        for c in range(10):
+            markov[i, c] = navp[i, NAV_A, c] * markov[i, c] + navp[i, NAV_B, c] * draws[i, j, 10 + c]
+    else:
+        for c in range(10):
+            nav[i, c] = s[i, c]
+    t = flts[i, F_TREF]
+    ref_rate(t, sd[i], nominal[i], refc[i], t, sdd[i])
+    ok, tu, tq, tr = controller_eval(nav[i], sd[i], sdd[i], gains[i], est[i], Y[i], sig[i])
+    if not ok:
+        return FAILED
+    tau[i, 0], tau[i, 1], tau[i, 2] = tu, tq, tr
+    frozen[i, 0] = frozen[i, 1] = frozen[i, 2] = 0.0
+    applied[i, 0], applied[i, 1], applied[i, 2] = tu, tq, tr
+    if w[W_LIMITS] != 0.0 or w[W_AWARE] != 0.0:
+        if not fast_allocate(tu, tq, tr, K, Brows, alo, ahi, ach[i]):
+            return PENDING  # the active-set solver's case: Python allocates
+        if w[W_LIMITS] != 0.0:  # the plant gets what the actuators produce
+            applied[i, 0], applied[i, 1], applied[i, 2] = ach[i, 0], ach[i, 1], ach[i, 2]
+    return RUNNING
+
+
+@njit(cache=True)
+def phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, hi, gamma, nom22, truth,
+            Y, sig, tau, applied, frozen, nav, rec, rec_on, wk):
+    """Adaptation, metrics, recording, plant and reference steps of run ``i``'s step."""
+    w = world[i]
+    dt = w[W_DT]
+    g = gains[i]
+    dz = g[G_DZ]
+    for ch in range(3):
+        if frozen[i, ch] != 0.0:
+            continue
+        e = sig[i, ch]
+        if dz > 0.0:
+            e = dead_zone(e, dz)
+        j0, j1 = (0, 5) if ch == 0 else ((5, 14) if ch == 1 else (14, 22))
+        adapt(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], j0, j1, e, dt, g[G_LEAK])
+    k = ints[i, I_K]
+    err = sqrt(py_pow(s[i, 0] - sd[i, 0], 2.0) + py_pow(s[i, 1] - sd[i, 1], 2.0) + py_pow(s[i, 2] - sd[i, 2], 2.0))
+    if err >= 1.0:
+        ints[i, I_LAST1] = k
+    if err >= 0.1:
+        ints[i, I_LAST01] = k
+    if k >= ints[i, I_STEADY0]:
+        flts[i, F_SSUM] = flts[i, F_SSUM] + err
+    flts[i, F_ERR] = err
+    for c in range(3):
+        a = abs(tau[i, c])
+        if a > flts[i, F_PU + c]:
+            flts[i, F_PU + c] = a
+    for j in range(22):
+        ratio = est[i, j] / truth[i, j]
+        if ratio < flts[i, F_RMIN]:
+            flts[i, F_RMIN] = ratio
+        if ratio > flts[i, F_RMAX]:
+            flts[i, F_RMAX] = ratio
+        if rec_on:
+            rec[k, REC_RATIO + j] = ratio
+    if rec_on:
+        for c in range(10):
+            rec[k, REC_STATE + c] = s[i, c]
+            rec[k, REC_REF + c] = sd[i, c]
+            rec[k, REC_NAV + c] = nav[i, c]
+        for c in range(3):
+            rec[k, REC_TAU + c] = tau[i, c]
+            rec[k, REC_APPLIED + c] = applied[i, c]
+    plant_step(s[i], applied[i, 0], applied[i, 1], applied[i, 2], plant[i], w[W_CN], w[W_CE], w[W_CD], dt,
+               int(w[W_NP]), wk)
+    flts[i, F_TREF] = ref_step(sd[i], flts[i, F_TREF], nominal[i], refc[i], dt, int(w[W_NR]), wk)
+    ints[i, I_K] = k + 1
+
+
+@njit(cache=True)
+def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, refc, gains, world, est, lo, hi, gamma, nom22,
+            truth, K, Brows, alo, ahi, navp, markov, draws, draw_k0, Y, sig, tau, ach, applied, frozen, rec, rec_on):
+    """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
+    finishes its step with the ``applied`` / ``frozen`` Python wrote. Returns the pending count."""
+    wk = np.empty((5, 10))
+    pending = 0
+    for i in range(ints.shape[0]):
+        stop = min(k_stop, ints[i, I_STEPS])
+        if ints[i, I_STATUS] == PENDING:
+            ints[i, I_STATUS] = RUNNING
+            phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, hi, gamma, nom22, truth,
+                    Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
+        while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
+            st = phase_a(i, ints, flts, s, sd, sdd, nav, nominal, refc, gains, world, est, K, Brows, alo, ahi,
+                         navp, markov, draws, draw_k0, Y, sig, tau, ach, applied, frozen)
+            if st != RUNNING:
+                ints[i, I_STATUS] = st
+                pending += st == PENDING
+                break
+            phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, hi, gamma, nom22, truth,
+                    Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
+    return pending

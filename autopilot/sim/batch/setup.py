@@ -1,0 +1,149 @@
+"""One run of a batch, set up from ``run_scenario``'s own arguments by ``run_scenario``'s own code.
+
+:func:`prepare` builds the scenario, the controller, the reference and the plant exactly as
+:func:`autopilot.sim.harness.run_scenario` does (the same constructors validate the same inputs),
+then reads off the numbers the kernels need. A run the kernels do not cover gets a reason instead
+(:data:`UNCOVERED` lists them), and is flown by the scalar harness.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+from autopilot.core.allocation import ActuatorLayout, default_layout
+from autopilot.core.controller import AdaptiveController
+from autopilot.core.dynamics import PythonPlant, substeps
+from autopilot.core.reference import CommandedReferenceTorques, PaperReferenceTorques, VirtualVehicle
+from autopilot.sim.scenarios import Scenario, get_scenario, with_overrides
+
+#: What the batched simulator does not fly (those runs go through the scalar harness).
+UNCOVERED = (
+    "plant other than 'python' (the FMU)", "thruster dynamics", "derivative_mode 'central'",
+    "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)", "time-varying current",
+    "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
+    "navigation errors with a delay or a quantum", "a progress callback",
+)
+
+#: ``run_scenario``'s parameters, with its defaults.
+DEFAULTS: dict[str, Any] = dict(
+    controller="saturated", plant="python", rate_hz=100.0, duration=None, estimate_factor=None, gains=None,
+    record_estimates=True, progress=None, derivative_mode="fast", current=None, actuator_limits=False,
+    layout=None, nav_errors=None, current_compensation=False, actuator_aware=None, thrusters=None,
+    initial_estimates=None,
+)
+
+
+@dataclass
+class RunSetup:
+    """A covered run: the objects ``run_scenario`` would have made, and its step count."""
+
+    scenario: Scenario
+    rate_hz: float
+    dt: float
+    steps: int
+    controller: AdaptiveController
+    reference: VirtualVehicle
+    plant: PythonPlant
+    layout: ActuatorLayout
+    actuator_limits: bool
+    actuator_aware: bool
+    nav_errors: Any
+    kind: str  #: controller kind, for the summary
+
+
+def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
+    """The run's setup, or why the kernels do not cover it; raises what ``run_scenario`` would raise."""
+    unknown = set(kwargs) - set(DEFAULTS)
+    if unknown:
+        raise TypeError(f"prepare: unexpected arguments {sorted(unknown)}")
+    a = {**DEFAULTS, **kwargs}
+    reason = _argument_reason(a)
+    if reason:
+        return reason
+    sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
+    sc = with_overrides(sc, a["duration"], a["estimate_factor"], a["current"])
+    if not (a["rate_hz"] > 0):
+        return "rate must be > 0 (the harness raises)"
+    dt = 1.0 / a["rate_hz"]
+    steps = int(round(sc.duration_s * a["rate_hz"]))
+    limits = bool(a["actuator_limits"])
+    aware = limits if a["actuator_aware"] is None else bool(a["actuator_aware"])
+    layout = a["layout"] or default_layout()
+    ctrl = AdaptiveController(sc.nominal, a["gains"], a["controller"], sc.estimate_factor,
+                              derivative_mode=a["derivative_mode"], current_compensation=a["current_compensation"],
+                              initial_estimates=a["initial_estimates"], actuators=layout if aware else None)
+    reference = sc.make_reference(max_step=_reference_max_step())
+    reason = _world_reason(sc, ctrl, reference, layout, limits or aware, a["nav_errors"], dt, steps)
+    if reason:
+        return reason
+    plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025)
+    return RunSetup(sc, float(a["rate_hz"]), dt, steps, ctrl, reference, plant, layout, limits, aware,
+                    a["nav_errors"], a["controller"])
+
+
+def _reference_max_step() -> float:
+    from autopilot.sim.harness import REFERENCE_MAX_STEP_S
+
+    return REFERENCE_MAX_STEP_S
+
+
+def _argument_reason(a: dict[str, Any]) -> str:
+    if a["plant"] != "python":
+        return "plant other than 'python'"
+    if a["thrusters"] is not None and not a["thrusters"].is_off:
+        return "thruster dynamics"
+    if a["derivative_mode"] != "fast":
+        return "derivative_mode 'central'"
+    if a["current_compensation"]:
+        return "current compensation"
+    if a["progress"] is not None:
+        return "a progress callback"
+    return ""
+
+
+def _world_reason(sc: Scenario, ctrl: AdaptiveController, reference, layout: ActuatorLayout, allocates: bool,
+                  nav_errors, dt: float, steps: int) -> str:
+    if steps < 1:
+        return "a run of no step"
+    if ctrl.nav_filter is not None:
+        return "navigation pre-filter"
+    if sc.current.variation is not None:
+        return "time-varying current"
+    if not isinstance(reference, VirtualVehicle):
+        return "waypoint guidance"
+    law = reference.torques
+    if isinstance(law, CommandedReferenceTorques) and law.depth_schedule:
+        return "depth schedule"
+    if not isinstance(law, (PaperReferenceTorques, CommandedReferenceTorques)):
+        return "reference torque law"
+    if allocates and layout._linear is None:
+        return "actuator layout with fins"
+    if nav_errors is not None:
+        sig = nav_errors.model.signals
+        if any(int(round(s.delay_s / dt)) != 0 or s.quantum > 0 for s in sig):
+            return "navigation errors with a delay or a quantum"
+    return ""
+
+
+def reference_row(reference: VirtualVehicle) -> list[float]:
+    """The reference columns of :mod:`.kernels` (REF_KIND ... K_R)."""
+    law = reference.torques
+    if isinstance(law, PaperReferenceTorques):
+        return [0.0, law.switch_time_s, law.cruise_speed_mps, law.curve_sign, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    return [1.0, 0.0, 0.0, 0.0, law.speed_mps, law.pitch_rad, law.yaw_rate_radps, law.k_u, law.wn, law.zeta, law.k_r]
+
+
+def gains_row(ctrl: AdaptiveController) -> list[float]:
+    """The gains columns of :mod:`.kernels` (G_D0 ... G_KR)."""
+    g = ctrl.gains
+    levels = tuple(ctrl.feedback_levels)
+    return [g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone, g.adapt_leakage,
+            1.0 if ctrl.saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0, *levels]
+
+
+def world_row(s: RunSetup) -> list[float]:
+    """The world columns of :mod:`.kernels` (W_CN ... W_NAV)."""
+    cn, ce, cd = s.scenario.current.ned(0.0)  # constant: a varying current is not covered
+    return [cn, ce, cd, s.dt, float(substeps(s.dt, s.plant.max_step)), float(substeps(s.dt, s.reference.max_step)),
+            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None)]

@@ -1,0 +1,181 @@
+"""Fly a batch of prepared runs through the compiled loop; their metrics as the harness sums them up.
+
+:func:`fly` packs the runs' numbers into arrays, advances the batch in blocks of steps (the
+navigation errors' random numbers are drawn per block from each run's own generator, so memory
+stays bounded and the draws are those the scalar harness makes), hands the steps the allocation's
+fast path cannot take to :func:`autopilot.core.allocation.allocate`, and returns per run a
+:class:`BatchOutcome`: the summary figures ``run_scenario`` would report, or ``failed`` (the
+controller would raise: the caller re-flies that run with the scalar harness for its exact error).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+
+from autopilot.sim.harness import STEADY_FRACTION, through_actuators
+
+from . import closed_loop as cl
+from .kernels import FAILED, N_GAINS, N_REF, N_WORLD, PENDING
+from .setup import RunSetup, gains_row, reference_row, world_row
+
+#: Steps per block: the navigation draws of a block take N x BLOCK x 20 doubles (20 MB at N = 1024).
+BLOCK_STEPS = 128
+
+
+@dataclass
+class BatchOutcome:
+    failed: bool
+    summary: dict[str, Any] = field(default_factory=dict)  #: the harness's metric figures
+    record: np.ndarray | None = None  #: steps x REC_COLS of the first run, when recorded
+
+
+class Batch:
+    """The arrays of a batch of runs (rows in the order of ``setups``)."""
+
+    def __init__(self, setups: list[RunSetup], record_first: bool = False):
+        n = len(setups)
+        self.setups = setups
+        self.ints = np.zeros((n, cl.N_INT), dtype=np.int64)
+        self.flts = np.zeros((n, cl.N_FLOAT))
+        self.s = np.array([su.plant.state for su in setups], dtype=float).reshape(n, 10)
+        self.sd = np.array([su.reference.sd for su in setups], dtype=float).reshape(n, 10)
+        self.plant = np.array([_params(su.scenario.plant) for su in setups]).reshape(n, 11)
+        self.nominal = np.array([_params(su.reference.params) for su in setups]).reshape(n, 11)
+        self.refc = np.array([reference_row(su.reference) for su in setups]).reshape(n, N_REF)
+        self.gains = np.array([gains_row(su.controller) for su in setups]).reshape(n, N_GAINS)
+        self.world = np.array([world_row(su) for su in setups]).reshape(n, N_WORLD)
+        chans = [(c.surge, c.pitch, c.yaw) for c in (su.controller for su in setups)]
+        self.est = np.array([[v for ch in cs for v in ch.theta_hat] for cs in chans]).reshape(n, 22)
+        self.lo = np.array([[v for ch in cs for v in ch.lo] for cs in chans]).reshape(n, 22)
+        self.hi = np.array([[v for ch in cs for v in ch.hi] for cs in chans]).reshape(n, 22)
+        self.gamma = np.array([[v for ch in cs for v in ch.gamma] for cs in chans]).reshape(n, 22)
+        self.nom22 = np.array([[v for ch in cs for v in ch.nominal] for cs in chans]).reshape(n, 22)
+        self.truth = np.array([[v for vec in su.controller._true for v in vec] for su in setups]).reshape(n, 22)
+        self._allocation(setups)
+        self._navigation(setups)
+        self.sdd, self.nav = np.zeros((n, 10)), np.zeros((n, 10))
+        self.Y, self.sig = np.zeros((n, 22)), np.zeros((n, 3))
+        self.tau, self.ach, self.applied, self.frozen = (np.zeros((n, 3)) for _ in range(4))
+        steps = np.array([su.steps for su in setups], dtype=np.int64)
+        self.ints[:, cl.I_STEPS] = steps
+        self.ints[:, cl.I_LAST1] = self.ints[:, cl.I_LAST01] = -1
+        self.ints[:, cl.I_STEADY0] = [min(k - 1, int(k * (1.0 - STEADY_FRACTION))) for k in steps.tolist()]
+        self.flts[:, cl.F_PU:cl.F_PR + 1] = -1.0
+        self.flts[:, cl.F_RMIN], self.flts[:, cl.F_RMAX] = np.inf, -np.inf
+        self.flts[:, cl.F_TREF] = [su.reference.time for su in setups]
+        self.record_first = record_first
+        self.rec = np.zeros((int(steps[0]) if record_first and n else 1, cl.REC_COLS))
+
+    def _allocation(self, setups: list[RunSetup]) -> None:
+        """The fin-less layout's linear fast path; every run must share it (the campaign's default layout)."""
+        lin = setups[0].layout._linear if setups else None
+        if lin is None:
+            self.K, self.Brows, self.alo, self.ahi = np.zeros((1, 3)), np.zeros((3, 1)), np.zeros(1), np.zeros(1)
+            return
+        self.K = np.array(lin.K, dtype=float)
+        self.Brows = np.array([lin.B[0], lin.B[4], lin.B[5]], dtype=float)
+        self.alo, self.ahi = np.array(lin.lo, dtype=float), np.array(lin.hi, dtype=float)
+
+    def _navigation(self, setups: list[RunSetup]) -> None:
+        n = len(setups)
+        self.navp = np.zeros((n, 5, 10))
+        self.markov = np.zeros((n, 10))
+        self.has_nav = [su.nav_errors is not None for su in setups]
+        for i, su in enumerate(setups):
+            if su.nav_errors is None:
+                continue
+            ne = su.nav_errors
+            ne.reset(su.dt)  # as run_scenario does: tick 0, the generator seeded; its a, b are the model's
+            sig = ne.model.signals
+            self.navp[i, cl.NAV_NOISE] = [s.noise for s in sig]
+            self.navp[i, cl.NAV_BIAS] = [s.bias for s in sig]
+            self.navp[i, cl.NAV_A] = ne._a
+            self.navp[i, cl.NAV_B] = ne._b
+            self.navp[i, cl.NAV_STD] = [s.markov_std for s in sig]
+        self.draws = np.zeros((n if any(self.has_nav) else 1, BLOCK_STEPS, 20))
+
+    def _draw(self, k0: int) -> None:
+        """The 20 normal draws per tick of steps ``k0 ...`` from each run's own generator."""
+        for i, su in enumerate(self.setups):
+            m = min(BLOCK_STEPS, su.steps - k0)
+            if self.has_nav[i] and m > 0:
+                self.draws[i, :m] = su.nav_errors._rng.standard_normal((m, 20))
+
+    def run(self) -> None:
+        k_max = int(self.ints[:, cl.I_STEPS].max()) if len(self.setups) else 0
+        for k0 in range(0, k_max, BLOCK_STEPS):
+            self._draw(k0)
+            while self._advance(k0 + BLOCK_STEPS, k0):
+                self._resolve_pending()
+
+    def _advance(self, k_stop: int, k0: int) -> int:
+        return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant, self.nominal,
+                          self.refc, self.gains, self.world, self.est, self.lo, self.hi, self.gamma, self.nom22,
+                          self.truth, self.K, self.Brows, self.alo, self.ahi, self.navp, self.markov, self.draws, k0,
+                          self.Y, self.sig, self.tau, self.ach, self.applied, self.frozen, self.rec, self.record_first)
+
+    def _resolve_pending(self) -> None:
+        """The allocation of each pending step by the daemon's active-set solver, as the harness makes it."""
+        for i in np.flatnonzero(self.ints[:, cl.I_STATUS] == PENDING).tolist():
+            su = self.setups[i]
+            tau = tuple(float(v) for v in self.tau[i])
+            u_nav, u_true = float(self.nav[i, 5]), float(self.s[i, 5])
+            ctrl = su.controller
+            if su.actuator_aware:  # the controller's own check: which channels it cannot reproduce
+                lost = ctrl._allocation_saturated(SimpleNamespace(tau_u=tau[0], tau_q=tau[1], tau_r=tau[2]), u_nav)
+                self.frozen[i] = [float(b) for b in lost]
+            if su.actuator_limits:
+                applied, _ = through_actuators(su.layout, tau, u_nav, u_true, ctrl.allocation_for(su.layout, tau, u_nav))
+                self.applied[i] = applied
+
+    def outcomes(self) -> list[BatchOutcome]:
+        out = []
+        for i, su in enumerate(self.setups):
+            if self.ints[i, cl.I_STATUS] == FAILED:
+                out.append(BatchOutcome(True))
+                continue
+            rec = self.rec if (i == 0 and self.record_first) else None
+            out.append(BatchOutcome(False, self._summary(i, su), rec))
+        return out
+
+    def _summary(self, i: int, su: RunSetup) -> dict[str, Any]:
+        """The metric figures of ``harness.summarize`` for run ``i`` (same arithmetic)."""
+        n, dt = su.steps, su.dt
+        ints, flts = self.ints[i], self.flts[i]
+
+        def settle(last: int) -> float | None:
+            if last < 0:
+                return 0 * dt
+            return (last + 1) * dt if last + 1 < n else None
+
+        start = int(ints[cl.I_STEADY0])
+        return {
+            "duration_s": n / su.rate_hz,
+            "steps": n,
+            "settle_time_1m_s": settle(int(ints[cl.I_LAST1])),
+            "settle_time_0p1m_s": settle(int(ints[cl.I_LAST01])),
+            "final_position_error_m": float(flts[cl.F_ERR]),
+            "steady_error_m": float(flts[cl.F_SSUM]) / (n - start),
+            "peak_tau_u_N": float(flts[cl.F_PU]),
+            "peak_tau_q_Nm": float(flts[cl.F_PQ]),
+            "peak_tau_r_Nm": float(flts[cl.F_PR]),
+            "estimate_ratio_min": float(flts[cl.F_RMIN]),
+            "estimate_ratio_max": float(flts[cl.F_RMAX]),
+        }
+
+
+def _params(p) -> list[float]:
+    return [float(getattr(p, name)) for name in p.names()]
+
+
+def fly(setups: list[RunSetup], record_first: bool = False) -> tuple[list[BatchOutcome], float]:
+    """Fly ``setups`` together; ``(outcomes, wall time [s])``."""
+    wall0 = time.perf_counter()
+    batch = Batch(setups, record_first)
+    batch.run()
+    return batch.outcomes(), time.perf_counter() - wall0
