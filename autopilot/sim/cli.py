@@ -7,6 +7,7 @@
                 [--thruster-time-constant S] [--thruster-rate-limit U,Q,R]
                 [--current-compensation | --no-current-compensation] [--actuator-aware on|off]
                 [--out DIR] [--no-plot]
+                [--loop daemon [--mission FILE] [--realtime] [--gcs [URL]] [--fault KIND@T[:D]] ...]
     auv-sim scenarios
 """
 
@@ -113,6 +114,10 @@ def add_daemon_options(run: argparse.ArgumentParser) -> None:
     g.add_argument("--can-hub", choices=("bridge", "process"), default="bridge",
                    help="where the loopback hub runs: inside the bridge (default; the bridge is on the bus "
                         "without a socket) or as its own auv-can-hub process")
+    g.add_argument("--gcs", nargs="?", const="udpout:127.0.0.1:14550", default=None, metavar="URL",
+                   help="forward the vehicle's MAVLink to your ground station too (udpout:HOST:PORT or "
+                        "udpin:HOST:PORT; default udpout:127.0.0.1:14550, where QGroundControl and MAVProxy "
+                        "listen); best with --realtime")
     g.add_argument("--fault", action="append", default=[], help="inject a fault: KIND@T[:D] (repeatable)")
     g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
                    help="daemon config override, e.g. failsafe.nav_lost=surface (repeatable)")
@@ -128,13 +133,18 @@ def run_daemon_loop(args) -> int:
         if not sep:
             raise ConfigError(f"--set {item!r}: expected KEY=VALUE")
         overrides[key] = yaml.safe_load(value)
+    if args.gcs is not None:
+        from .sil_gcs import connect_hint
+
+        print(f"ground station: the vehicle's MAVLink goes to {args.gcs}; attach with {connect_hint(args.gcs)}",
+              flush=True)
     result = run_sil(
         scenario=args.scenario, mission=args.mission, out=Path(args.out), controller=args.controller,
         rate_hz=args.rate, duration=args.duration, estimate_factor=args.estimate_factor,
         realtime=args.realtime, can_interface=args.can_interface, can_channel=args.can_channel,
         faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
         current=args.current, nav_errors=_nav_errors_from_args(args), thrusters=thruster_dynamics(args),
-        progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
+        gcs_url=args.gcs, progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     write_mcap_log(args)

@@ -112,7 +112,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
             daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None,
-            thrusters=None) -> SilResult:
+            thrusters=None, gcs_url=None) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
@@ -120,7 +120,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     block [s] (default :data:`LOCKSTEP_SPIN_S`); ``current`` (an :class:`autopilot.sim.ocean.Current`)
     overrides the scenario's; ``nav_errors``: what the daemon is told instead of the true state
     (:class:`autopilot.sim.navigation_errors.NavigationErrors`, or None); ``thrusters``: the plant
-    FMU's thruster dynamics (:class:`plant_fmu.plant.ThrusterDynamics`, or None: none)."""
+    FMU's thruster dynamics (:class:`plant_fmu.plant.ThrusterDynamics`, or None: none); ``gcs_url``:
+    a ground station of the user's the vehicle's MAVLink is forwarded to (:mod:`autopilot.sim.sil_gcs`)."""
     spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -146,6 +147,12 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         current = sc.current if current is None else current
     dt = 1.0 / rate_hz
     steps = int(round(T * rate_hz))
+    if gcs_url is not None:
+        from .sil_gcs import parse_gcs_url
+
+        parse_gcs_url(gcs_url)
+        if any(f.kind == "cut_gcs" for f in faults):
+            raise ConfigError("--fault cut_gcs with --gcs: the ground station attached keeps the ground link alive")
 
     hub = bridge_bus = None
     if can_interface is None:
@@ -189,7 +196,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     daemon_cfg = load_config(cfg_path)  # refuse a bad override here, with the key, before starting
     # The bridge (plant FMU, possibly compiled now, and its side of the bus) is ready before the
     # daemon starts: a hub the bridge hosts serves the daemon's connection only when it polls.
-    bridge = daemon = None
+    bridge = daemon = relay = None
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
     try:
         bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime,
@@ -200,6 +207,10 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
                                   stdout=daemon_log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
         bridge.handshake(daemon, timeout_s=30.0)
         gcs = GroundStation(mav_port, out / "mavlink.tlog")
+        if gcs_url is not None:
+            from .sil_gcs import GcsRelay
+
+            relay = GcsRelay(mav_port, gcs_url).start()
         if realtime:  # the daemon runs on its own clock: keep its nav fresh while we set up
             bridge.keepalive_start()
         if mission is not None:
@@ -214,6 +225,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             progress.done()
         gcs_summary = gcs.finish()
     finally:
+        if relay is not None:
+            relay.close()
         if bridge is not None:
             bridge.close()
         if daemon is not None and daemon.poll() is None:
