@@ -9,9 +9,14 @@
     auv-mission arm | disarm --connect URL
     auv-mission param NAME [VALUE] --connect URL
     auv-mission convert IN OUT
+    auv-mission survey --polygon "N,E N,E N,E ..." --spacing M --depth M [...] -o FILE
+    auv-mission plot FILE -o PNG
 
-FILE is QGC WPL 110 (.txt/.waypoints), QGroundControl .plan, or our YAML (.yaml). On failure the exit
-code is 1 and one line on stderr says why (2 for a usage error).
+FILE is QGC WPL 110 (.txt/.waypoints), QGroundControl .plan, or our YAML (.yaml). A .plan's geoFence
+and rallyPoints are the fence and rally lists: ``upload`` sends all three (fence, then rally, then
+the mission, so that the mission is checked against its own fence), ``download -o X.plan`` and
+``convert`` keep them. On failure the exit code is 1 and one line on stderr says why (2 for a
+usage error).
 """
 
 from __future__ import annotations
@@ -19,8 +24,10 @@ from __future__ import annotations
 import argparse
 import sys
 
+from mission import fence as geofence
 from mission import formats
 from mission import model as mm
+from mission import plan_fence
 
 TYPES = {"mission": 0, "fence": 1, "rally": 2, "all": 255}
 
@@ -73,7 +80,28 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("convert", help="convert a mission file to another format")
     p.add_argument("input")
     p.add_argument("output")
+    _survey_parser(sub)
+    p = sub.add_parser("plot", help="plan view and depth profile of a mission file (PNG), fence drawn")
+    p.add_argument("file")
+    p.add_argument("-o", "--output", required=True, help="PNG file to write")
+    p.add_argument("--origin", type=_origin, default=None, help="LAT,LON[,ALT] (default: the file's, else 0,0)")
     return ap
+
+
+def _survey_parser(sub) -> None:
+    p = sub.add_parser("survey", help="write a lawnmower survey over a polygon (YAML, WPL or .plan by extension)")
+    p.add_argument("--polygon", required=True, help='vertices "N,E N,E N,E ..." in metres from the origin')
+    p.add_argument("--spacing", type=float, required=True, help="distance between survey lines, m")
+    p.add_argument("--depth", type=float, required=True, help="survey depth, m")
+    p.add_argument("--heading", type=float, default=None,
+                   help="direction of the lines, degrees from north (default: along the polygon's longest edge)")
+    p.add_argument("--speed", type=float, default=None, help="survey speed, m/s (default: the vehicle's cruise speed)")
+    p.add_argument("--repeat", type=int, default=1, help="fly the pattern N times (DO_JUMP)")
+    p.add_argument("--turn-radius", type=float, default=None,
+                   help="the vehicle's turn radius, m (default: speed / GUI_R_MAX of the shipped config)")
+    p.add_argument("--fence-margin", type=float, default=None, metavar="M",
+                   help=".plan only: add an inclusion fence around the pattern, M metres outside it")
+    p.add_argument("-o", "--output", required=True)
 
 
 class _Progress:
@@ -112,12 +140,13 @@ def _client(args):
 
 def run(args) -> int:
     if args.cmd == "validate":
-        m = formats.load(args.file)
+        m, fence, rally = plan_fence.load_all(args.file)
         origin = args.origin or formats.file_origin(args.file) or mm.Origin()
         args.origin = origin
         limits = mm.MissionLimits(depth_max_m=args.depth_max, max_items=args.max_items,
                                   speed_max_mps=args.speed_max, origin=origin)
-        problems = mm.mission_problems(m, limits)
+        problems = mm.mission_problems(m, limits) + _fence_problems(m, fence, rally, limits)
+        _turn_warnings(args.file, m, origin)
         if problems:
             for pr in problems:
                 print(f"{args.file}: {pr}", file=sys.stderr)
@@ -127,34 +156,59 @@ def run(args) -> int:
               f"deepest {max((w.depth_m for w in wps), default=0):.1f} m")
         return 0
     if args.cmd == "convert":
-        m = formats.load(args.input)
-        formats.save(m, args.output)
+        m, fence, rally = plan_fence.load_all(args.input)
+        _save(m, fence, rally, args.output, formats.file_origin(args.input))
         print(f"{args.input} -> {args.output}: {len(m)} items")
         return 0
+    if args.cmd == "survey":
+        return _survey(args)
+    if args.cmd == "plot":
+        from mission import plot
+
+        m, fence, _rally = plan_fence.load_all(args.file)
+        origin = args.origin or formats.file_origin(args.file) or mm.Origin()
+        plot.plot_mission(m, fence, origin, args.output, title=args.file)
+        print(f"{args.file} -> {args.output}")
+        return 0
     if args.cmd == "upload":
-        m = formats.load(args.file)
+        m, fence, rally = plan_fence.load_all(args.file)
+        is_plan = formats.detect_format(args.file) == "plan"
+        # a .plan is a whole plan, as QGroundControl sends it (an empty section clears the vehicle's);
+        # the fence goes first so that the mission is checked against it, not against the last site's
+        lists = [fence, rally, m] if is_plan else [m]
         c = _client(args)
         try:
-            pr = _Progress("uploading", args.quiet)
-            try:
-                c.upload(m, progress=pr)
-            finally:
-                pr.end()
+            for lst in lists:
+                pr = _Progress(f"uploading {mm.MISSION_TYPE_NAMES[lst.mission_type]}", args.quiet)
+                try:
+                    c.upload(lst, progress=pr)
+                finally:
+                    pr.end()
         finally:
             c.close()
-        print(f"uploaded {len(m)} items from {args.file}")
+        extra = f", fence {len(fence)} items, rally {len(rally)} points" if is_plan else ""
+        print(f"uploaded {len(m)} items from {args.file}{extra}")
         return 0
     if args.cmd == "download":
+        whole_plan = bool(args.output) and args.type == "mission" and formats.detect_format(args.output) == "plan"
+        types = (0, 1, 2) if whole_plan else (TYPES[args.type],)
         c = _client(args)
         try:
-            pr = _Progress("downloading", args.quiet)
-            try:
-                m = c.download(TYPES[args.type], progress=pr)
-            finally:
-                pr.end()
+            got = {}
+            for t in types:
+                pr = _Progress(f"downloading {mm.MISSION_TYPE_NAMES[t]}", args.quiet)
+                try:
+                    got[t] = c.download(t, progress=pr)
+                finally:
+                    pr.end()
         finally:
             c.close()
-        if args.output:
+        m = got[types[0]]
+        if whole_plan:
+            _save(m, got[1], got[2], args.output, None)
+            print(f"downloaded {len(m)} items, fence {len(got[1])} items, rally {len(got[2])} points "
+                  f"to {args.output}")
+        elif args.output:
             formats.save(m, args.output)
             print(f"downloaded {len(m)} items to {args.output}")
         else:
@@ -188,6 +242,61 @@ def run(args) -> int:
 
 class _Fail(Exception):
     pass
+
+
+def _save(m: mm.Mission, fence: mm.Mission, rally: mm.Mission, path: str, origin: mm.Origin | None) -> None:
+    """Write a mission file; a .plan takes the fence and rally too, other formats cannot (said on stderr)."""
+    if formats.detect_format(path) == "plan":
+        with open(path, "w", encoding="utf-8") as fh:
+            fh.write(plan_fence.format_plan(m, fence, rally, origin))
+        return
+    if len(fence) or len(rally):
+        print(f"auv-mission: warning: {path}: fence ({len(fence)} items) and rally ({len(rally)} points) "
+              "not kept (only a .plan holds them)", file=sys.stderr)
+    formats.save(m, path, origin=origin)
+
+
+def _fence_problems(m: mm.Mission, fence: mm.Mission, rally: mm.Mission, limits: mm.MissionLimits) -> list[str]:
+    """The fence and rally lists' own problems, then the mission's legs that leave the fence."""
+    out = [f"fence {p}" for p in mm.mission_problems(fence, limits)]
+    out += [f"rally {p}" for p in mm.mission_problems(rally, limits)]
+    if not out:
+        try:
+            out += [str(e) for e in geofence.mission_problems(m, fence, limits.origin)]
+        except mm.ValidationError as e:
+            out.append(f"fence {e}")
+    return out
+
+
+def _turn_warnings(path: str, m: mm.Mission, origin: mm.Origin) -> None:
+    """Legs too short to turn into and settle on (a warning: the vehicle flies them, loosely)."""
+    from mission import survey
+
+    for w in survey.turn_warnings(m, origin):
+        print(f"{path}: warning: {w}", file=sys.stderr)
+
+
+def _survey(args) -> int:
+    from mission import survey
+
+    try:
+        polygon = [tuple(float(v) for v in pair.split(",")) for pair in args.polygon.split()]
+    except ValueError:
+        raise _Fail('--polygon: expected "N,E N,E N,E ..." (metres)') from None
+    if any(len(p) != 2 for p in polygon):
+        raise _Fail('--polygon: expected "N,E N,E N,E ..." (metres)')
+    plan = survey.plan_survey(polygon, args.spacing, args.depth, heading_deg=args.heading, speed_mps=args.speed,
+                              repeat=args.repeat, turn_radius_m=args.turn_radius)
+    fence = mm.Mission((), mm.MISSION_TYPE_FENCE)
+    if args.fence_margin is not None:
+        if formats.detect_format(args.output) != "plan":
+            raise _Fail("--fence-margin needs a .plan output (only a .plan holds a fence)")
+        fence = survey.fence_around(plan, args.fence_margin)
+    _save(plan.mission, fence, mm.Mission((), mm.MISSION_TYPE_RALLY), args.output, None)
+    print(f"{args.output}: {len(plan.lines)} lines x {args.repeat}, {len(plan.mission)} items, "
+          f"turn radius {plan.turn_radius_m:.1f} m, lead-in {plan.lead_in_m:.0f} m, "
+          f"path {plan.length_m:.0f} m")
+    return 0
 
 
 def _length(wps) -> float:
