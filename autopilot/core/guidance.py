@@ -69,6 +69,9 @@ class GuidanceSettings:
                               f"{APPROACH_RANGE_M[1]:g}] m, got {self.approach_distance_m!r}")
 
 
+#: A hold entered while turning left faster than this [rad/s] circles counter-clockwise.
+HOLD_TURN_DEADBAND_RADPS = 0.01
+
 #: Range of ``guidance.approach_distance_m`` (and GUI_APPR_DIST) [m].
 APPROACH_RANGE_M = (0.1, 50.0)
 
@@ -109,6 +112,7 @@ class WaypointGuidance:
         self.law = CommandedReferenceTorques(speed_mps=self.settings.cruise_speed_mps)
         self.vehicle = VirtualVehicle(nominal, sd0, self.law, max_step)
         self._speed = self.settings.cruise_speed_mps
+        self._leg_gains = (self.law.k_u, self.law.k_r)
         self.set_waypoints(waypoints, start=(x, y, z))
 
     # --- inputs ------------------------------------------------------------------------------------
@@ -154,7 +158,9 @@ class WaypointGuidance:
         sd = self.vehicle.sd
         self.waypoints, self._velocity_target = [], None
         self._hold_point = (sd[0], sd[1], sd[2])
-        self._start_loiter(self._hold_point, None, True)
+        # circle the way the reference is already turning: reversing a turn costs the sway's
+        # 15 s time constant (m22 / d22) and carries the reference out of the circle meanwhile
+        self._start_loiter(self._hold_point, None, sd[9] > -HOLD_TURN_DEADBAND_RADPS)
 
     def loiter_at(self, north_m: float, east_m: float, depth_m: float, radius_m: float | None = None,
                   clockwise: bool = True) -> None:
@@ -178,6 +184,7 @@ class WaypointGuidance:
     def _start_loiter(self, centre: Sequence[float], radius_m: float | None, clockwise: bool) -> None:
         radius = self.settings.loiter_radius_m if radius_m is None else float(radius_m)
         self._loiter = circle.Loiter((centre[0], centre[1], centre[2]), radius, clockwise)
+        self._loiter.plan_entry(self.vehicle.sd[0], self.vehicle.sd[1], self._course())
 
     # --- outputs -----------------------------------------------------------------------------------
     @property
@@ -252,6 +259,7 @@ class WaypointGuidance:
     def _update_commands(self) -> None:
         s = self.settings
         xd, yd, zd, _, psd = self.vehicle.sd[:5]
+        self.law.k_u, self.law.k_r = circle.AGILE_K_U, circle.AGILE_K_R
         if self._velocity_target is not None:
             self._follow_velocity(psd, zd)
             return
@@ -261,6 +269,7 @@ class WaypointGuidance:
                 self._start_loiter(self._hold_point, None, True)
             self._fly_loiter()
             return
+        self.law.k_u, self.law.k_r = self._leg_gains
         a, b = self._leg_start, self.waypoints[self.active]
         dn, de = b.north_m - a[0], b.east_m - a[1]
         length = hypot(dn, de)
@@ -305,15 +314,12 @@ class WaypointGuidance:
         s, lo = self.settings, self._loiter
         xd, yd, zd, _, _, ud, vd = self.vehicle.sd[:7]
         # no faster than the circle allows (a default radius may be tighter than the speed command's)
-        cap = circle.max_loiter_speed_mps(self.vehicle.params, lo.radius_m, s.r_max_radps)
+        # until it has joined the circle, the reference flies at the speed of the entry circle
+        radius = lo.radius_m if lo.joined or lo.entry_radius_m is None else lo.entry_radius_m
+        cap = circle.max_loiter_speed_mps(self.vehicle.params, radius, s.r_max_radps)
         self.law.speed_mps = max(s.min_speed_mps, min(self._speed, cap))
-        chi_d, rate = lo.course(xd, yd, self._course(), hypot(ud, vd), self._loiter_lookahead_m())
+        chi_d, rate = lo.course(xd, yd, self._course(), hypot(ud, vd), s.lookahead_m)
         self._set_course(chi_d, rate, -atan2(lo.centre[2] - zd, s.lookahead_m))
-
-    def _loiter_lookahead_m(self) -> float:
-        """Width [m] of the circle field's transition: wide enough that turning onto the circle needs
-        no more than the loiter's yaw rate (the field's curvature scales with 1 / lookahead)."""
-        return max(self.settings.lookahead_m, 0.5 * self._loiter.radius_m)
 
     def _course(self) -> float:
         """The reference's course over ground [rad]: heading plus the sideslip ``atan2(vd, ud)``."""

@@ -24,8 +24,19 @@ from typing import Sequence
 from .params import VehicleParams
 from .virtual_controls import wrap_angle
 
+#: Speed and yaw-rate loop rates [1/s] of the reference while it loiters or follows a course: the
+#: waypoint legs keep the reference's gentle defaults (0.2, 0.3), but onto a circle the yaw rate must
+#: build up within metres (at 0.3 1/s the reference flies 3 m straight before it turns) and the
+#: speed drop to the entry speed must come before the entry, not during it. The torques stay small
+#: (m66 k_r r_max ~ 500 N m against the default layout's 16 kN m).
+AGILE_K_U = 0.5
+AGILE_K_R = 1.0
 #: Share of r_max a loiter may use for the circle's own turn rate; the rest is for the feedback.
 TURN_MARGIN = 0.75
+#: A reference inside this share of the radius enters by an entry circle (:meth:`Loiter.plan_entry`).
+ENTRY_FRACTION = 0.95
+#: The reference has joined the circle within this share of the radius and 0.1 rad of the field's course.
+JOIN_FRACTION = 0.05
 #: The vehicle counts as on the circle within this share of the radius (issue 12: radius + 20 %).
 ON_CIRCLE_FRACTION = 0.2
 
@@ -55,7 +66,35 @@ class Loiter:
     clockwise: bool = True
     swept_rad: float = 0.0  #: angle the vehicle swept about the centre since it first came onto the circle
     settled: bool = False  #: the vehicle is on the circle now
+    entry: bool = False  #: the reference is still on its way onto the circle from inside (entry circle)
+    entry_radius_m: float | None = None  #: radius of the planned entry circle (kept after the entry)
+    joined: bool = False  #: the reference has come onto the loiter circle (latched)
     _bearing: float | None = None
+
+    def plan_entry(self, north_m: float, east_m: float, chi: float) -> None:
+        """Plan the way onto the circle from a reference at course ``chi`` [rad] (nothing to plan
+        outside ``ENTRY_FRACTION`` of the radius: the vector field brings it in tangentially)."""
+        rho = self.entry_circle_radius(north_m, east_m, chi)
+        self.entry = rho is not None
+        self.entry_radius_m = rho
+
+    def entry_circle_radius(self, north_m: float, east_m: float, chi: float) -> float | None:
+        """Radius [m] of the entry circle from a point at course ``chi`` [rad]; None outside the entry zone.
+
+        The vector field alone would spiral out of the centre at its full yaw rate and overshoot the
+        circle by most of a turn diameter. Instead the reference flies the circle through its
+        position, tangent to its course and turning the loiter's way, that touches the loiter circle
+        from inside (``rho = (R^2 - |w|^2) / (2 (R + w.n))``, ``w`` the offset from the centre, ``n``
+        the unit normal on the turn side): it meets the loiter circle tangentially, in the same
+        direction. Planned again at every step, it corrects itself (a reference that turned late
+        gets a tighter circle).
+        """
+        lam = self.direction
+        wn, we = north_m - self.centre[0], east_m - self.centre[1]
+        if hypot(wn, we) >= ENTRY_FRACTION * self.radius_m:
+            return None
+        nn, ne = cos(chi + lam * 0.5 * pi), sin(chi + lam * 0.5 * pi)
+        return (self.radius_m ** 2 - wn * wn - we * we) / (2.0 * (self.radius_m + wn * nn + we * ne))
 
     @property
     def direction(self) -> float:
@@ -76,15 +115,23 @@ class Loiter:
     def course(self, north_m: float, east_m: float, chi: float, ground_speed_mps: float,
                lookahead_m: float) -> tuple[float, float]:
         """Course command ``chi_d`` [rad] at a point, and its rate [rad/s] along a motion at course ``chi``."""
+        if self.entry:
+            rho = self.entry_circle_radius(north_m, east_m, chi)
+            if rho is not None:
+                return chi, self.direction * ground_speed_mps / max(rho, 1e-3)
+            self.entry = False
+        cn, ce, radius = self.centre[0], self.centre[1], self.radius_m
         lam = self.direction
-        dn, de = north_m - self.centre[0], east_m - self.centre[1]
+        dn, de = north_m - cn, east_m - ce
         d = max(hypot(dn, de), 1e-6)
         gamma = atan2(de, dn)
-        x = (d - self.radius_m) / lookahead_m
+        x = (d - radius) / lookahead_m
         chi_d = gamma + lam * (0.5 * pi + atan(x))
+        if abs(d - radius) < JOIN_FRACTION * radius and abs(wrap_angle(chi_d - chi)) < 0.1:
+            self.joined = True
         # d gamma / dt and d d / dt of the motion; near the centre the bearing rate is unbounded and
         # is capped at the circle's own rate (the field there only says "go out").
-        gamma_dot = ground_speed_mps * sin(chi - gamma) / max(d, self.radius_m * 0.5)
+        gamma_dot = ground_speed_mps * sin(chi - gamma) / max(d, radius * 0.5)
         d_dot = ground_speed_mps * cos(chi - gamma)
         rate = gamma_dot + lam * d_dot / (lookahead_m * (1.0 + x * x))
         return chi_d, rate
