@@ -326,10 +326,19 @@ class WaypointGuidance:
         psd, ud, vd = self.vehicle.sd[4], self.vehicle.sd[5], self.vehicle.sd[6]
         return psd + atan2(vd, ud)
 
+    def _sideslip_rate(self) -> float:
+        """d/dt atan2(vd, ud) [rad/s] of the reference now (its derivative is exact: the model's)."""
+        sd = self.vehicle.sd
+        ud, vd = sd[5], sd[6]
+        rate = self.vehicle.rate(self.vehicle.time, sd)
+        return (ud * rate[6] - vd * rate[5]) / max(ud * ud + vd * vd, 1e-6)
+
     def _set_course(self, chi_c: float, rate_ff: float, theta_c: float) -> None:
         """Yaw-rate and pitch commands from a course command ``chi_c`` [rad] and its rate [rad/s]."""
         s = self.settings
-        r_c = rate_ff + s.k_psi * wrap_angle(chi_c - self._course())
+        # course = heading + sideslip, so the yaw rate is the course rate less the sideslip's rate
+        # (the sway decays over m22 / d22 ~ 15 s after a turn: without this the course lags 5 degrees)
+        r_c = rate_ff - self._sideslip_rate() + s.k_psi * wrap_angle(chi_c - self._course())
         self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
         self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
 
