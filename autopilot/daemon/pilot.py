@@ -368,7 +368,8 @@ class Pilot:
             # a 20 Hz stream repeats the target: only a new one restarts the leg
             if self._position_target != (sp.north_m, sp.east_m, depth):
                 self._position_target = (sp.north_m, sp.east_m, depth)
-                g.set_position_target(sp.north_m, sp.east_m, depth, self.config.acceptance_radius_m)
+                approach = self._param("GUI_APPR_DIST", self.config.guidance.approach_distance_m)
+                g.set_position_target(sp.north_m, sp.east_m, depth, self.config.acceptance_radius_m, approach)
         elif sp.vn_mps is not None and sp.ve_mps is not None:
             g.set_velocity_target(sp.vn_mps, sp.ve_mps, sp.vd_mps or 0.0, sp.yaw_rad)
         elif sp.yaw_rad is not None:
