@@ -93,6 +93,7 @@ PARAMETERS: tuple[ParamDef, ...] = (
     _p("GUI_ACC_RAD", 4.0, 0.1, 100.0, "m", "Default waypoint acceptance radius"),
     _p("GUI_R_MAX", 0.12, 0.001, 2.0, "rad/s", "Highest reference yaw rate"),
     _p("GUI_THETA_MAX", 0.35, 0.01, 1.2, "rad", "Highest reference pitch angle"),
+    _p("GUI_APPR_DIST", 1.0, 0.1, 50.0, "m", "How close a position setpoint is approached before circling it"),
     # Limits
     _p("LIM_DEPTH_MAX", 100.0, 0.0, 6000.0, "m", "Deepest depth allowed (missions and setpoints)"),
     _p("LIM_PITCH_MAX", 0.8, 0.05, 1.35, "rad", "Largest pitch angle before failsafe"),

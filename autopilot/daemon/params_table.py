@@ -32,6 +32,7 @@ def config_parameter_values(c: DaemonConfig) -> dict[str, tuple[str, float]]:
         "GUI_ACC_RAD": ("guidance.acceptance_radius_m", c.acceptance_radius_m),
         "GUI_R_MAX": ("guidance.r_max_radps", g.r_max_radps),
         "GUI_THETA_MAX": ("guidance.theta_max_rad", g.theta_max_rad),
+        "GUI_APPR_DIST": ("guidance.approach_distance_m", g.approach_distance_m),
         "LIM_DEPTH_MAX": ("limits.max_depth_m", c.limits.max_depth_m),
         "LIM_PITCH_MAX": ("limits.max_pitch_rad", c.limits.max_pitch_rad),
         "FS_NAV_TMO": ("failsafe.nav_timeout_s", c.failsafe.nav_timeout_s),
