@@ -1,6 +1,7 @@
 """``auv-campaign``: robustness campaigns, many closed-loop runs drawn from distributions, on Dask.
 
     auv-campaign run SPEC.yaml --out DIR [--workers N] [--scheduler ADDRESS] [--runs N] [--seed S] [--no-report]
+    auv-campaign run SPEC.yaml --loop daemon --sample K [--out DIR]   (K runs in software in the loop)
     auv-campaign report DIR
     auv-campaign replay DIR RUN_ID --out RUNDIR [--no-plot] [--no-mcap]
     auv-campaign compare DIR_A DIR_B [--out FILE.html]
@@ -28,13 +29,18 @@ def build_parser() -> argparse.ArgumentParser:
     run = sub.add_parser("run", help="fly a campaign (resumes a partly flown DIR)")
     run.add_argument("spec", nargs="?", default=str(DEFAULT_SPEC),
                      help=f"campaign file (default: {DEFAULT_SPEC.relative_to(EXAMPLES_DIR.parent.parent.parent)})")
-    run.add_argument("--out", required=True, help="campaign directory (results.parquet, report.html)")
+    run.add_argument("--out", default=None, help="campaign directory (results.parquet, report.html); required but "
+                                                   "with --loop daemon (default runs/campaign-<name>)")
     run.add_argument("--workers", type=int, default=None, help="local Dask worker processes (default: one per core)")
     run.add_argument("--scheduler", default=None, metavar="ADDRESS",
                      help="an existing Dask scheduler, e.g. tcp://10.0.0.5:8786 (started with `dask scheduler`)")
     run.add_argument("--runs", type=int, default=None, help="override the campaign's run count")
     run.add_argument("--seed", type=int, default=None, help="override the campaign's seed")
     run.add_argument("--no-report", action="store_true", help="skip report.html at the end")
+    run.add_argument("--loop", choices=("in-process", "daemon"), default="in-process",
+                     help="daemon: fly --sample K of the runs through the real daemon in lock step and compare "
+                          "them with the same runs in-process (DIR/sil_sample.json)")
+    run.add_argument("--sample", type=int, default=None, metavar="K", help="with --loop daemon: how many runs")
     rep = sub.add_parser("report", help="write DIR/report.html")
     rep.add_argument("dir")
     rpl = sub.add_parser("replay", help="re-fly one run through the auv-sim harness")
@@ -68,6 +74,12 @@ def cmd_run(args) -> int:
     if args.workers is not None and args.workers < 1:
         raise ConfigError(f"--workers: must be >= 1, got {args.workers}")
     spec = load_spec(args.spec).with_overrides(args.runs, args.seed)
+    if args.loop == "daemon":
+        return cmd_run_sil_sample(args, spec)
+    if args.sample is not None:
+        raise ConfigError("--sample: only with --loop daemon")
+    if args.out is None:
+        raise ConfigError("--out: required (the campaign directory)")
     out = Path(args.out)
     try:
         table = run_campaign(spec, out, args.workers, args.scheduler, Progress(), report=not args.no_report)
@@ -85,6 +97,29 @@ def cmd_run(args) -> int:
     print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}"
           + ("" if args.no_report else f" and {out / 'report.html'}"))
     return 0
+
+
+def cmd_run_sil_sample(args, spec) -> int:
+    """``run --loop daemon --sample K``: the sample in SIL against in-process; 0 when every run flew."""
+    from .sil_sample import RESULT_FILE, run_sample
+
+    if args.sample is None:
+        raise ConfigError("--loop daemon: give --sample K (how many of the campaign's runs to fly in SIL)")
+    if args.workers is not None or args.scheduler is not None:
+        raise ConfigError("--loop daemon: the SIL runs fly one after another here (no --workers / --scheduler)")
+    out = Path(args.out) if args.out is not None else Path("runs") / f"campaign-{spec.name}"
+    result = run_sample(spec, args.sample, out)
+    print(f"{len(result['sample'])} runs in SIL (runs {', '.join(map(str, result['sample']))}); "
+          f"largest position gap to in-process {result['max_position_gap_m']:.3g} m")
+    for metric, worst in result["max_metric_difference"].items():
+        if worst is not None:
+            print(f"  {metric:<24} largest difference {worst['difference']:.4g} "
+                  f"({worst['relative_difference']:.2g} relative, run {worst['run_id']})")
+    if result["passed_over_not_flyable"]:
+        print(f"  passed over {result['passed_over_not_flyable']} runs with actuator_limits false (the daemon "
+              "always allocates)")
+    print(f"wrote {out / RESULT_FILE}")
+    return 0 if all(r["sil_ok"] for r in result["runs"]) else 1
 
 
 def cmd_report(args) -> int:

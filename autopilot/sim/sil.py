@@ -112,7 +112,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
             daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None,
-            thrusters=None, gcs_url=None) -> SilResult:
+            thrusters=None, gcs_url=None, true_plant=None, initial_state=None) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
@@ -121,7 +121,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     overrides the scenario's; ``nav_errors``: what the daemon is told instead of the true state
     (:class:`autopilot.sim.navigation_errors.NavigationErrors`, or None); ``thrusters``: the plant
     FMU's thruster dynamics (:class:`plant_fmu.plant.ThrusterDynamics`, or None: none); ``gcs_url``:
-    a ground station of the user's the vehicle's MAVLink is forwarded to (:mod:`autopilot.sim.sil_gcs`)."""
+    a ground station of the user's the vehicle's MAVLink is forwarded to (:mod:`autopilot.sim.sil_gcs`);
+    ``true_plant`` (:class:`~autopilot.core.params.VehicleParams`) and ``initial_state`` replace the
+    scenario's plant FMU parameters and start (a campaign's sampled run, :mod:`autopilot.campaign.sil_sample`)."""
     spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -145,6 +147,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         reference_scenario = sc.name if (scenario or "paper") in SCENARIOS else str(Path(scenario).resolve())
         T, ef = duration or sc.duration_s, estimate_factor or sc.estimate_factor
         current = sc.current if current is None else current
+    plant_params = plant_params if true_plant is None else true_plant
+    state0 = state0 if initial_state is None else tuple(initial_state)
     dt = 1.0 / rate_hz
     steps = int(round(T * rate_hz))
     if gcs_url is not None:
