@@ -4,7 +4,7 @@
     auv-mission upload FILE --connect udpout:127.0.0.1:14550
     auv-mission download [-o FILE] --connect URL
     auv-mission clear --connect URL
-    auv-mission start [--arm] [--first N] --connect URL
+    auv-mission start [--arm] [--first N | --resume] --connect URL
     auv-mission set-current SEQ --connect URL
     auv-mission arm | disarm --connect URL
     auv-mission param NAME [VALUE] --connect URL
@@ -69,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--type", choices=list(TYPES), default="mission")
     p = sub.add_parser("start", parents=[link], help="start the mission (MISSION_START)")
     p.add_argument("--first", type=int, default=0)
+    p.add_argument("--resume", action="store_true",
+                   help="fly on from the vehicle's persisted item and DO_JUMP counters (after a stop or restart)")
     p.add_argument("--arm", action="store_true", help="arm first")
     p = sub.add_parser("set-current", parents=[link], help="set the current mission item")
     p.add_argument("seq", type=int)
@@ -222,8 +224,11 @@ def run(args) -> int:
         elif args.cmd == "start":
             if args.arm:
                 c.arm(True)
-            c.start(args.first)
-            print(f"mission started at item {args.first}")
+            if args.resume:
+                print(f"mission resumed at item {c.resume()}")
+            else:
+                c.start(args.first)
+                print(f"mission started at item {args.first}")
         elif args.cmd in ("arm", "disarm"):
             c.arm(args.cmd == "arm")
             print(f"{args.cmd}ed")

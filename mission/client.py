@@ -228,8 +228,9 @@ class MissionClient:
             return
         raise MissionError(f"clear timed out ({self.retries} retries)")
 
-    def set_current(self, seq: int) -> None:
-        self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq)
+    def set_current(self, seq: int, reset: bool = False) -> None:
+        """DO_SET_MISSION_CURRENT; ``reset`` starts the vehicle's DO_JUMP counters over."""
+        self.command(mavlink.MAV_CMD_DO_SET_MISSION_CURRENT, seq, 1.0 if reset else 0.0)
 
     # -- commands --------------------------------------------------------------------------------
     def command(self, command: int, *params: float, check: bool = True) -> int:
@@ -250,7 +251,15 @@ class MissionClient:
         self.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1.0 if arm else 0.0)
 
     def start(self, first: int = 0, last: int = -1) -> None:
+        """MISSION_START at item ``first`` (the vehicle's DO_JUMP counters start over)."""
         self.command(mavlink.MAV_CMD_MISSION_START, first, last)
+
+    def resume(self, timeout_s: float = 3.0) -> int | None:
+        """MISSION_START with param1 -1: the vehicle flies on from its persisted item and jump counters.
+        Returns the item it resumed at (from MISSION_CURRENT), None if none came within ``timeout_s``."""
+        self.command(mavlink.MAV_CMD_MISSION_START, -1, -1)
+        m = self._recv(["MISSION_CURRENT"], timeout_s)
+        return m.seq if m is not None else None
 
     def set_param(self, name: str, value: float) -> float:
         """PARAM_SET; returns the value the vehicle reports. Raises if it kept another value."""

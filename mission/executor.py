@@ -207,7 +207,8 @@ class MissionExecutor:
         self._by_seq = {s.seq: i for i, s in reversed(list(enumerate(plan.steps)))}
         self.jumps: dict[int, int] = dict(plan.start_jumps)
         seq = plan.start_seq if first_seq is None else first_seq
-        self.index = self._by_seq.get(seq, len(plan.steps))
+        # the first item at or after ``seq`` (a waypoint list may not start at 0)
+        self.index = next((i for i, s in enumerate(plan.steps) if s.seq >= seq), len(plan.steps))
         self.speed = plan.cruise_speed_mps
         self._apply_speeds_before(self.index)
         self.previous: Point | None = None
@@ -233,9 +234,7 @@ class MissionExecutor:
         out = Update()
         for _ in range(4 * len(self.plan.steps) + 4):  # DO items and completions chain within a tick
             if self.index >= len(self.plan.steps):
-                if not self.finished:
-                    self.finished = True
-                    out.events.append("mission complete")
+                self.finished = True
                 break
             step = self.plan.steps[self.index]
             if step.command not in mm.NAV_COMMANDS:

@@ -29,12 +29,14 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Sequence
 
 from autopilot.core.allocation import allocate
 from autopilot.core.controller import AdaptiveController, ControllerGains, ControllerInputError
 from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
+from autopilot.core.params import ConfigError
+from mission import executor as mex
 
 from .config import DaemonConfig
 from mission import fence as geofence
@@ -75,6 +77,14 @@ class GroundInputs:
     setpoint: Any = None  #: autopilot.links.mavlink.server.Setpoint or None
     setpoint_age_s: float | None = None
     gcs_age_s: float | None = None
+    #: the active mission compiled for the executor (mission.executor.MissionPlan); None: ``waypoints``
+    plan: Any = None
+
+
+def with_mission_plan(inputs: GroundInputs, server) -> GroundInputs:
+    """``inputs`` with the ground link's compiled mission plan (the executor flies it), if it has one."""
+    plan = getattr(server, "mission_plan", None) if server is not None else None
+    return replace(inputs, plan=plan()) if plan is not None else inputs
 
 
 @dataclass(frozen=True)
@@ -100,6 +110,7 @@ class TickOutput:
     current_seq: int | None = None
     reference: tuple[float, ...] | None = None
     nav_ok: bool = False  #: a fresh, valid nav state was used this tick
+    progress: Any = None  #: mission.executor.Progress of the last mission flown (persisted by the ground link)
 
 
 class Pilot:
@@ -114,7 +125,8 @@ class Pilot:
         self.failsafe: str | None = None  #: cause of the active failsafe
         self.controller: AdaptiveController | None = None
         self.guidance = None
-        self._mission_waypoints: tuple[Waypoint, ...] = ()
+        self._executor: mex.MissionExecutor | None = None
+        self._progress: mex.Progress | None = None
         self._overruns_in_a_row = 0
         self._setpoint_seen: Any = None
         self._position_target: tuple[float, float, float] | None = None
@@ -157,7 +169,7 @@ class Pilot:
                 return
             self.failsafe = None
             if req.mode == Mode.MISSION:
-                self._enter_mission(state, inputs, 0, events)
+                self._enter_mission(state, inputs, None, events)
             else:
                 self._enter(req.mode, state, events)
 
@@ -207,7 +219,7 @@ class Pilot:
         if saturated:
             faults |= FAULT_ALLOCATION_SATURATED
         return TickOutput(thrusts, fins, tau, self.mode, self.armed, faults, self.failsafe, events, reached,
-                          self._current_seq, reference, nav_ok)
+                          self._current_seq, reference, nav_ok, self._progress)
 
     # --- failsafes ---------------------------------------------------------------------------------
     def _check_failsafes(self, state, inputs: GroundInputs, events: list[str]) -> int:
@@ -341,21 +353,29 @@ class Pilot:
             self._guided_since = self._time
         self._set_mode(mode, events)
 
-    def _enter_mission(self, state, inputs: GroundInputs, first_seq: int, events: list[str]) -> None:
+    def _enter_mission(self, state, inputs: GroundInputs, first_seq: int | None, events: list[str]) -> None:
+        """Fly the mission from item ``first_seq`` (None: where the ground link says a resume starts)."""
         if self.config.reference_scenario is not None:
             from autopilot.sim.scenarios import get_scenario
 
             self.guidance = get_scenario(self.config.reference_scenario).make_reference(max_step=self.dt)
-            self._mission_waypoints = ()
-        else:
-            if not isinstance(self.guidance, WaypointGuidance):
-                self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings(), self.dt)
-            wps = tuple(w for w in inputs.waypoints if w.seq is None or w.seq >= first_seq)
-            self._mission_waypoints = wps
-            self.guidance.set_waypoints(wps)
-            self._current_seq = wps[0].seq if wps else None
+            self._executor = None
+            self._set_mode(Mode.MISSION, events)
+            events.append("mission started: reference scenario")
+            return
+        if not isinstance(self.guidance, WaypointGuidance):
+            self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings(), self.dt)
+        plan = inputs.plan
+        if plan is None:
+            plan = mex.plan_from_waypoints(inputs.waypoints, self.guidance.settings.cruise_speed_mps,
+                                           self.guidance.settings.min_speed_mps)
+        elif first_seq is not None and first_seq != plan.start_seq:
+            plan = replace(plan, start_jumps=())  # a start elsewhere than the resume point: counters afresh
+        self._executor = mex.MissionExecutor(plan, self._min_loiter_radius, first_seq,
+                                             self.guidance.settings.loiter_radius_m)
+        self._current_seq = self._executor.current_seq
         self._set_mode(Mode.MISSION, events)
-        events.append(f"mission started at item {first_seq} ({len(self._mission_waypoints)} waypoints)")
+        events.append(f"mission started at item {self._current_seq} ({len(plan.steps)} items)")
 
     def _follow_inputs(self, state, inputs: GroundInputs, events: list[str]) -> None:
         sp = inputs.setpoint
@@ -377,21 +397,47 @@ class Pilot:
             g.set_velocity_target(speed * math.cos(sp.yaw_rad), speed * math.sin(sp.yaw_rad), 0.0, sp.yaw_rad)
 
     def _mission_progress(self, state, events: list[str]) -> list[int]:
-        if self.mode != Mode.MISSION or not self._mission_waypoints:
+        ex = self._executor
+        if self.mode != Mode.MISSION or ex is None:
             return []
-        reached = []
-        for kind, i in self.guidance.update_vehicle_progress(state[:3]):
-            seq = self._mission_waypoints[i].seq
-            events.append(f"waypoint {seq} {kind}")
-            if kind == "reached":
-                reached.append(seq if seq is not None else i)
-            nxt = i + 1
-            self._current_seq = self._mission_waypoints[nxt].seq if nxt < len(self._mission_waypoints) else None
-        if self.guidance.progress.next_index >= len(self._mission_waypoints) and self.guidance.finished:
+        g = self.guidance
+        g.update_vehicle_progress(state[:3])  # the guidance tracks the vehicle about its loiter circle
+        up = ex.update(self._time, state[:3])
+        if up.command is not None:
+            self._fly_command(up.command, events)
+        events.extend(up.events)
+        self._current_seq = up.current_seq
+        self._progress = ex.progress()
+        if up.finished:
             events.append("mission complete: holding")
-            self._mission_waypoints = ()
+            self._executor = None
             self._set_mode(Mode.HOLD, events)
-        return reached
+            g.hold()
+        return up.reached
+
+    def _fly_command(self, cmd, events: list[str]) -> None:
+        """Hand the executor's command to the guidance (contract: /tmp API_guidance, loiter_at)."""
+        g = self.guidance
+        if isinstance(cmd, mex.Leg):
+            wps = [Waypoint(n, e, d, acc, cmd.speed_mps if i == 0 else None) for i, (n, e, d, acc) in enumerate(cmd.points)]
+            g.set_waypoints(wps, start=cmd.start)
+            return
+        if hasattr(g, "set_speed"):
+            g.set_speed(cmd.speed_mps)
+        if isinstance(cmd, mex.HoldHere):
+            g.hold()
+            return
+        try:
+            g.loiter_at(*cmd.centre, radius_m=cmd.radius_m, clockwise=cmd.clockwise)
+        except ConfigError as exc:  # tighter than the guidance can circle: its tightest circle instead
+            events.append(f"loiter radius {cmd.radius_m:g} m: {exc}")
+            g.loiter_at(*cmd.centre, radius_m=g.min_loiter_radius_m(), clockwise=cmd.clockwise)
+
+    def _min_loiter_radius(self, speed_mps: float) -> float:
+        g = self.guidance
+        if hasattr(g, "min_loiter_radius_m"):
+            return g.min_loiter_radius_m(speed_mps)
+        return speed_mps / (0.75 * g.settings.r_max_radps)  # a guidance without the loiter API: kinematics
 
     # --- helpers -----------------------------------------------------------------------------------
     def _allocate(self, tau, u: float) -> tuple[tuple[float, ...], tuple[float, ...], bool]:

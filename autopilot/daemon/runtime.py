@@ -24,7 +24,7 @@ from autopilot.links.mavlink.vehicle import LoopStats as MavLoopStats
 
 from .config import DaemonConfig
 from .ground import DaemonVehicle, GroundReader
-from .pilot import FAULT_ALLOCATION_SATURATED, Mode, Pilot
+from .pilot import FAULT_ALLOCATION_SATURATED, Mode, Pilot, with_mission_plan
 from .timing import DeadlineScheduler, LoopStats, apply_realtime_settings, describe_overrun, percentile
 
 log = logging.getLogger("autopilot")
@@ -77,7 +77,9 @@ class Daemon:
             age = math.inf  # valid groups still come, but too many are rejected: the source is failing
         if self.server is not None:  # the stored fence: a new object only when one is accepted
             self.pilot.set_fence(self.server.fence())
-        out = self.pilot.tick(now_s, state, age, self._ground.read(), self.vehicle.take_requests(), overrun)
+        requests = self.vehicle.take_requests()  # before the plan: a start's plan is set before its request
+        out = self.pilot.tick(now_s, state, age, with_mission_plan(self._ground.read(), self.server), requests,
+                              overrun)
         tick = nav.tick if nav is not None else 0
         # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)
         controlling = out.armed and (out.mode != Mode.FAILSAFE or any(out.tau))
@@ -105,6 +107,9 @@ class Daemon:
             if out.current_seq is not None and out.current_seq != self._last_seq:
                 self.server.set_current(out.current_seq)
             self._last_seq = out.current_seq
+            if out.progress is not None and out.progress != getattr(self, "_last_progress", None):
+                self.server.set_progress(out.progress)  # persisted with the mission: a restart resumes
+            self._last_progress = out.progress
         self.vehicle.publish(nav.state if nav is not None else None, out.mode, out.armed, out.nav_ok,
                              out.failsafe is not None,
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,

@@ -39,13 +39,14 @@ class CommandProtocol:
                 mode = decode_mode(p[0], p[1], p[2])
                 result = M.MAV_RESULT_UNSUPPORTED if mode is None else self._start_or_mode(mode)
             elif cmd == M.MAV_CMD_MISSION_START:
-                first = int(p[0]) if math.isfinite(p[0]) and p[0] >= 0 else self._current_seq
-                result = self._mission_start(first)
+                # param1 >= 0: start at that item, jump counters afresh; -1 (or NaN): resume
+                result = self._mission_start(int(p[0])) if math.isfinite(p[0]) and p[0] >= 0 else self._resume()
             elif cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
                 result = self.vehicle.request_mode(VehicleMode.RETURN)
             elif cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
                 seq = int(p[0]) if math.isfinite(p[0]) else -1
-                result = M.MAV_RESULT_ACCEPTED if self._gcs_set_current(seq) else M.MAV_RESULT_DENIED
+                ok = self._gcs_set_current(seq, reset=p[1] == 1.0)  # param2 1: reset the jump counters
+                result = M.MAV_RESULT_ACCEPTED if ok else M.MAV_RESULT_DENIED
             elif cmd in (M.MAV_CMD_REQUEST_MESSAGE, M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES,
                          M.MAV_CMD_GET_HOME_POSITION):
                 if cmd == M.MAV_CMD_REQUEST_MESSAGE:
@@ -82,17 +83,24 @@ class CommandProtocol:
             # and an armed one is stopped by COMPONENT_ARM_DISARM, not by a mode request
             return MAV_RESULT_DENIED if self.vehicle.telemetry().armed else MAV_RESULT_ACCEPTED
         if mode == VehicleMode.MISSION:
-            return self._mission_start(self._current_seq)
+            return self._resume()
         return self.vehicle.request_mode(mode)
 
-    def _mission_start(self, first: int) -> int:
+    def _resume(self) -> int:
+        """Start from the persisted item with the persisted jump counters (mission_protocol: resume)."""
+        seq, jumps = self.resume_point()
+        return self._mission_start(seq, jumps)
+
+    def _mission_start(self, first: int, jumps: tuple = ()) -> int:
         n = len(self._lists[0])
         builtin = getattr(self.vehicle, "has_builtin_reference", False)  # a trial reference, no list
         if not builtin and (n == 0 or not 0 <= first < n):
             return MAV_RESULT_DENIED
+        self._set_start(first, jumps)
         result = self.vehicle.request_mission_start(first)
         if result == MAV_RESULT_ACCEPTED:
             self._current_seq = first
+            self._note_progress(first, jumps)
             self._send_mission_current()
         return result
 

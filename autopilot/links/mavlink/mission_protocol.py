@@ -1,6 +1,18 @@
 """The mission protocol (a mixin of :class:`~autopilot.links.mavlink.server.MavlinkServer`): upload with
 one partner at a time, download, clear, set current, for the mission, fence and rally lists; the
 accepted lists persist through :mod:`autopilot.links.mavlink.storage`.
+
+Progress and resume: the daemon hands each tick's :class:`mission.executor.Progress` (current item,
+DO_JUMP counters, active/complete) to :meth:`MissionProtocol.set_progress`; it is persisted with the
+mission (``progress.json``, atomic) on the timer thread. After a restart MISSION_CURRENT reports the
+persisted item as PAUSED, and a resume (MISSION_START with param1 = -1, ``auv-mission start
+--resume``, or a switch to the MISSION mode) flies on from it with the persisted counters. A start
+at an explicit item (MISSION_START param1 >= 0) starts the counters afresh; DO_SET_MISSION_CURRENT
+and MISSION_SET_CURRENT move the current item (the running mission flies on from it) and keep the
+counters, unless DO_SET_MISSION_CURRENT's param2 (reset) is 1. A new mission or a clear starts the
+progress over. MISSION_WRITE_PARTIAL_LIST stays refused (UNSUPPORTED, with a STATUSTEXT): a partial
+update of a mission being flown would change items under the executor and the jump counters; the
+whole list is uploaded instead (it is small: 1000 items at most).
 """
 
 from __future__ import annotations
@@ -10,8 +22,11 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
+from dataclasses import replace
+
 from autopilot.links.mavlink import storage
 from autopilot.links.mavlink.peers import DEFAULT
+from mission import executor as mex
 from mission import fence as geofence
 from mission import model as mm
 from mission.mavlink2 import mavlink
@@ -30,6 +45,7 @@ class ActiveMission:
     revision: int
     mission: mm.Mission
     waypoints: tuple[mm.Waypoint, ...]
+    plan: Any = None  #: mission.executor.MissionPlan of the mission (and the rally points)
 
 
 @dataclass
@@ -83,6 +99,56 @@ class MissionProtocol:
         self._current_announced = True
         self._outbox.append(self._send_mission_current)
 
+    def mission_plan(self):
+        """The active mission's executor plan, with where a start or resume begins (the daemon's tick
+        reads it: an attribute read of an immutable object)."""
+        return self._plan_view
+
+    def set_progress(self, progress: "mex.Progress") -> None:
+        """Daemon: the executor's progress changed. Persisted (atomic) on the timer thread."""
+        self._progress = progress
+        self._outbox.append(lambda: self._persist_progress(progress))
+
+    def resume_point(self) -> tuple[int, tuple[tuple[int, int], ...]]:
+        """(item, jump counters) a resume flies on from: the persisted progress of this mission while
+        it is not complete, else the current item (the first after a completed mission), no jumps made."""
+        p = self._progress
+        if p is not None and p.fingerprint == self._active.plan.fingerprint and p.state == "active":
+            return p.seq, p.jumps
+        return (0 if p is not None and p.state == "complete" else self._current_seq), ()
+
+    def _set_start(self, seq: int, jumps: tuple[tuple[int, int], ...]) -> None:
+        """Where the next start flies from (set before the vehicle is asked to start: its tick sees both)."""
+        self._start = (int(seq), tuple(jumps))
+        self._plan_view = replace(self._active.plan, start_seq=self._start[0], start_jumps=self._start[1])
+
+    def _note_progress(self, seq: int, jumps: tuple[tuple[int, int], ...]) -> None:
+        """The ground set the current item or started the mission: that is the progress until the
+        vehicle reports its own (persisted on the timer thread)."""
+        prog = mex.Progress(self._active.plan.fingerprint, int(seq), tuple(jumps), "active")
+        self._progress = prog
+        self._outbox.append(lambda: self._persist_progress(prog))
+
+    def _persist_progress(self, progress: "mex.Progress") -> None:
+        if self.state_dir is None:
+            return
+        try:
+            storage.save_progress(self.state_dir, progress)
+        except OSError as e:
+            self._status(f"progress not stored: {e.strerror}"[:50], mavlink.MAV_SEVERITY_ERROR)
+
+    def _load_progress(self) -> "mex.Progress | None":
+        if self.state_dir is None:
+            return None
+        try:
+            return storage.load_progress(self.state_dir)
+        except storage.CorruptStateFile as e:
+            self.state_problems.append(e)
+            self.warnings.append(f"{e}; mission progress starts over")
+        except OSError as e:
+            self.warnings.append(f"{storage.progress_path(self.state_dir)}: unreadable ({e})")
+        return None
+
     def item_reached(self, seq: int) -> None:
         """Daemon: item ``seq`` reached. Sends MISSION_ITEM_REACHED."""
         self._reached = int(seq)
@@ -92,18 +158,28 @@ class MissionProtocol:
         p = self.params
         return mm.MissionLimits(depth_max_m=p.get("LIM_DEPTH_MAX"), max_items=self.config.max_items,
                                 speed_max_mps=p.get("GUI_SPD_MAX"), range_max_m=p.get("LIM_RANGE_MAX"),
-                                acceptance_max_m=self.config.acceptance_max_m, origin=self.config.origin)
+                                acceptance_max_m=self.config.acceptance_max_m, origin=self.config.origin,
+                                default_acceptance_m=p.get("GUI_ACC_RAD"),
+                                min_loiter_radius_m=_min_loiter_radius_m(p.get("GUI_R_MAX")))
 
     def _make_active(self, mission: mm.Mission) -> ActiveMission:
         wps = mm.to_waypoints(mission, self.config.origin, self.params.get("GUI_CRUISE_SPD"),
                               self.params.get("GUI_ACC_RAD"))
+        plan = mex.compile_plan(mission, self.limits(), self.params.get("GUI_CRUISE_SPD"), self._lists[2])
         self._revision += 1
-        return ActiveMission(self._version, self._revision, mission, wps)
+        if not hasattr(self, "_progress"):  # the first call (server start): the persisted progress
+            self._progress = self._load_progress()
+        start = getattr(self, "_start", (0, ()))
+        self._plan_view = replace(plan, start_seq=start[0], start_jumps=start[1])
+        return ActiveMission(self._version, self._revision, mission, wps, plan)
+
+    def _refresh_active(self) -> None:
+        self._active = self._make_active(self._lists[0])
 
     def _on_param_change(self, name: str, value: float) -> None:
-        if name in ("GUI_CRUISE_SPD", "GUI_ACC_RAD"):
+        if name in ("GUI_CRUISE_SPD", "GUI_ACC_RAD", "GUI_R_MAX"):
             with self._lock:
-                self._active = self._make_active(self._lists[0])
+                self._refresh_active()
 
     # persistence
     def _load_list(self, mission_type: int) -> mm.Mission:
@@ -130,6 +206,12 @@ class MissionProtocol:
             self._active = self._make_active(mission)
             self._current_seq = 0
             self._reached = None
+            self._set_start(0, ())
+            self._progress = None  # a new list starts over: its progress is persisted from its first tick
+            if self.state_dir is not None:
+                storage.remove_progress(self.state_dir)
+        elif mission.mission_type == mm.MISSION_TYPE_RALLY:
+            self._refresh_active()  # RTL goes to the nearest rally point
 
     # -- mission upload ------------------------------------------------------------------------
     def _ack(self, src, result: int, mission_type: int, to=DEFAULT) -> None:
@@ -229,6 +311,7 @@ class MissionProtocol:
                 if warning is not None:
                     self._status(warning, mavlink.MAV_SEVERITY_WARNING)
             except mm.ValidationError as e:
+                self._status(str(e)[:50], mavlink.MAV_SEVERITY_WARNING)
                 return self._ack(src, e.result, mt)
             except OSError as e:
                 self._status(f"mission not stored: {e.strerror}"[:50], mavlink.MAV_SEVERITY_ERROR)
@@ -309,13 +392,20 @@ class MissionProtocol:
         self._ack(src, mavlink.MAV_MISSION_ACCEPTED, mt)
         self._send_mission_current()
 
-    def _gcs_set_current(self, seq: int) -> bool:
+    def _gcs_set_current(self, seq: int, reset: bool = False) -> bool:
+        """The ground moves the current item (``reset``: the jump counters start over). A running mission
+        flies on from it; otherwise the next resume starts there."""
         with self._lock:
             if not 0 <= seq < len(self._lists[0]):
                 return False
             self._current_seq = seq
             self._current_request += 1
             self._reached = None
+            jumps = () if reset else self.resume_point()[1]
+            self._set_start(seq, jumps)
+            self._note_progress(seq, jumps)
+        if self.vehicle.mission_running():
+            self.vehicle.request_mission_start(seq)
         self._send_mission_current()
         return True
 
@@ -325,7 +415,9 @@ class MissionProtocol:
             self._send_mission_current()
 
     def _on_partial(self, msg, src) -> None:
-        # partial list transfers are optional in the protocol; a whole list is always used here
+        # partial list transfers are optional in the protocol; a whole list is always used here (module
+        # docstring: why), and the ground station is told so
+        self._status("partial mission update unsupported: send all", mavlink.MAV_SEVERITY_WARNING)
         self._ack(src, mavlink.MAV_MISSION_UNSUPPORTED, getattr(msg, "mission_type", 0))
 
     #: message type -> handler, merged into MavlinkServer._handlers
@@ -353,3 +445,13 @@ def _item_refusal_text(seq: int, item: mm.MissionItem, is_int: bool, error: mm.V
                                                                             mm.INVALID_PARAM6_Y):
         return f"item {seq} local {math.hypot(item.x, item.y):.0f} m out: use a global frame"[:50]
     return f"item {seq}: {error.args[0]}"[:50]
+
+
+def _min_loiter_radius_m(r_max_radps: float) -> float:
+    """The tightest circle [m] the daemon's guidance loiters on, at its lowest speed, for the default
+    vehicle (the server is not given the vehicle model; the pilot's guidance checks its own again)."""
+    from autopilot.core.guidance import GuidanceSettings
+    from autopilot.core.loiter import min_loiter_radius_m
+    from autopilot.core.params import VehicleParams
+
+    return min_loiter_radius_m(VehicleParams(), GuidanceSettings().min_speed_mps, r_max_radps)

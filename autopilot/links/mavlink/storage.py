@@ -14,7 +14,8 @@ Generic API (any small JSON state, e.g. a persisted signing timestamp):
   happen).
 
 Mission lists (``mission.json``, ``fence.json``, ``rally.json``, :data:`STORE_FILES`):
-:func:`load_mission_list` and :func:`save_mission_list`.
+:func:`load_mission_list` and :func:`save_mission_list`. The mission's progress (current item, DO_JUMP
+counters: ``progress.json``): :func:`load_progress`, :func:`save_progress`, :func:`remove_progress`.
 """
 
 from __future__ import annotations
@@ -166,3 +167,35 @@ def load_mission_list(state_dir: Path | str, mission_type: int):
 def save_mission_list(state_dir: Path | str, mission) -> None:
     """Persist a whole list, atomically."""
     write_json(mission_path(state_dir, mission.mission_type), mission.to_json(), allow_nan=True)
+
+
+# -- mission progress ------------------------------------------------------------------------------
+PROGRESS_FILE = "progress.json"
+
+
+def progress_path(state_dir: Path | str) -> Path:
+    return Path(state_dir) / PROGRESS_FILE
+
+
+def load_progress(state_dir: Path | str):
+    """The persisted :class:`mission.executor.Progress` (current item, jump counters), or None.
+
+    Temp files of a write a crash cut short are removed first. Raises :class:`CorruptStateFile` when
+    the file is damaged (moved aside; the progress starts over)."""
+    from mission.executor import Progress
+
+    remove_stale_temps(state_dir, [PROGRESS_FILE])
+    return load_checked(progress_path(state_dir), Progress.from_json)
+
+
+def save_progress(state_dir: Path | str, progress) -> None:
+    """Persist the mission progress, atomically (a crash keeps the previous item, never half a file)."""
+    write_json(progress_path(state_dir), progress.to_json())
+
+
+def remove_progress(state_dir: Path | str) -> None:
+    """Forget the progress (a new mission, a clear)."""
+    try:
+        progress_path(state_dir).unlink()
+    except FileNotFoundError:
+        pass

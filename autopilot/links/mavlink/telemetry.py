@@ -156,19 +156,24 @@ class TelemetryStreams:
     def _send_mission_current(self, tel: TelemetrySnapshot | None = None) -> None:
         if tel is None:
             tel = self.vehicle.telemetry()
+        # MAVLink 2 extensions: total, mission_state (MISSION_STATE_*), mission_mode (1: in the mission
+        # mode, 2: suspended). The progress (persisted: it survives a restart) says complete or paused.
         n = len(self._lists[0])
+        prog = getattr(self, "_progress", None)
+        if prog is not None and prog.fingerprint != self._active.plan.fingerprint:
+            prog = None
         if n == 0:
             state = mavlink.MISSION_STATE_NO_MISSION
         elif self.vehicle.mission_running():
             state = mavlink.MISSION_STATE_ACTIVE
-        elif self._reached is not None and self._reached >= n - 1:
+        elif prog is not None and prog.state == "complete":
             state = mavlink.MISSION_STATE_COMPLETE
-        elif self._reached is not None and tel.mode != VehicleMode.MISSION:
+        elif prog is not None:
             state = mavlink.MISSION_STATE_PAUSED
         else:
             state = mavlink.MISSION_STATE_NOT_STARTED
         mode = 1 if tel.mode == VehicleMode.MISSION else 2
-        seq = self._current_seq
+        seq = prog.seq if prog is not None and n > 0 else self._current_seq
         self._send(lambda m: m.mission_current_send(seq, n, state, mode), GROUND)  # state: for everyone
 
     def _send_autopilot_version(self) -> None:
