@@ -1,8 +1,11 @@
 """One campaign run, end to end: its sampled inputs -> the harness's arguments -> one result row.
 
-``fly_chunk(spec, run_ids)`` is the unit of work the executor hands to a Dask worker. Today it
-flies each run alone with the ordinary in-process harness (:func:`autopilot.sim.harness.run_scenario`);
-a batched simulator replaces it later with the same signature and the same rows.
+``fly_chunk(spec, run_ids)`` is the unit of work the executor hands to a Dask worker. It flies
+the chunk's runs together with the batched simulator (:mod:`autopilot.sim.batch`, one compiled
+loop), whose metrics equal those of the ordinary in-process harness
+(:func:`autopilot.sim.harness.run_scenario`) bit for bit; a run the batched simulator does not
+cover, or whose controller raises, is flown alone by the harness. The row's ``simulator`` column
+says which one flew it (``batch`` or ``scalar``).
 ``replay`` calls :func:`run_arguments` too, so a replayed run is the campaign's run.
 """
 
@@ -14,7 +17,7 @@ from typing import Any
 
 from autopilot.core.controller import ControllerGains, true_parameter_vectors
 from autopilot.core.params import PSI, X, Y, Z, VehicleParams
-from autopilot.sim import navigation_errors
+from autopilot.sim import batch, navigation_errors
 from autopilot.sim.harness import STEADY_FRACTION, run_scenario
 from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
 from autopilot.sim.ocean import Current
@@ -129,8 +132,9 @@ def failed_metrics(exc: BaseException) -> dict[str, Any]:
 
 
 def fly_run(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
-    """One row: run id, its seed, every sampled input, the metrics. A run that raises is a row too."""
-    row: dict[str, Any] = {"run_id": int(run_id), "seed": spec.run_seed(run_id), **spec.sample(run_id)}
+    """One row, flown by the scalar harness: run id, its seed, every sampled input, the metrics.
+    A run that raises is a row too."""
+    row = _row_head(spec, run_id)
     try:
         res = run_scenario(**run_arguments(spec, run_id), record_estimates=True)
     except Exception as exc:  # noqa: BLE001 - any error of one run is that run's failure; the campaign goes on
@@ -140,6 +144,36 @@ def fly_run(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     return row
 
 
+def _row_head(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
+    return {"run_id": int(run_id), "seed": spec.run_seed(run_id), **spec.sample(run_id), "simulator": "scalar"}
+
+
 def fly_chunk(spec: CampaignSpec, run_ids: list[int]) -> list[dict[str, Any]]:
-    """The rows of a chunk of runs, in ``run_ids`` order (the executor's task)."""
-    return [fly_run(spec, i) for i in run_ids]
+    """The rows of a chunk of runs, in ``run_ids`` order (the executor's task): the runs the batched
+    simulator covers flown together, the others (and any whose controller raises) one by one."""
+    setups: dict[int, batch.RunSetup] = {}
+    for i in run_ids:
+        su = _batch_setup(spec, i)
+        if su is not None:
+            setups[i] = su
+    outcomes = dict(zip(setups, batch.fly(list(setups.values()))[0]))
+    rows = []
+    for i in run_ids:
+        out = outcomes.get(i)
+        if out is None or (out.failed and out.error is None):
+            rows.append(fly_run(spec, i))
+            continue
+        row = _row_head(spec, i)
+        row.update(failed_metrics(out.error) if out.failed else row_metrics(out.summary), simulator="batch")
+        rows.append(row)
+    return rows
+
+
+def _batch_setup(spec: CampaignSpec, run_id: int) -> batch.RunSetup | None:
+    """The run's batch setup; None if the batch does not cover it or its inputs raise (the scalar
+    path then records the very error the harness raises)."""
+    try:
+        su = batch.prepare(**run_arguments(spec, run_id), record_estimates=True)
+    except Exception:  # noqa: BLE001 - re-raised, with its row, by fly_run
+        return None
+    return su if isinstance(su, batch.RunSetup) else None

@@ -35,6 +35,7 @@ def schema(spec: CampaignSpec) -> pa.Schema:
         cols.append(pa.field(name, pa.bool_() if name == "actuator_limits" else pa.float64()))
     cols += [pa.field(m, pa.float64()) for m in METRICS]
     cols += [pa.field("converged", pa.bool_(), nullable=False), pa.field("failure", pa.string(), nullable=False)]
+    cols.append(pa.field("simulator", pa.string()))  # "batch" or "scalar": which one flew the run (fly.py)
     return pa.schema(cols)
 
 

@@ -8,11 +8,11 @@ then reads off the numbers the kernels need. A run the kernels do not cover gets
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 from autopilot.core.allocation import ActuatorLayout, default_layout
-from autopilot.core.controller import AdaptiveController
+from autopilot.core.controller import AdaptiveController, ControllerGains
 from autopilot.core.dynamics import PythonPlant, substeps
 from autopilot.core.reference import CommandedReferenceTorques, PaperReferenceTorques, VirtualVehicle
 from autopilot.sim.scenarios import Scenario, get_scenario, with_overrides
@@ -23,7 +23,14 @@ UNCOVERED = (
     "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)", "time-varying current",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
     "navigation errors with a delay or a quantum", "a progress callback",
+    "actuator-aware control (its steering priority and adaptation freeze are being reworked in issue 11)",
+    "a controller gain the kernels do not know, set to other than its default",
 )
+
+#: The ControllerGains fields the kernels transcribe; any other one must keep its default.
+KNOWN_GAINS = frozenset(("d0", "d1", "d2", "c1", "c2", "rho_u", "rho_q", "rho_r", "gamma_a", "box_lo", "box_hi",
+                         "fd_step_s", "current_gain", "current_max_mps", "adapt_deadzone", "adapt_leakage",
+                         "feedback_share", "nav_filter_bw"))
 
 #: ``run_scenario``'s parameters, with its defaults.
 DEFAULTS: dict[str, Any] = dict(
@@ -99,6 +106,19 @@ def _argument_reason(a: dict[str, Any]) -> str:
         return "current compensation"
     if a["progress"] is not None:
         return "a progress callback"
+    aware = a["actuator_limits"] if a["actuator_aware"] is None else a["actuator_aware"]
+    if aware:
+        return "actuator-aware control"
+    return _gains_reason(a["gains"])
+
+
+def _gains_reason(gains: ControllerGains | None) -> str:
+    """A gain added to the controller after the kernels were written, set away from its default."""
+    g = gains or ControllerGains()
+    default = ControllerGains()
+    for f in fields(g):
+        if f.name not in KNOWN_GAINS and getattr(g, f.name) != getattr(default, f.name):
+            return f"controller gain {f.name} (not transcribed in the kernels)"
     return ""
 
 

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from autopilot.core.controller import ReferenceSample
 from autopilot.sim.harness import STEADY_FRACTION, through_actuators
 
 from . import closed_loop as cl
@@ -30,6 +31,8 @@ BLOCK_STEPS = 128
 @dataclass
 class BatchOutcome:
     failed: bool
+    #: the error the scalar controller raises at the failing step (None: re-fly the run to know)
+    error: BaseException | None = None
     summary: dict[str, Any] = field(default_factory=dict)  #: the harness's metric figures
     record: np.ndarray | None = None  #: steps x REC_COLS of the first run, when recorded
 
@@ -137,11 +140,24 @@ class Batch:
         out = []
         for i, su in enumerate(self.setups):
             if self.ints[i, cl.I_STATUS] == FAILED:
-                out.append(BatchOutcome(True))
+                out.append(BatchOutcome(True, self._error(i, su)))
                 continue
             rec = self.rec if (i == 0 and self.record_first) else None
-            out.append(BatchOutcome(False, self._summary(i, su), rec))
+            out.append(BatchOutcome(False, summary=self._summary(i, su), record=rec))
         return out
+
+    def _error(self, i: int, su: RunSetup) -> BaseException | None:
+        """What ``run_scenario`` raises at run ``i``'s failing step: the scalar controller, given the
+        kernel's estimates, evaluated on the kernel's inputs of that step (the same check raises)."""
+        ctrl = su.controller
+        est = self.est[i].tolist()
+        ctrl.surge.theta_hat, ctrl.pitch.theta_hat, ctrl.yaw.theta_hat = est[:5], est[5:14], est[14:]
+        ref = ReferenceSample(tuple(self.sd[i].tolist()), tuple(self.sdd[i].tolist()))
+        try:
+            ctrl.evaluate(tuple(self.nav[i].tolist()), ref)
+        except Exception as exc:  # noqa: BLE001 - the run's failure, as the harness would report it
+            return exc
+        return None
 
     def _summary(self, i: int, su: RunSetup) -> dict[str, Any]:
         """The metric figures of ``harness.summarize`` for run ``i`` (same arithmetic)."""
@@ -176,6 +192,8 @@ def _params(p) -> list[float]:
 def fly(setups: list[RunSetup], record_first: bool = False) -> tuple[list[BatchOutcome], float]:
     """Fly ``setups`` together; ``(outcomes, wall time [s])``."""
     wall0 = time.perf_counter()
+    if not setups:
+        return [], 0.0
     batch = Batch(setups, record_first)
     batch.run()
     return batch.outcomes(), time.perf_counter() - wall0

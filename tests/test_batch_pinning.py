@@ -1,0 +1,185 @@
+"""The batched simulator's kernels are pinned to the scalar code they transcribe: bit for bit at
+random states (controller torques, regressors and estimates; plant and reference steps; the heading
+wrap) and over whole runs (every summary figure of ``run_scenario``, and campaign rows).
+
+Equality is exact (``==`` on floats), stricter than the 1e-9 relative the issue asks for: the
+kernels keep the scalar operation order and call the same libm, so nothing is allowed to drift.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from autopilot.campaign.fly import METRICS, fly_chunk, fly_run
+from autopilot.campaign.spec import spec_from_dict
+from autopilot.core.controller import AdaptiveController, ControllerGains, ReferenceSample
+from autopilot.core.dynamics import PythonPlant
+from autopilot.core.params import VehicleParams
+from autopilot.core.virtual_controls import wrap_angle
+from autopilot.sim import batch
+from autopilot.sim.batch import kernels as K
+from autopilot.sim.batch.setup import gains_row, reference_row
+from autopilot.sim.harness import run_scenario
+from autopilot.sim.ocean import Current
+from autopilot.sim.scenarios import get_scenario
+
+NOMINAL = VehicleParams()
+
+
+def random_state(rng: random.Random, pitch: float = 0.6) -> tuple[float, ...]:
+    return (rng.uniform(-50, 50), rng.uniform(-50, 50), rng.uniform(-10, 60), rng.uniform(-pitch, pitch),
+            rng.uniform(-7, 7), rng.uniform(-2, 12), rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-0.3, 0.3),
+            rng.uniform(-0.3, 0.3))
+
+
+def params_row(p: VehicleParams) -> np.ndarray:
+    return np.array([getattr(p, n) for n in p.names()], dtype=float)
+
+
+def flat_estimates(ctrl: AdaptiveController) -> list[float]:
+    return [*ctrl.surge.theta_hat, *ctrl.pitch.theta_hat, *ctrl.yaw.theta_hat]
+
+
+@pytest.mark.parametrize("kind,gains", [
+    ("saturated", ControllerGains()),
+    ("unsaturated", ControllerGains()),
+    ("saturated", ControllerGains(adapt_deadzone=0.05, adapt_leakage=0.01, gamma_a=0.05)),
+])
+def test_controller_torques_regressors_and_estimates_equal_the_scalar_controller_at_random_states(kind, gains):
+    rng = random.Random(f"{kind}{gains.adapt_leakage}")
+    for _ in range(300):
+        ctrl = AdaptiveController(NOMINAL, gains, kind, rng.uniform(0.3, 3.0))
+        state, sd = random_state(rng), random_state(rng)
+        sdd = tuple(rng.uniform(-1, 1) for _ in range(10))
+        ref = ReferenceSample(sd, sdd)
+        out_eval, regressors = ctrl.evaluate(state, ref)
+        est, Y, sig = np.array(flat_estimates(ctrl)), np.zeros(22), np.zeros(3)
+        ok, tu, tq, tr = K.controller_eval(np.array(state), np.array(sd), np.array(sdd), np.array(gains_row(ctrl)),
+                                           est, Y, sig)
+        assert ok
+        assert (tu, tq, tr) == (out_eval.tau_u, out_eval.tau_q, out_eval.tau_r)
+        assert Y.tolist() == [v for r in regressors for v in r]
+        ctrl.step(state, ref, 0.01)  # one adaptation step of the scalar controller, then the kernel's
+        sc = [(0, 5), (5, 14), (14, 22)]
+        lo = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.lo])
+        hi = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.hi])
+        gamma = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.gamma])
+        nom = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.nominal])
+        for ch, (j0, j1) in enumerate(sc):
+            e = sig[ch] if gains.adapt_deadzone == 0 else K.dead_zone(sig[ch], gains.adapt_deadzone)
+            K.adapt(est, lo, hi, gamma, nom, Y, j0, j1, e, 0.01, gains.adapt_leakage)
+        assert est.tolist() == flat_estimates(ctrl)
+
+
+def test_the_kernel_refuses_what_the_scalar_controller_raises_on():
+    rng = random.Random(3)
+    ctrl = AdaptiveController(NOMINAL)
+    gn, est = np.array(gains_row(ctrl)), np.array(flat_estimates(ctrl))
+    sd, sdd = np.array(random_state(rng)), np.zeros(10)
+    for bad in (1.41, -1.5):  # pitch beyond the singularity guard
+        s = np.array(random_state(rng))
+        s[3] = bad
+        assert not K.controller_eval(s, sd, sdd, gn, est, np.zeros(22), np.zeros(3))[0]
+    s = np.array(random_state(rng))
+    s[6] = math.nan
+    assert not K.controller_eval(s, sd, sdd, gn, est, np.zeros(22), np.zeros(3))[0]
+
+
+def test_plant_step_equals_the_python_plant_at_random_states_torques_and_currents():
+    rng = random.Random(5)
+    wk = np.zeros((5, 10))
+    for _ in range(300):
+        p = replace(NOMINAL, m11=NOMINAL.m11 * rng.uniform(0.7, 1.3), d66=NOMINAL.d66 * rng.uniform(0.7, 1.3))
+        state, tau = random_state(rng), tuple(rng.uniform(-9000, 9000) for _ in range(3))
+        cur = (rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), 0.0)
+        plant = PythonPlant(p, state)
+        plant.set_inputs(tau, cur)
+        s = np.array(state)
+        K.plant_step(s, *tau, params_row(p), *cur, 0.01, 4, wk)
+        assert s.tolist() == list(plant.step(0.01))
+
+
+@pytest.mark.parametrize("name", ["paper", "line", "helix"])
+def test_reference_steps_equal_the_virtual_vehicle_across_the_paper_switch(name):
+    sc = get_scenario(name)
+    ref = sc.make_reference(max_step=0.01)
+    sd, t = np.array(ref.sd), ref.time
+    rc, p = np.array(reference_row(ref)), params_row(sc.nominal)
+    wk, sdd = np.zeros((5, 10)), np.zeros(10)
+    for k in range(16000):  # 160 s: past the paper law's switch at 150 s
+        sample = ref.sample()
+        K.ref_rate(t, sd, p, rc, t, sdd)
+        assert sdd.tolist() == list(sample.sd_dot), k
+        ref.advance(0.01)
+        t = K.ref_step(sd, t, p, rc, 0.01, 1, wk)
+        assert (sd.tolist(), t) == (list(ref.sd), ref.time), k
+
+
+def test_heading_wrap_equals_math_remainder():
+    rng = random.Random(7)
+    values = [rng.uniform(-40, 40) for _ in range(20000)] + [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0]
+    assert [K.wrap_angle(v) for v in values] == [wrap_angle(v) for v in values]
+
+
+SUMMARY_KEYS = ("duration_s", "steps", *METRICS)
+
+WHOLE_RUNS = {
+    "paper": dict(scenario="paper", duration=60.0),
+    "unsaturated, line": dict(scenario="line", controller="unsaturated", duration=20.0, estimate_factor=1.5),
+    "current, offsets, plant factors": dict(
+        scenario=replace(get_scenario("paper"), plant=replace(NOMINAL, m11=1300.0, d11=20.0),
+                         vehicle_initial_state=(10.0, 80.0, 5.0, 0.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0)),
+        duration=30.0, current=Current(0.3, 120.0), estimate_factor=1.8),
+    "actuator limits, saturating": dict(scenario="paper", duration=15.0, actuator_limits=True, actuator_aware=False,
+                                        estimate_factor=2.0),
+}
+
+
+@pytest.mark.parametrize("case", list(WHOLE_RUNS))
+def test_whole_runs_give_the_harness_summary_bit_for_bit(case):
+    kwargs = WHOLE_RUNS[case]
+    setup = batch.prepare(**kwargs)
+    assert isinstance(setup, batch.RunSetup), setup
+    (outcome,), _ = batch.fly([setup])
+    scalar = run_scenario(**kwargs).summary
+    assert not outcome.failed
+    assert {k: outcome.summary[k] for k in SUMMARY_KEYS} == {k: scalar[k] for k in SUMMARY_KEYS}
+
+
+def test_a_saturating_run_goes_through_the_allocation_solver_and_still_matches():
+    kwargs = WHOLE_RUNS["actuator limits, saturating"]
+    res = run_scenario(**kwargs)
+    assert res.saturated_steps > 0  # so the batch's PENDING path (Python's active-set solver) was taken
+
+
+CAMPAIGN = {"runs": 6, "seed": 4, "scenario": "paper", "duration_s": 8.0, "name": "batch-pin",
+            "controller": {"actuator_aware": "off"},
+            "inputs": {"estimate_factor": {"uniform": [0.4, 2.0]}, "current_speed_mps": {"uniform": [0.0, 0.3]},
+                       "current_direction_deg": {"uniform": [0.0, 360.0]},
+                       "offset_north_m": {"uniform": [-30.0, 30.0]}, "heading_error_deg": {"uniform": [-180, 180]},
+                       "plant_factors": {"m11": {"uniform": [0.8, 1.2]}},
+                       "nav_sigma": {"x": 0.002, "psi": {"loguniform": [1.0e-4, 1.0e-2]}},
+                       "actuator_limits": {"choice": [True, False]}}}
+
+
+def test_campaign_rows_of_the_batch_equal_the_scalar_rows():
+    spec = spec_from_dict(CAMPAIGN)
+    rows = fly_chunk(spec, list(range(spec.runs)))
+    assert [r["simulator"] for r in rows] == ["batch"] * spec.runs
+    for row in rows:
+        scalar = fly_run(spec, row["run_id"])
+        assert scalar["simulator"] == "scalar"
+        assert {k: v for k, v in row.items() if k != "simulator"} == {k: v for k, v in scalar.items() if k != "simulator"}
+
+
+def test_uncovered_options_are_named_and_left_to_the_harness():
+    assert batch.prepare("paper", plant="fmu") == "plant other than 'python'"
+    assert batch.prepare("paper", derivative_mode="central") == "derivative_mode 'central'"
+    assert batch.prepare("box_mission") == "waypoint guidance"
+    spec = spec_from_dict({**CAMPAIGN, "controller": {"actuator_aware": "on"}, "runs": 2})
+    assert [r["simulator"] for r in fly_chunk(spec, [0, 1])] == ["scalar", "scalar"]
