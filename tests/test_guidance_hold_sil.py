@@ -1,0 +1,39 @@
+"""HOLD in software in the loop: the daemon, the CAN bridge and the plant FMU, asserted from timeseries.csv.
+
+The run stops as soon as a mission completes (``run_sil`` ends on "mission complete"), so the hold
+is entered mid-mission, at cruise speed coming out of a 90 degree turn: the ground link is cut and
+``failsafe.gcs_lost: hold`` puts the vehicle in HOLD about where its reference was.
+"""
+
+import csv
+import math
+
+from autopilot.sim.sil import Fault, run_sil
+
+MISSION = """format: auv-mission/1
+items:
+  - speed: 1.5
+  - waypoint: {north: 40.0, east: 0.0, depth: 5.0, radius: 4.0}
+  - waypoint: {north: 40.0, east: 300.0, depth: 5.0, radius: 4.0}
+"""
+RADIUS_M = 15.0  # the shipped guidance.loiter_radius_m
+
+
+def test_hold_in_sil_stays_within_the_loiter_radius_plus_20_percent(tmp_path):
+    mission = tmp_path / "short.yaml"
+    mission.write_text(MISSION, encoding="utf-8")
+    out = tmp_path / "run"
+    run_sil(mission=mission, out=out, duration=130.0, plot=False, faults=[Fault.parse("cut_gcs@40:90")],
+            overrides={"failsafe.gcs_lost": "hold", "failsafe.gcs_timeout_s": 0.5})
+    with open(out / "flight_log.csv", encoding="utf-8") as fh:
+        hold = next(r for r in csv.DictReader(fh) if r["mode"] == "HOLD")
+    t0, centre = float(hold["t"]), (float(hold["x_d"]), float(hold["y_d"]))
+    with open(out / "timeseries.csv", encoding="utf-8") as fh:
+        rows = [(float(r["t"]), math.hypot(float(r["x"]) - centre[0], float(r["y"]) - centre[1]))
+                for r in csv.DictReader(fh)]
+    assert rows[-1][0] > t0 + 60.0, "the run must go on well after the hold"
+    after = [d for t, d in rows if t >= t0 + 20.0]
+    assert max(after) <= 1.2 * RADIUS_M, max(after)
+    last = [d for t, d in rows if t >= rows[-1][0] - 20.0]
+    assert max(abs(d - RADIUS_M) for d in last) < 0.5  # on the circle, not spiralling
+    assert hold["failsafe"] == "gcs_lost"
