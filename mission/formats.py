@@ -16,11 +16,20 @@ YAML (``format: auv-mission/1``)::
       - speed: 1.5                                   # DO_CHANGE_SPEED (ground speed, m/s)
       - waypoint: {north: 0, east: 40, depth: 5, radius: 4}   # LOCAL_NED, metres from the origin
       - waypoint: {lat: 43.1, lon: 5.2, depth: 10}   # GLOBAL_RELATIVE_ALT_INT, altitude = -depth
-      - return: true                                 # NAV_RETURN_TO_LAUNCH: origin, surface
+      - waypoint: {north: 40, east: 40, depth: 5, radius: 8, hold: 20}  # hold 20 s inside 8 m
+      - loiter: {north: 0, east: 80, depth: 5, radius: 20, turns: 2}    # NAV_LOITER_TURNS
+      - loiter: {north: 0, east: 80, depth: 5, radius: -20, time: 60}   # NAV_LOITER_TIME, ccw
+      - loiter: {north: 0, east: 80, depth: 5}       # NAV_LOITER_UNLIM, default radius, clockwise
+      - delay: 10                                    # NAV_DELAY [s]
+      - jump: {to: 1, repeat: 2}                     # DO_JUMP: items 1.. flown 3 times
+      - return: true                                 # NAV_RETURN_TO_LAUNCH: nearest rally point or origin
       - raw: {command: 16, frame: 6, params: [0, 4, 0, null], x: 43.1, y: 5.2, z: -10}
 
-``radius`` is param2 (0 or absent = the vehicle's default acceptance radius); ``yaw`` (param4) and
-``hold`` (param1) are optional; ``autocontinue: false`` may be added to any item. An optional
+``radius`` is param2 of a waypoint (0 or absent = the vehicle's default acceptance radius) and
+param3 of a loiter (0 or absent = the configured loiter radius; negative = counter-clockwise);
+``yaw`` (param4), ``hold`` (param1) and ``pass`` (param3, the pass radius) of a waypoint are
+optional; a loiter's position takes the same keys as a waypoint's; ``autocontinue: false`` may be
+added to any item. An optional
 top-level ``origin: {lat: .., lon: .., alt: ..}`` documents the origin the mission was planned for
 (``auv-mission validate`` uses it); it is not sent to the vehicle, whose origin is configured.
 """
@@ -158,33 +167,70 @@ def _is_return(it: mm.MissionItem) -> bool:
 
 
 def _is_waypoint(it: mm.MissionItem) -> bool:
-    return (it.command == mm.CMD_NAV_WAYPOINT and it.frame in mm.NAV_FRAMES and it.param3 == 0
-            and all(math.isfinite(v) for v in (it.param1, it.param2, it.x, it.y, it.z))
+    return (it.command == mm.CMD_NAV_WAYPOINT and it.frame in mm.NAV_FRAMES
+            and all(math.isfinite(v) for v in (it.param1, it.param2, it.param3, it.x, it.y, it.z))
             and not math.isinf(it.param4))
 
 
+def _is_loiter(it: mm.MissionItem) -> bool:
+    return (it.command in mm.LOITER_COMMANDS and it.frame in mm.NAV_FRAMES and it.param2 == 0 and it.param4 == 0
+            and all(math.isfinite(v) for v in (it.param1, it.param3, it.x, it.y, it.z))
+            and (it.command != mm.CMD_NAV_LOITER_UNLIM or it.param1 == 0))
+
+
+def _is_delay(it: mm.MissionItem) -> bool:
+    return (it.command == mm.CMD_NAV_DELAY and it.frame == mm.MAV_FRAME_MISSION and math.isfinite(it.param1)
+            and all(v == 0 for v in (it.param2, it.param3, it.param4, it.x, it.y, it.z)))
+
+
+def _is_jump(it: mm.MissionItem) -> bool:
+    return (it.command == mm.CMD_DO_JUMP and it.frame == mm.MAV_FRAME_MISSION
+            and all(math.isfinite(v) and v == int(v) for v in (it.param1, it.param2))
+            and all(v == 0 for v in (it.param3, it.param4, it.x, it.y, it.z)))
+
+
+def _yaml_position(it: mm.MissionItem) -> dict[str, Any]:
+    w: dict[str, Any] = {}
+    if it.frame == mm.MAV_FRAME_LOCAL_NED:
+        w.update(north=it.x, east=it.y, depth=it.z)
+    else:
+        w.update(lat=it.x, lon=it.y)
+        if it.frame in mm.AMSL_FRAMES:
+            w["alt"] = it.z
+        else:
+            w["depth"] = -it.z
+        if it.frame != mm.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
+            w["frame"] = FRAME_NAMES[it.frame]
+    return w
+
+
 def _yaml_item(it: mm.MissionItem) -> dict:
-    if _is_speed(it):
+    if _is_loiter(it):
+        w = _yaml_position(it)
+        if it.param3 != 0:
+            w["radius"] = it.param3
+        if it.command == mm.CMD_NAV_LOITER_TURNS:
+            w["turns"] = it.param1
+        elif it.command == mm.CMD_NAV_LOITER_TIME:
+            w["time"] = it.param1
+        d: dict[str, Any] = {"loiter": w}
+    elif _is_delay(it):
+        d = {"delay": it.param1}
+    elif _is_jump(it):
+        d = {"jump": {"to": int(it.param1), "repeat": int(it.param2)}}
+    elif _is_speed(it):
         d: dict[str, Any] = {"speed": it.param2}
     elif _is_return(it):
         d = {"return": True}
     elif _is_waypoint(it):
-        w: dict[str, Any] = {}
-        if it.frame == mm.MAV_FRAME_LOCAL_NED:
-            w.update(north=it.x, east=it.y, depth=it.z)
-        else:
-            w.update(lat=it.x, lon=it.y)
-            if it.frame in mm.AMSL_FRAMES:
-                w["alt"] = it.z
-            else:
-                w["depth"] = -it.z
-            if it.frame != mm.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
-                w["frame"] = FRAME_NAMES[it.frame]
+        w = _yaml_position(it)
         w["radius"] = it.param2
         if it.param1 != 0:
             w["hold"] = it.param1
         if not math.isnan(it.param4):
             w["yaw"] = it.param4
+        if it.param3 != 0:
+            w["pass"] = it.param3
         d = {"waypoint": w}
     else:
         d = {"raw": {"command": it.command, "frame": it.frame,
@@ -230,10 +276,10 @@ def parse_yaml(text: str) -> mm.Mission:
         ac = d.get("autocontinue", True)
         if not isinstance(ac, bool):
             raise FormatError(f"{where}: autocontinue must be true or false")
-        kinds = [k for k in ("speed", "waypoint", "return", "raw") if k in d]
-        extra = set(d) - {"speed", "waypoint", "return", "raw", "autocontinue"}
+        kinds = [k for k in KINDS if k in d]
+        extra = set(d) - set(KINDS) - {"autocontinue"}
         if len(kinds) != 1 or extra:
-            raise FormatError(f"{where}: expected exactly one of speed, waypoint, return, raw"
+            raise FormatError(f"{where}: expected exactly one of {', '.join(KINDS)}"
                               + (f" (unknown keys {sorted(extra)})" if extra else ""))
         k = kinds[0]
         if k == "speed":
@@ -243,11 +289,13 @@ def parse_yaml(text: str) -> mm.Mission:
             if d["return"] is not True:
                 raise FormatError(f"{where}: write 'return: true'")
             it = mm.MissionItem(mm.CMD_NAV_RETURN_TO_LAUNCH, mm.MAV_FRAME_MISSION)
+        elif k in ("loiter", "delay", "jump"):
+            it = _PARSERS[k](d[k], where)
         elif k == "waypoint":
             w = d["waypoint"]
             if not isinstance(w, dict):
                 raise FormatError(f"{where}: waypoint must be a mapping")
-            allowed = {"north", "east", "depth", "lat", "lon", "alt", "frame", "radius", "hold", "yaw"}
+            allowed = {"north", "east", "depth", "lat", "lon", "alt", "frame", "radius", "hold", "yaw", "pass"}
             if set(w) - allowed:
                 raise FormatError(f"{where}: unknown waypoint keys {sorted(set(w) - allowed)}")
             radius, hold = _f(w, "radius", 0.0, where), _f(w, "hold", 0.0, where)
@@ -274,7 +322,7 @@ def parse_yaml(text: str) -> mm.Mission:
                 it = mm.MissionItem(mm.CMD_NAV_WAYPOINT, frame, 0.0, radius, 0.0, math.nan,
                                     _f(w, "lat", where=where), _f(w, "lon", where=where), z)
             from dataclasses import replace
-            it = replace(it, param1=hold, param4=yaw)
+            it = replace(it, param1=hold, param3=_f(w, "pass", 0.0, where), param4=yaw)
         else:
             r = d["raw"]
             if not isinstance(r, dict):
@@ -293,6 +341,62 @@ def parse_yaml(text: str) -> mm.Mission:
             it = replace(it, autocontinue=False)
         items.append(it)
     return mm.Mission(tuple(items))
+
+
+KINDS = ("speed", "waypoint", "loiter", "delay", "jump", "return", "raw")
+
+
+def _parse_position(w: dict, where: str) -> tuple[int, float, float, float]:
+    """(frame, x, y, z) of a YAML position: north/east/depth (LOCAL_NED) or lat/lon with depth or alt."""
+    if "north" in w or "east" in w:
+        if "lat" in w or "lon" in w or "alt" in w or "frame" in w:
+            raise FormatError(f"{where}: mix of north/east and lat/lon")
+        return mm.MAV_FRAME_LOCAL_NED, _f(w, "north", where=where), _f(w, "east", where=where), _f(w, "depth", where=where)
+    fname = w.get("frame", "global_relative_int")
+    if fname not in FRAME_BY_NAME or FRAME_BY_NAME[fname] not in mm.GLOBAL_FRAMES:
+        raise FormatError(f"{where}: frame must be one of "
+                          f"{sorted(n for n, f in FRAME_BY_NAME.items() if f in mm.GLOBAL_FRAMES)}")
+    frame = FRAME_BY_NAME[fname]
+    if frame in mm.AMSL_FRAMES:
+        if "depth" in w:
+            raise FormatError(f"{where}: frame {fname} takes 'alt' (AMSL), not 'depth'")
+        z = _f(w, "alt", where=where)
+    else:
+        if "alt" in w:
+            raise FormatError(f"{where}: frame {fname} takes 'depth'")
+        z = -_f(w, "depth", where=where)
+    return frame, _f(w, "lat", where=where), _f(w, "lon", where=where), z
+
+
+def _parse_loiter(w, where: str) -> mm.MissionItem:
+    if not isinstance(w, dict):
+        raise FormatError(f"{where}: loiter must be a mapping")
+    allowed = {"north", "east", "depth", "lat", "lon", "alt", "frame", "radius", "turns", "time"}
+    if set(w) - allowed:
+        raise FormatError(f"{where}: unknown loiter keys {sorted(set(w) - allowed)}")
+    if "turns" in w and "time" in w:
+        raise FormatError(f"{where}: a loiter takes turns or time, not both")
+    frame, x, y, z = _parse_position(w, where)
+    cmd, p1 = mm.CMD_NAV_LOITER_UNLIM, 0.0
+    if "turns" in w:
+        cmd, p1 = mm.CMD_NAV_LOITER_TURNS, _f(w, "turns", where=where)
+    elif "time" in w:
+        cmd, p1 = mm.CMD_NAV_LOITER_TIME, _f(w, "time", where=where)
+    return mm.MissionItem(cmd, frame, p1, 0.0, _f(w, "radius", 0.0, where), 0.0, x, y, z)
+
+
+def _parse_delay(v, where: str) -> mm.MissionItem:
+    return mm.MissionItem(mm.CMD_NAV_DELAY, mm.MAV_FRAME_MISSION, _f({"delay": v}, "delay", where=where))
+
+
+def _parse_jump(j, where: str) -> mm.MissionItem:
+    if not isinstance(j, dict) or set(j) - {"to", "repeat"} or "to" not in j:
+        raise FormatError(f"{where}: write 'jump: {{to: ITEM, repeat: COUNT}}'")
+    return mm.MissionItem(mm.CMD_DO_JUMP, mm.MAV_FRAME_MISSION, _f(j, "to", where=where),
+                          _f(j, "repeat", 1.0, where))
+
+
+_PARSERS = {"loiter": _parse_loiter, "delay": _parse_delay, "jump": _parse_jump}
 
 
 def file_origin(path: Path | str) -> mm.Origin | None:

@@ -186,7 +186,7 @@ def test_plan_file_shape():
     ('{"fileType": "Plan", "mission": {"items": [{"type": "ComplexItem"}]}}', "plan", "SimpleItem"),
     ("items:\n  - waypoint: {north: 1, depth: 2}\n", "yaml", "east"),
     ("items:\n  - speed: fast\n", "yaml", "number"),
-    ("items:\n  - jump: 3\n", "yaml", "exactly one"),
+    ("items:\n  - takeoff: 3\n", "yaml", "exactly one"),
 ])
 def test_parse_errors_name_the_problem(text, fmt, fragment):
     with pytest.raises(formats.FormatError, match=fragment):
