@@ -103,9 +103,10 @@ class Geofence:
         p = (north_m, east_m)
         for z in self.zones:
             inside = z.contains(p)
-            if z.inclusion and (not inside or z.boundary_distance_m(p) < radius_m):
+            near = radius_m > 0 and z.boundary_distance_m(p) < radius_m  # a point (every tick) skips this
+            if z.inclusion and (not inside or near):
                 return f"outside the {z.name}"
-            if not z.inclusion and (inside or z.boundary_distance_m(p) < radius_m):
+            if not z.inclusion and (inside or near):
                 return f"inside the {z.name}"
         return None
 
@@ -277,17 +278,16 @@ def _edges(vertices: Sequence[Point]) -> Iterable[tuple[Point, Point]]:
 
 
 def _in_polygon(p: Point, vertices: Sequence[Point]) -> bool:
-    """Even-odd ray casting along +east; a point on an edge counts as inside."""
+    """Even-odd ray casting; a point on an edge (within 1 micrometre) counts as inside. The edge
+    distances are only computed for a point found outside: in flight, inside is the common case."""
     x, y = p
     inside = False
     for (ax, ay), (bx, by) in _edges(vertices):
-        if _point_segment_distance(p, (ax, ay), (bx, by)) < 1e-6:
-            return True
         if (ay > y) != (by > y):
             cross_x = ax + (y - ay) * (bx - ax) / (by - ay)
             if x < cross_x:
                 inside = not inside
-    return inside
+    return inside or any(_point_segment_distance(p, a, b) < 1e-6 for a, b in _edges(vertices))
 
 
 def _point_segment_distance(p: Point, a: Point, b: Point) -> float:
