@@ -162,9 +162,10 @@ class TelemetryStreams:
         prog = getattr(self, "_progress", None)
         if prog is not None and prog.fingerprint != self._active.plan.fingerprint:
             prog = None
+        running = self.vehicle.mission_running()  # ahead of the snapshot's mode by up to a tick
         if n == 0:
             state = mavlink.MISSION_STATE_NO_MISSION
-        elif self.vehicle.mission_running():
+        elif running:
             state = mavlink.MISSION_STATE_ACTIVE
         elif prog is not None and prog.state == "complete":
             state = mavlink.MISSION_STATE_COMPLETE
@@ -172,7 +173,7 @@ class TelemetryStreams:
             state = mavlink.MISSION_STATE_PAUSED
         else:
             state = mavlink.MISSION_STATE_NOT_STARTED
-        mode = 1 if tel.mode == VehicleMode.MISSION else 2
+        mode = 1 if running or tel.mode == VehicleMode.MISSION else 2
         seq = prog.seq if prog is not None and n > 0 else self._current_seq
         self._send(lambda m: m.mission_current_send(seq, n, state, mode), GROUND)  # state: for everyone
 
