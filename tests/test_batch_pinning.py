@@ -146,14 +146,14 @@ def test_whole_runs_give_the_harness_summary_bit_for_bit(case):
     setup = batch.prepare(**kwargs)
     assert isinstance(setup, batch.RunSetup), setup
     (outcome,), _ = batch.fly([setup])
-    scalar = run_scenario(**kwargs).summary
+    scalar = run_scenario(**kwargs, simulator="scalar").summary
     assert not outcome.failed
     assert {k: outcome.summary[k] for k in SUMMARY_KEYS} == {k: scalar[k] for k in SUMMARY_KEYS}
 
 
 def test_a_saturating_run_goes_through_the_allocation_solver_and_still_matches():
     kwargs = WHOLE_RUNS["actuator limits, saturating"]
-    res = run_scenario(**kwargs)
+    res = run_scenario(**kwargs, simulator="scalar")
     assert res.saturated_steps > 0  # so the batch's PENDING path (Python's active-set solver) was taken
 
 

@@ -136,7 +136,7 @@ def fly_run(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     A run that raises is a row too."""
     row = _row_head(spec, run_id)
     try:
-        res = run_scenario(**run_arguments(spec, run_id), record_estimates=True)
+        res = run_scenario(**run_arguments(spec, run_id), record_estimates=True, simulator="scalar")
     except Exception as exc:  # noqa: BLE001 - any error of one run is that run's failure; the campaign goes on
         row.update(failed_metrics(exc))
         return row

@@ -31,6 +31,8 @@ from .ocean import Current
 from .scenarios import Scenario, get_scenario, with_overrides
 
 PLANTS = ("python", "fmu")
+#: ``run_scenario(simulator=...)``: the compiled loop where it covers the run, or always the Python loop.
+SIMULATORS = ("auto", "scalar")
 
 #: RK4 step of the reference generator [s]. The reference is a smooth trajectory with time constants
 #: of seconds and its derivative is exact at every sample whatever the step, so one RK4 step per
@@ -94,13 +96,28 @@ def run_scenario(
     actuator_aware: bool | None = None,
     thrusters=None,
     initial_estimates=None,
+    simulator: str = "auto",
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
     ``current`` overrides the scenario's; ``nav_errors`` is a
     :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation);
     ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only); ``initial_estimates``
-    the controller's starting estimates per channel (default ``estimate_factor`` x nominal)."""
+    the controller's starting estimates per channel (default ``estimate_factor`` x nominal).
+    ``simulator``: ``"auto"`` flies the run with the compiled loop of :mod:`autopilot.sim.batch`
+    when it covers the options (the same time series and summary, bit for bit, several times
+    faster), else with the loop below; ``"scalar"`` always with the loop below."""
+    if simulator not in SIMULATORS:
+        raise ConfigError(f"simulator: expected one of {', '.join(SIMULATORS)}, got {simulator!r}")
+    if simulator == "auto":
+        batched = run_batched(dict(
+            scenario=scenario, controller=controller, plant=plant, rate_hz=rate_hz, duration=duration,
+            estimate_factor=estimate_factor, gains=gains, record_estimates=record_estimates, progress=progress,
+            derivative_mode=derivative_mode, current=current, actuator_limits=actuator_limits, layout=layout,
+            nav_errors=nav_errors, current_compensation=current_compensation, actuator_aware=actuator_aware,
+            thrusters=thrusters, initial_estimates=initial_estimates))
+        if batched is not None:
+            return batched
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
     sc = with_overrides(sc, duration, estimate_factor, current)
     if not (rate_hz > 0):
@@ -157,17 +174,46 @@ def run_scenario(
         if hasattr(vehicle, "close"):
             vehicle.close()
     wall = time.perf_counter() - wall0
-    res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall)
-    res.summary.update(world_summary(sc.current, actuator_limits, nav_errors, res))
-    res.summary["thruster_dynamics"] = None if thrusters is None else {
-        "time_constant_s": thrusters.time_constant_s, "rate_limit": list(thrusters.rate_limit)}
-    res.summary.update(controller_summary(ctrl, res))
+    finish_summary(res, controller, plant, rate_hz, wall, actuator_limits, nav_errors, thrusters, ctrl)
     if tracks_waypoints:
         res.summary.update(
             mission_items_total=len(reference.waypoints),
             mission_items_reached=len(reference.progress.reached),
             mission_complete=len(reference.progress.reached) == len(reference.waypoints),
         )
+    return res
+
+
+def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, wall: float, actuator_limits: bool,
+                   nav_errors, thrusters, ctrl: AdaptiveController) -> None:
+    """``res.summary`` of a flown run (both simulators)."""
+    res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall)
+    res.summary.update(world_summary(res.scenario.current, actuator_limits, nav_errors, res))
+    res.summary["thruster_dynamics"] = None if thrusters is None else {
+        "time_constant_s": thrusters.time_constant_s, "rate_limit": list(thrusters.rate_limit)}
+    res.summary.update(controller_summary(ctrl, res))
+
+
+def run_batched(arguments: dict[str, Any]) -> SimResult | None:
+    """The run flown by the compiled loop (a batch of one, recorded), or None where it does not
+    cover the options or cannot tell the controller's error (the scalar loop flies it then)."""
+    from . import batch
+
+    try:
+        setup = batch.prepare(**arguments)
+    except Exception:  # noqa: BLE001 - the scalar loop raises the same error, from the usual place
+        return None
+    if not isinstance(setup, batch.RunSetup):
+        return None
+    (out,), wall = batch.fly([setup], record_first=True)
+    if out.failed:
+        if out.error is None:
+            return None
+        raise out.error
+    res = SimResult(setup.scenario)
+    batch.fill_result(res, setup, out)
+    finish_summary(res, setup.kind, "python", setup.rate_hz, wall, setup.actuator_limits, setup.nav_errors,
+                   arguments["thrusters"], setup.controller)
     return res
 
 

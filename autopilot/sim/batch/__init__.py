@@ -8,6 +8,6 @@ in-process run use it; docs/guides/campaigns.md describes what it covers and how
 """
 
 from .setup import UNCOVERED, RunSetup, prepare
-from .simulator import BatchOutcome, fly
+from .simulator import BatchOutcome, fill_result, fly
 
-__all__ = ["UNCOVERED", "BatchOutcome", "RunSetup", "fly", "prepare"]
+__all__ = ["UNCOVERED", "BatchOutcome", "RunSetup", "fill_result", "fly", "prepare"]

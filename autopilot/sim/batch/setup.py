@@ -37,7 +37,7 @@ DEFAULTS: dict[str, Any] = dict(
     controller="saturated", plant="python", rate_hz=100.0, duration=None, estimate_factor=None, gains=None,
     record_estimates=True, progress=None, derivative_mode="fast", current=None, actuator_limits=False,
     layout=None, nav_errors=None, current_compensation=False, actuator_aware=None, thrusters=None,
-    initial_estimates=None,
+    initial_estimates=None, simulator="auto",
 )
 
 
@@ -57,6 +57,7 @@ class RunSetup:
     actuator_aware: bool
     nav_errors: Any
     kind: str  #: controller kind, for the summary
+    record_estimates: bool = True
 
 
 def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
@@ -86,7 +87,7 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
         return reason
     plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025)
     return RunSetup(sc, float(a["rate_hz"]), dt, steps, ctrl, reference, plant, layout, limits, aware,
-                    a["nav_errors"], a["controller"])
+                    a["nav_errors"], a["controller"], bool(a["record_estimates"]))
 
 
 def _reference_max_step() -> float:
@@ -96,6 +97,8 @@ def _reference_max_step() -> float:
 
 
 def _argument_reason(a: dict[str, Any]) -> str:
+    if a["simulator"] != "auto":
+        return f"simulator {a['simulator']!r} asked for"
     if a["plant"] != "python":
         return "plant other than 'python'"
     if a["thrusters"] is not None and not a["thrusters"].is_off:

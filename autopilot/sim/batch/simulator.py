@@ -35,6 +35,7 @@ class BatchOutcome:
     error: BaseException | None = None
     summary: dict[str, Any] = field(default_factory=dict)  #: the harness's metric figures
     record: np.ndarray | None = None  #: steps x REC_COLS of the first run, when recorded
+    saturated_steps: int = 0  #: steps at which the allocation could not reproduce the demand
 
 
 class Batch:
@@ -72,6 +73,7 @@ class Batch:
         self.flts[:, cl.F_RMIN], self.flts[:, cl.F_RMAX] = np.inf, -np.inf
         self.flts[:, cl.F_TREF] = [su.reference.time for su in setups]
         self.record_first = record_first
+        self.saturated = np.zeros(n, dtype=np.int64)
         self.rec = np.zeros((int(steps[0]) if record_first and n else 1, cl.REC_COLS))
 
     def _allocation(self, setups: list[RunSetup]) -> None:
@@ -133,8 +135,10 @@ class Batch:
                 lost = ctrl._allocation_saturated(SimpleNamespace(tau_u=tau[0], tau_q=tau[1], tau_r=tau[2]), u_nav)
                 self.frozen[i] = [float(b) for b in lost]
             if su.actuator_limits:
-                applied, _ = through_actuators(su.layout, tau, u_nav, u_true, ctrl.allocation_for(su.layout, tau, u_nav))
+                applied, sat = through_actuators(su.layout, tau, u_nav, u_true,
+                                                 ctrl.allocation_for(su.layout, tau, u_nav))
                 self.applied[i] = applied
+                self.saturated[i] += bool(sat)
 
     def outcomes(self) -> list[BatchOutcome]:
         out = []
@@ -143,7 +147,8 @@ class Batch:
                 out.append(BatchOutcome(True, self._error(i, su)))
                 continue
             rec = self.rec if (i == 0 and self.record_first) else None
-            out.append(BatchOutcome(False, summary=self._summary(i, su), record=rec))
+            out.append(BatchOutcome(False, summary=self._summary(i, su), record=rec,
+                                    saturated_steps=int(self.saturated[i])))
         return out
 
     def _error(self, i: int, su: RunSetup) -> BaseException | None:
@@ -183,6 +188,22 @@ class Batch:
             "estimate_ratio_min": float(flts[cl.F_RMIN]),
             "estimate_ratio_max": float(flts[cl.F_RMAX]),
         }
+
+
+def fill_result(res, su: RunSetup, out: BatchOutcome) -> None:
+    """The time series of a recorded run into ``res`` (a :class:`autopilot.sim.harness.SimResult`),
+    as the harness's loop appends them, step by step."""
+    rec = out.record
+    res.t = [k * su.dt for k in range(su.steps)]
+    res.states = [tuple(r) for r in rec[:, cl.REC_STATE:cl.REC_STATE + 10].tolist()]
+    res.refs = [tuple(r) for r in rec[:, cl.REC_REF:cl.REC_REF + 10].tolist()]
+    res.taus = [tuple(r) for r in rec[:, cl.REC_TAU:cl.REC_TAU + 3].tolist()]
+    res.applied = [tuple(r) for r in rec[:, cl.REC_APPLIED:cl.REC_APPLIED + 3].tolist()]
+    if su.nav_errors is not None:
+        res.navs = [tuple(r) for r in rec[:, cl.REC_NAV:cl.REC_NAV + 10].tolist()]
+    if su.record_estimates:
+        res.ratios = rec[:, cl.REC_RATIO:cl.REC_RATIO + 22].tolist()
+    res.saturated_steps = out.saturated_steps
 
 
 def _params(p) -> list[float]:
