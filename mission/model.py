@@ -371,7 +371,7 @@ def _frame(item: MissionItem, frames, name: str, bad) -> None:
 
 def _wait(v: float, result: int, what: str, bad) -> None:
     if not _finite(v) or not 0 <= v <= MAX_WAIT_S:
-        bad(result, f"{what} {v} s outside [0, {MAX_WAIT_S:g}]")
+        bad(result, f"{what} {v:g} s not in 0..{MAX_WAIT_S:g}")
 
 
 def _check_waypoint(item: MissionItem, limits: MissionLimits, bad) -> None:
@@ -381,8 +381,7 @@ def _check_waypoint(item: MissionItem, limits: MissionLimits, bad) -> None:
     if not _finite(acc) or acc < 0 or acc > limits.acceptance_max_m:
         bad(INVALID_PARAM2, f"param2 acceptance radius {acc} outside [0, {limits.acceptance_max_m}] m")
     if item.param1 > 0 and 0 < acc < limits.min_hold_acceptance_m - 1e-6:
-        bad(INVALID_PARAM2, f"param2 acceptance radius {acc:g} m too small to hold: "
-                            f"use >= {limits.min_hold_acceptance_m:.1f} m")
+        bad(INVALID_PARAM2, f"param2 radius {acc:g} m < {limits.min_hold_acceptance_m:.1f} m to hold")
     if not (_finite(item.param3) or math.isnan(item.param3)) or abs(item.param3) > limits.acceptance_max_m:
         bad(INVALID_PARAM3, f"param3 pass radius {item.param3} outside +-{limits.acceptance_max_m:g} m")
     if math.isinf(item.param4):
@@ -395,20 +394,20 @@ def _check_loiter(item: MissionItem, limits: MissionLimits, bad) -> None:
     if item.command == CMD_NAV_LOITER_TURNS:
         t = item.param1
         if not _finite(t) or not 0 < t <= MAX_TURNS:
-            bad(INVALID_PARAM1, f"param1 turns {t} outside (0, {MAX_TURNS:g}]")
+            bad(INVALID_PARAM1, f"param1 turns {t:g} not in (0, {MAX_TURNS:g}]")
     elif item.command == CMD_NAV_LOITER_TIME:
         _wait(item.param1, INVALID_PARAM1, "param1 loiter time", bad)
     r = 0.0 if math.isnan(item.param3) else item.param3
     if not _finite(r) or (r != 0 and not limits.min_loiter_radius_m - 1e-6 <= abs(r) <= limits.loiter_radius_max_m):
-        bad(INVALID_PARAM3, f"param3 radius {r:g} m: the vehicle circles on "
-                            f"{limits.min_loiter_radius_m:.1f}..{limits.loiter_radius_max_m:g} m (0 = default)")
+        bad(INVALID_PARAM3, f"param3 radius {r:g} m not in "
+                            f"{limits.min_loiter_radius_m:.1f}..{limits.loiter_radius_max_m:g} m")
     _check_position(item, limits, bad)
 
 
 def _check_delay(item: MissionItem, limits: MissionLimits, bad) -> None:
     _frame(item, DO_FRAMES, "NAV_DELAY", bad)
     if item.param1 == -1:
-        bad(INVALID_PARAM1, "param1 -1: a time-of-day delay is not supported")
+        bad(INVALID_PARAM1, "param1 -1: time-of-day delay unsupported")
     _wait(item.param1, INVALID_PARAM1, "param1 delay", bad)
 
 
@@ -416,7 +415,7 @@ def _check_jump(item: MissionItem, limits: MissionLimits, bad) -> None:
     _frame(item, DO_FRAMES, "DO_JUMP", bad)
     t, n = item.param1, item.param2
     if not _finite(t) or t < 0 or t != int(t):
-        bad(INVALID_PARAM1, f"param1 jump target {t} not an item number")
+        bad(INVALID_PARAM1, f"param1 jump target {t} not an item")
     if not _finite(n) or n != int(n) or not -1 <= n <= MAX_REPEAT:
         bad(INVALID_PARAM2, f"param2 repeat count {n} not in -1..{MAX_REPEAT}")
 
@@ -452,11 +451,10 @@ def check_jumps(mission: Mission) -> None:
             continue
         t = int(it.param1)
         if not 0 <= t < len(items) or t == seq:
-            raise ValidationError(INVALID_PARAM1, f"param1 jump target {t} not another item of the "
-                                                  f"{len(items)}", seq)
+            raise ValidationError(INVALID_PARAM1, f"param1 jump target {t}: no such other item", seq)
         lo, hi = (t, seq) if t < seq else (seq, t)
         if t < seq and not any(items[i].command in NAV_COMMANDS for i in range(lo, hi)):
-            raise ValidationError(INVALID_PARAM1, f"param1 jump back to {t}: no navigation item in the loop", seq)
+            raise ValidationError(INVALID_PARAM1, f"param1 loop to {t} has no navigation item", seq)
 
 
 def _check_xy(item: MissionItem, limits: MissionLimits, bad) -> None:

@@ -222,10 +222,11 @@ def test_refused_items_name_field_and_reason(item, result, field):
     assert err.result == result and err.seq == 1
     text = str(err)
     assert text.startswith("item 1: ")
-    assert field in text if field != "itself" else "not another item" in text
+    assert field in text if field != "itself" else "no such other item" in text
+    assert len(f"item 1: {err.args[0]}") <= 50  # the whole reason fits a STATUSTEXT
 
 
 def test_jump_loop_without_navigation_refused():
     m = mm.mission_of([wp(0, 0), mm.change_speed(1.0), mm.MissionItem(mm.CMD_DO_JUMP, 2, 1, 3)])
-    with pytest.raises(mm.ValidationError, match="no navigation item"):
+    with pytest.raises(mm.ValidationError, match="has no navigation item"):
         mm.validate_mission(m, LIM)
