@@ -138,3 +138,27 @@ def test_each_refused_item_names_field_and_reason_and_the_previous_mission_stays
         text = str(ei.value)
         assert "item 1: " in text and says in text, text
         assert c.download().same(before.normalized())
+
+
+def test_set_current_while_running_flies_on_from_it_keeping_or_resetting_the_jump_counters(server):
+    v = server.vehicle
+    m = mm.Mission((mm.waypoint(10, 0, 5), mm.waypoint(10, 10, 5), mm.MissionItem(177, 2, 0, 3),
+                    mm.waypoint(0, 10, 5)))
+    with MissionClient(f"udpout:127.0.0.1:{server.local_port}") as c:
+        c.upload(m)
+        c.arm(True)
+        c.start(0)
+        fp = server.active_mission().plan.fingerprint
+        from mission.executor import Progress
+
+        server.set_progress(Progress(fp, 1, ((2, 2),)))  # as the daemon reports: second loop done
+        c.set_current(3)  # DO_SET_MISSION_CURRENT while running: the vehicle is restarted there
+        assert v.mission_first_seq == 3 and v.mission_running()
+        plan = server.mission_plan()
+        assert (plan.start_seq, plan.start_jumps) == (3, ((2, 2),))  # counters kept
+        c.set_current(0, reset=True)
+        plan = server.mission_plan()
+        assert v.mission_first_seq == 0 and (plan.start_seq, plan.start_jumps) == (0, ())
+        c.start(-1)  # a resume after that: from the item set, the counters as they are now
+        assert server.mission_plan().start_seq == 0
+        c.arm(False)
