@@ -518,6 +518,8 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
         summary["mission_items_reached"] = len(gcs["reached"])
         summary["mission_reached_seqs"] = gcs["reached"]
         summary["mission_complete"] = bool(gcs["complete"])
+        from .survey_metrics import survey_summary  # cross-track error along a survey's legs
+        summary.update(survey_summary(m, res.states))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_timeseries_csv(res, out / "timeseries.csv")
     with open(out / "bridge.csv", "w", encoding="utf-8") as fh:
