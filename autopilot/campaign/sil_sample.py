@@ -77,8 +77,9 @@ def draw(spec: CampaignSpec, k: int) -> tuple[list[int], int]:
     return sorted(chosen), skipped
 
 
-def sil_arguments(args: dict[str, Any]) -> dict[str, Any]:
-    """``run_sil``'s keyword arguments for a run's ``run_scenario`` arguments (``fly.run_arguments``)."""
+def sil_arguments(spec: CampaignSpec, args: dict[str, Any]) -> dict[str, Any]:
+    """``run_sil``'s keyword arguments for a run's ``run_scenario`` arguments (``fly.run_arguments``): the
+    campaign's scenario (a name or a scenario file, which the daemon loads too) with the run's plant and start."""
     sc = args["scenario"]
     overrides = {"controller.current_compensation": bool(args["current_compensation"]),
                  "controller.actuator_aware": bool(args["actuator_aware"])}
@@ -87,12 +88,7 @@ def sil_arguments(args: dict[str, Any]) -> dict[str, Any]:
 
         # the SIL turns the daemon's nav filter off, as in-process; the campaign's gains on top
         overrides["controller.gains"] = {"nav_filter_bw": 0.0} | asdict(args["gains"])
-    from autopilot.sim.scenarios import SCENARIOS
-
-    if sc.name not in SCENARIOS:
-        raise ConfigError(f"--loop daemon: scenario {sc.name!r} is not a named scenario (the daemon flies its "
-                          "reference by name or file)")
-    return {"scenario": sc.name, "controller": args["controller"], "rate_hz": args["rate_hz"],
+    return {"scenario": spec.scenario or "paper", "controller": args["controller"], "rate_hz": args["rate_hz"],
             "duration": args["duration"], "estimate_factor": args["estimate_factor"], "current": args["current"],
             "nav_errors": args["nav_errors"], "true_plant": sc.plant, "initial_state": sc.vehicle_initial_state,
             "overrides": overrides}
@@ -121,7 +117,7 @@ def fly_pair(spec: CampaignSpec, run_id: int, out: Path) -> dict[str, Any]:
 
     args = run_arguments(spec, run_id)  # raises on an impossible input, as in the campaign
     ref = run_scenario(**(args | {"plant": "fmu"}), record_estimates=True)
-    sil = run_sil(out=out / f"run_{run_id}", plot=False, **sil_arguments(run_arguments(spec, run_id)))
+    sil = run_sil(out=out / f"run_{run_id}", plot=False, **sil_arguments(spec, run_arguments(spec, run_id)))
     rows = _positions(out / f"run_{run_id}" / "timeseries.csv")
     gap = max((math.dist(p, s[:3]) for p, s in zip(rows, ref.states)), default=math.inf)
     a, b = row_metrics(sil.summary), row_metrics(ref.summary)
