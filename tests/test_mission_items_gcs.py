@@ -162,3 +162,15 @@ def test_set_current_while_running_flies_on_from_it_keeping_or_resetting_the_jum
         c.start(-1)  # a resume after that: from the item set, the counters as they are now
         assert server.mission_plan().start_seq == 0
         c.arm(False)
+
+
+def test_partial_list_update_refused_with_the_reason(server):
+    g_ = Gcs(f"udpout:127.0.0.1:{server.local_port}", sysid=78)
+    try:
+        g_.connect()
+        g_.mav.mission_write_partial_list_send(1, 1, 0, 1, 0)
+        got = g_.collect(["MISSION_ACK", "STATUSTEXT"], 1.5)  # the reason comes just before the ACK
+        assert [m.type for m in got if m.get_type() == "MISSION_ACK"] == [mavlink.MAV_MISSION_UNSUPPORTED]
+        assert any("partial" in m.text and "send all" in m.text for m in got if m.get_type() == "STATUSTEXT")
+    finally:
+        g_.close()

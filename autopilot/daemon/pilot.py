@@ -10,7 +10,8 @@ Modes (``Mode``) and their transitions:
 ====================  ========================================================================
 IDLE                  disarmed; actuators at zero. Arming needs a valid, fresh nav state.
 HOLD                  armed; the reference loiters around where it is (entered on arming).
-MISSION               flies the active mission (or the configured reference scenario).
+MISSION               flies the active mission item by item (mission.executor: waypoints,
+                      holds, loiters, delays, jumps, RTL), or the configured reference scenario.
 GUIDED                follows the streamed setpoints (MAVLink OFFBOARD).
 RETURN / SURFACE      to the origin at the surface / straight up where it is.
 FAILSAFE              actuators at zero, armed, until the operator disarms or changes mode
@@ -416,14 +417,13 @@ class Pilot:
         return up.reached
 
     def _fly_command(self, cmd, events: list[str]) -> None:
-        """Hand the executor's command to the guidance (contract: /tmp API_guidance, loiter_at)."""
+        """Hand the executor's command to the guidance (its loiter API: loiter_at, set_speed)."""
         g = self.guidance
         if isinstance(cmd, mex.Leg):
             wps = [Waypoint(n, e, d, acc, cmd.speed_mps if i == 0 else None) for i, (n, e, d, acc) in enumerate(cmd.points)]
             g.set_waypoints(wps, start=cmd.start)
             return
-        if hasattr(g, "set_speed"):
-            g.set_speed(cmd.speed_mps)
+        g.set_speed(cmd.speed_mps)
         if isinstance(cmd, mex.HoldHere):
             g.hold()
             return
@@ -434,10 +434,7 @@ class Pilot:
             g.loiter_at(*cmd.centre, radius_m=g.min_loiter_radius_m(), clockwise=cmd.clockwise)
 
     def _min_loiter_radius(self, speed_mps: float) -> float:
-        g = self.guidance
-        if hasattr(g, "min_loiter_radius_m"):
-            return g.min_loiter_radius_m(speed_mps)
-        return speed_mps / (0.75 * g.settings.r_max_radps)  # a guidance without the loiter API: kinematics
+        return self.guidance.min_loiter_radius_m(speed_mps)
 
     # --- helpers -----------------------------------------------------------------------------------
     def _allocate(self, tau, u: float) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
