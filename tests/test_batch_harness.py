@@ -60,3 +60,10 @@ def test_a_failing_run_raises_the_error_of_the_python_loop():
 def test_an_unknown_simulator_is_refused():
     with pytest.raises(ConfigError, match="simulator"):
         run_scenario("paper", duration=1.0, simulator="gpu")
+
+
+def test_progress_is_reported_at_the_steps_the_python_loop_reports_it():
+    calls = {"auto": [], "scalar": []}
+    for simulator, seen in calls.items():
+        run_scenario("paper", duration=5.55, simulator=simulator, progress=lambda k, n, seen=seen: seen.append((k, n)))
+    assert calls["auto"] == calls["scalar"] and calls["auto"][-1] == (500, 555)

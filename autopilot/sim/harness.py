@@ -205,7 +205,7 @@ def run_batched(arguments: dict[str, Any]) -> SimResult | None:
         return None
     if not isinstance(setup, batch.RunSetup):
         return None
-    (out,), wall = batch.fly([setup], record_first=True)
+    (out,), wall = batch.fly([setup], record_first=True, progress=arguments["progress"])
     if out.failed:
         if out.error is None:
             return None

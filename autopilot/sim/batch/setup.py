@@ -22,7 +22,7 @@ UNCOVERED = (
     "plant other than 'python' (the FMU)", "thruster dynamics", "derivative_mode 'central'",
     "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)", "time-varying current",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
-    "navigation errors with a delay or a quantum", "a progress callback",
+    "navigation errors with a delay or a quantum",
     "actuator-aware control (its steering priority and adaptation freeze are being reworked in issue 11)",
     "a controller gain the kernels do not know, set to other than its default",
 )
@@ -107,8 +107,6 @@ def _argument_reason(a: dict[str, Any]) -> str:
         return "derivative_mode 'central'"
     if a["current_compensation"]:
         return "current compensation"
-    if a["progress"] is not None:
-        return "a progress callback"
     aware = a["actuator_limits"] if a["actuator_aware"] is None else a["actuator_aware"]
     if aware:
         return "actuator-aware control"

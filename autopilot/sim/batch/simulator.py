@@ -41,8 +41,9 @@ class BatchOutcome:
 class Batch:
     """The arrays of a batch of runs (rows in the order of ``setups``)."""
 
-    def __init__(self, setups: list[RunSetup], record_first: bool = False):
+    def __init__(self, setups: list[RunSetup], record_first: bool = False, block_steps: int = BLOCK_STEPS):
         n = len(setups)
+        self.block = int(block_steps)
         self.setups = setups
         self.ints = np.zeros((n, cl.N_INT), dtype=np.int64)
         self.flts = np.zeros((n, cl.N_FLOAT))
@@ -102,21 +103,24 @@ class Batch:
             self.navp[i, cl.NAV_A] = ne._a
             self.navp[i, cl.NAV_B] = ne._b
             self.navp[i, cl.NAV_STD] = [s.markov_std for s in sig]
-        self.draws = np.zeros((n if any(self.has_nav) else 1, BLOCK_STEPS, 20))
+        self.draws = np.zeros((n if any(self.has_nav) else 1, self.block, 20))
 
     def _draw(self, k0: int) -> None:
         """The 20 normal draws per tick of steps ``k0 ...`` from each run's own generator."""
         for i, su in enumerate(self.setups):
-            m = min(BLOCK_STEPS, su.steps - k0)
+            m = min(self.block, su.steps - k0)
             if self.has_nav[i] and m > 0:
                 self.draws[i, :m] = su.nav_errors._rng.standard_normal((m, 20))
 
-    def run(self) -> None:
+    def run(self, progress=None) -> None:
+        """Fly every run to its end; ``progress(k, steps)`` after each block (the first run's steps)."""
         k_max = int(self.ints[:, cl.I_STEPS].max()) if len(self.setups) else 0
-        for k0 in range(0, k_max, BLOCK_STEPS):
+        for k0 in range(0, k_max, self.block):
             self._draw(k0)
-            while self._advance(k0 + BLOCK_STEPS, k0):
+            while self._advance(k0 + self.block, k0):
                 self._resolve_pending()
+            if progress is not None:
+                progress(k0, k_max)
 
     def _advance(self, k_stop: int, k0: int) -> int:
         return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant, self.nominal,
@@ -210,11 +214,12 @@ def _params(p) -> list[float]:
     return [float(getattr(p, name)) for name in p.names()]
 
 
-def fly(setups: list[RunSetup], record_first: bool = False) -> tuple[list[BatchOutcome], float]:
-    """Fly ``setups`` together; ``(outcomes, wall time [s])``."""
+def fly(setups: list[RunSetup], record_first: bool = False, progress=None) -> tuple[list[BatchOutcome], float]:
+    """Fly ``setups`` together; ``(outcomes, wall time [s])``. With ``progress``, blocks of 100 steps
+    and ``progress(k, steps)`` for k = 0, 100, 200 ... as the harness's loop calls it."""
     wall0 = time.perf_counter()
     if not setups:
         return [], 0.0
-    batch = Batch(setups, record_first)
-    batch.run()
+    batch = Batch(setups, record_first, BLOCK_STEPS if progress is None else 100)
+    batch.run(progress)
     return batch.outcomes(), time.perf_counter() - wall0
