@@ -70,9 +70,10 @@ class SurveyPlan:
     lines: tuple[tuple[Point, Point], ...]  #: survey legs (polygon edge to edge, north/east m), flown order
     survey_legs: tuple[tuple[int, int], ...]  #: (seq of the line's start item, seq of its end item)
     turn_radius_m: float
-    lead_in_m: float
-    run_out_m: float
-    length_m: float  #: the whole path from the first turn-in, repeats included [m]
+    lead_in_m: float  #: straight extension of each line beyond the polygon, both ends [m]
+    approach_m: float  #: the first line's lead-in (the vehicle comes from anywhere) [m]
+    order: tuple[int, ...]  #: the lines (0 = least across) in the order flown
+    length_m: float  #: the whole path from the first point, repeats included [m]
 
 
 def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, heading_deg: float | None = None,
@@ -82,29 +83,81 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
     _check(poly, spacing_m, depth_m, speed_mps, repeat, turn_radius_m)
     speed = speed_mps or CRUISE_SPEED_MPS
     radius = turn_radius_m if turn_radius_m is not None else min_turn_radius_m(speed)
-    lead_in, run_out = max_turn_in_length_m(radius), radius
+    ext, approach = turn_in_length_m(math.pi / 2, radius), 2.0 * max_turn_in_length_m(radius)
     h = math.radians(heading_deg) if heading_deg is not None else _longest_edge_heading(poly)
     u, v = (math.cos(h), math.sin(h)), (-math.sin(h), math.cos(h))  # along, across (north, east)
     lines = _lines(poly, u, v, spacing_m)
     if not lines:
         raise ValueError("the polygon has no extent across the lines")
+    order = line_order(len(lines), spacing_m, radius)
+    # (across, start, end, direction) of each line in flight order, directions alternating
+    flights = []
+    for k, i in enumerate(order):
+        c, a0, a1 = lines[i]
+        flights.append((c, a0, a1, 1.0) if k % 2 == 0 else (c, a1, a0, -1.0))
     items: list[mm.MissionItem] = [mm.change_speed(speed)] if speed_mps is not None else []
     first = len(items)
     legs, flown = [], []
-    for k, (c, a0, a1) in enumerate(lines):
-        if k % 2:
-            a0, a1 = a1, a0
-        d = 1.0 if a1 >= a0 else -1.0
-        pts = [a0 - d * lead_in, a0, a1, a1 + d * run_out]
-        ne = [(round(u[0] * a + v[0] * c, 2), round(u[1] * a + v[1] * c, 2)) for a in pts]  # cm: readable files
-        legs.append((len(items) + 1, len(items) + 2))
-        flown.append((ne[1], ne[2]))
-        items += [mm.waypoint(n, e, depth_m) for n, e in ne]
+
+    def add(a: float, c: float) -> None:
+        n, e = u[0] * a + v[0] * c, u[1] * a + v[1] * c
+        items.append(mm.waypoint(round(n, 2), round(e, 2), depth_m))  # cm: readable files
+
+    for k, (c, a0, a1, d) in enumerate(flights):
+        if k == 0:
+            add(a0 - d * approach, c)  # from wherever the vehicle starts: room for any turn
+        add(a0, c)
+        add(a1, c)
+        legs.append((len(items) - 2, len(items) - 1))
+        flown.append(tuple((items[j].x, items[j].y) for j in legs[-1]))
+        if k + 1 < len(flights):
+            nc, na0, _, _ = flights[k + 1]
+            outer = d * max(d * (a1 + d * ext), d * (na0 + d * ext))  # both extensions reach it
+            add(outer, c)
+            for a, cc in _arc((outer, c), (outer, nc), d, 2.0 * radius):
+                add(a, cc)
+            add(outer, nc)
+        else:
+            add(a1 + d * radius, c)  # hold the last line past the edge
     if repeat > 1:
         items.append(mm.MissionItem(CMD_DO_JUMP, mm.MAV_FRAME_MISSION, float(first), float(repeat - 1)))
     mission = mm.Mission(tuple(items))
-    return SurveyPlan(mission, tuple(flown), tuple(legs), radius, lead_in, run_out,
+    return SurveyPlan(mission, tuple(flown), tuple(legs), radius, ext, approach, order,
                       _path_length(mission, first, repeat))
+
+
+def line_order(n: int, spacing_m: float, radius_m: float) -> tuple[int, ...]:
+    """The order the lines are flown in: consecutive lines at least 4 turn radii apart (a turn on a
+    circle of 2 R, half the tightest), so lines closer than that are interleaved: with 25 m spacing
+    and R = 12.5 m, every second line: 0, 2, 4, 1, 3, 5."""
+    skip = max(1, math.ceil(4.0 * radius_m / spacing_m - 1e-9))
+    return tuple(i for r in range(skip) for i in range(r, n, skip))
+
+
+def _arc(p: Point, q: Point, d: float, min_radius_m: float) -> list[Point]:
+    """Interior points, at most 30 degrees of turn apart, of a turn from ``p`` (flying towards ``d``
+    along) to ``q`` (flying back), both at the same along coordinate: a half circle when they are at
+    least two ``min_radius_m`` apart; closer, an omega (Dubins-like: a turn away on a circle of
+    ``min_radius_m``, the far side of a circle of the same radius, a turn back), tangent all through."""
+    gap = abs(q[1] - p[1])
+    side = 1.0 if q[1] >= p[1] else -1.0
+    r = min_radius_m
+    if gap >= 2.0 * r:
+        local = _arc_points((0.0, gap / 2), gap / 2, -90.0, 180.0)
+    else:  # local frame: p at (0, 0) heading +x, q at (0, gap) heading -x
+        h = math.sqrt(4.0 * r * r - (gap / 2 + r) ** 2)
+        t = math.degrees(math.atan2(gap / 2 + r, h))  # tangency direction from the first circle's centre
+        local = (_arc_points((0.0, -r), r, 90.0, -(90.0 - t))
+                 + _arc_points((h, gap / 2), r, t + 180.0, 360.0 - 2.0 * t)[1:]
+                 + _arc_points((0.0, gap + r), r, -t, -(90.0 - t))[1:])
+    return [(p[0] + d * x, p[1] + side * y) for x, y in local[1:-1]]
+
+
+def _arc_points(centre: Point, radius: float, start_deg: float, sweep_deg: float) -> list[Point]:
+    """Points on a circle from ``start_deg`` through ``sweep_deg`` (signed), both ends included."""
+    k = max(1, math.ceil(abs(sweep_deg) / 30.0 - 1e-9))
+    angles = [math.radians(start_deg + sweep_deg * j / k) for j in range(k + 1)]
+    return [(centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a)) for a in angles]
 
 
 def _check(poly, spacing_m, depth_m, speed_mps, repeat, turn_radius_m) -> None:

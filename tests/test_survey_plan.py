@@ -1,6 +1,6 @@
-"""mission/survey.py: the lawnmower's lines cover the polygon, every turn onto a survey line ends
-inside its lead-in, repeats are a DO_JUMP, and validate's turn warning catches a pattern without
-lead-ins."""
+"""mission/survey.py: the lawnmower's lines cover the polygon, lines too close for a turn are
+interleaved and joined by arcs the vehicle can fly, each line has its lead-in, repeats are a
+DO_JUMP, and validate's turn warning catches a pattern without lead-ins."""
 
 from __future__ import annotations
 
@@ -27,34 +27,50 @@ def test_the_turn_model_is_the_measured_50_m_after_90_degrees():
     assert all(survey.turn_in_length_m(math.radians(d), r) <= worst + 1e-9 for d in range(0, 181))
 
 
-def test_rectangle_lines_spacing_directions_and_depth():
+def test_rectangle_lines_spacing_order_and_depth():
     plan = survey.plan_survey(RECT, 25.0, 8.0)
-    assert len(plan.lines) == 6
-    easts = [a[1] for a, _ in plan.lines]
+    assert plan.order == (0, 2, 4, 1, 3, 5)   # 25 m apart < 4 R: every second line
+    easts = sorted(a[1] for a, _ in plan.lines)
     assert easts == pytest.approx([12.5, 37.5, 62.5, 87.5, 112.5, 137.5])
     for k, (a, b) in enumerate(plan.lines):
         assert a[1] == b[1] and {a[0], b[0]} == {0.0, 200.0}   # edge to edge
         assert (b[0] > a[0]) == (k % 2 == 0)                    # alternate directions
     assert all(z == 8.0 for *_, z in nav(plan))
     assert not mm.mission_problems(plan.mission, mm.MissionLimits())
-    # the survey legs are the items between the line's start and end
     items = plan.mission.items
     for (s0, s1), (a, b) in zip(plan.survey_legs, plan.lines):
         assert (items[s0].x, items[s0].y) == pytest.approx(a) and (items[s1].x, items[s1].y) == pytest.approx(b)
+    # wide spacing: no interleaving
+    assert survey.plan_survey(RECT, 50.0, 8.0).order == (0, 1, 2)
 
 
-def test_every_turn_onto_a_survey_line_ends_inside_its_lead_in():
+def test_turns_between_lines_are_arcs_of_at_least_two_turn_radii_and_lines_have_lead_ins():
     plan = survey.plan_survey(RECT, 25.0, 5.0)
-    pts = [(n, e) for _, n, e, _ in nav(plan)]
     r = plan.turn_radius_m
-    assert plan.lead_in_m > 50.0 and plan.run_out_m >= 4.0
-    for k in range(1, len(plan.lines)):
-        runout, turn_in, start = pts[4 * k - 1], pts[4 * k], pts[4 * k + 1]
-        delta = survey._turn(turn_in[0] - runout[0], turn_in[1] - runout[1],
-                             start[0] - turn_in[0], start[1] - turn_in[1])
-        assert delta > math.radians(120)     # a large turn, and it fits inside the lead-in
-        assert survey.turn_in_length_m(delta, r) <= math.dist(turn_in, start) + 1e-6
+    pts = [(n, e) for _, n, e, _ in nav(plan)]
+    turns = [survey._turn(b[0] - a[0], b[1] - a[1], c[0] - b[0], c[1] - b[1]) for a, b, c in zip(pts, pts[1:], pts[2:])]
+    assert max(turns[1:]) <= math.radians(30.1)   # after the approach, no turn sharper than 30 degrees (cm rounding)
+    items = plan.mission.items
+    for k, (s0, s1) in enumerate(plan.survey_legs):
+        before = (items[s0 - 1].x, items[s0 - 1].y)
+        assert math.dist(before, (items[s0].x, items[s0].y)) >= (plan.approach_m if k == 0 else plan.lead_in_m) - 0.01
+        if k + 1 < len(plan.survey_legs):   # the arc to the next line: a circle of >= 2 R
+            nxt = plan.survey_legs[k + 1][0] - 1
+            arc = [(items[j].x, items[j].y) for j in range(s1 + 1, nxt + 1)]
+            centre_e = (arc[0][1] + arc[-1][1]) / 2
+            centre_n = arc[0][0]
+            radii = [math.dist(p, (centre_n, centre_e)) for p in arc]
+            assert min(radii) >= 2 * r - 0.02 and max(radii) - min(radii) < 0.05
+    assert plan.lead_in_m == pytest.approx(50.0) and plan.approach_m > 150.0
     assert survey.turn_warnings(plan.mission, mm.Origin()) == []
+
+
+def test_few_lines_close_together_turn_on_a_wider_circle():
+    plan = survey.plan_survey([(0, 0), (200, 0), (200, 25), (0, 25)], 12.5, 5.0)
+    assert plan.order == (0, 1)                  # nothing to interleave with
+    assert survey.turn_warnings(plan.mission, mm.Origin()) == []
+    arc = [(it.x, it.y) for it in plan.mission.items[plan.survey_legs[0][1] + 1:plan.survey_legs[1][0]]]
+    assert max(n for n, _ in arc) > 200 + plan.lead_in_m + 2 * plan.turn_radius_m   # bulges out (omega turn)
 
 
 def test_a_lawnmower_without_lead_ins_is_warned_about():
@@ -77,6 +93,7 @@ def test_repeat_is_a_do_jump_to_the_first_turn_in():
     assert jump.command == survey.CMD_DO_JUMP and (jump.param1, jump.param2) == (1.0, 2.0)
     assert plan.turn_radius_m == pytest.approx(10.0)
     assert plan.length_m > 3 * 6 * 200
+    assert jump.param1 == 1.0 and items[1].command == mm.CMD_NAV_WAYPOINT   # the approach point
 
 
 def test_heading_and_a_triangle():
