@@ -447,8 +447,8 @@ def check_jumps(mission: Mission) -> None:
     whose loop holds no navigation item (it would spin without the vehicle moving)."""
     items = mission.items
     for seq, it in enumerate(items):
-        if it.command != CMD_DO_JUMP or mission.mission_type != MISSION_TYPE_MISSION:
-            continue
+        if it.command != CMD_DO_JUMP or mission.mission_type != MISSION_TYPE_MISSION or not _finite(it.param1):
+            continue  # (a non-finite target is the item check's to refuse)
         t = int(it.param1)
         if not 0 <= t < len(items) or t == seq:
             raise ValidationError(INVALID_PARAM1, f"param1 jump target {t}: no such other item", seq)
@@ -505,11 +505,10 @@ def mission_problems(mission: Mission, limits: MissionLimits) -> list[str]:
             validate_item(item, limits, seq)
         except ValidationError as e:
             out.append(str(e))
-    if not out:
-        try:
-            check_jumps(mission)
-        except ValidationError as e:
-            out.append(str(e))
+    try:
+        check_jumps(mission)
+    except ValidationError as e:
+        out.append(str(e))
     return out
 
 
