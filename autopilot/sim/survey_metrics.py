@@ -6,10 +6,11 @@ once it has settled on it. A lawnmower from ``auv-mission survey`` flies each li
 start -> end -> run-out, all on one line, so its survey legs are exactly the start -> end legs over
 the polygon, and the turns and the diagonal transits between lines are not counted.
 
-A track sample counts for the survey leg nearest to it whose span it lies in (along-track between
-the leg's ends); its cross-track error is its horizontal distance from the leg's line. The lines of
-a lawnmower are a spacing apart and the turns happen outside the polygon, so a sample over the
-polygon belongs to the line the vehicle flies.
+The track is followed leg by leg, in the list's order (a repeat by DO_JUMP starts the order over):
+a leg begins when the vehicle comes within ``capture_m`` (the acceptance radius) of its start and
+ends when the vehicle passes the plane through its end; the samples in between, over the leg's
+span, count, with their horizontal distance from the leg's line as the cross-track error. The
+approach to the first line and the turns and transits between lines are not counted.
 """
 
 from __future__ import annotations
@@ -53,18 +54,22 @@ def _along(a: Point, b: Point, p: Point) -> float:
     return ((p[0] - a[0]) * dn + (p[1] - a[1]) * de) / math.hypot(dn, de)
 
 
-def cross_track_errors(legs: Sequence[tuple[Point, Point]], track: Sequence[Point]) -> list[float]:
-    """|cross-track| [m] of each track sample that lies in a survey leg's span (nearest leg)."""
-    out = []
+def cross_track_errors(legs: Sequence[tuple[Point, Point]], track: Sequence[Point],
+                       capture_m: float = 4.0) -> list[float]:
+    """|cross-track| [m] of the track samples flown along the survey legs (module docstring)."""
+    out: list[float] = []
+    i, active = 0, False
     for p in track:
-        best = None
-        for a, b in legs:
-            s = _along(a, b, p)
-            if 0.0 <= s <= math.dist(a, b):
-                e = abs(_cross(a, b, p))
-                best = e if best is None or e < best else best
-        if best is not None:
-            out.append(best)
+        a, b = legs[i]
+        if not active:
+            active = math.dist(p, a) <= capture_m
+            if not active:
+                continue
+        s = _along(a, b, p)
+        if s >= math.dist(a, b):
+            i, active = (i + 1) % len(legs), False
+        elif s >= 0.0:
+            out.append(abs(_cross(a, b, p)))
     return out
 
 
