@@ -8,7 +8,7 @@ import pytest
 
 from mission import model as mm
 from mission.client import MissionClient, MissionError
-from tests.mavlink_fixtures import ServerProcess, read_state_mission
+from tests.mavlink_fixtures import Gcs, ServerProcess, read_state_mission
 
 #: A U-shaped inclusion area (north up): two arms 0-100 m north, joined at the south, notch at east 40-60.
 U_AREA = [(0, 0), (100, 0), (100, 40), (20, 40), (20, 60), (100, 60), (100, 100), (0, 100)]
@@ -61,9 +61,28 @@ def test_without_a_fence_the_same_mission_is_accepted(client):
     assert client.download().same(across.normalized())
 
 
-def test_a_fence_the_stored_mission_leaves_is_accepted_with_a_warning(client):
+def test_a_fence_the_stored_mission_leaves_is_accepted_with_a_warning(server, client):
     client.upload(mm.Mission((mm.waypoint(10, 10, 5), mm.waypoint(90, 50, 5))))
-    client.upload(fence_list())
+    g = Gcs(server.url, sysid=252)  # by hand: the explaining STATUSTEXT goes to the uploader only
+    try:
+        g.connect()
+        items = fence_list().items
+        g.mav.mission_count_send(1, 1, len(items), mm.MISSION_TYPE_FENCE)
+        texts = []
+        while (m := g.recv(["MISSION_REQUEST_INT", "MISSION_ACK", "STATUSTEXT"], 2.0)) is not None:
+            if m.get_type() == "MISSION_ACK":
+                break
+            if m.get_type() == "STATUSTEXT":
+                texts.append(m.text)
+                continue
+            it = items[m.seq]
+            g.mav.mission_item_int_send(1, 1, m.seq, it.frame, it.command, 0, 1, it.param1, it.param2, it.param3,
+                                        it.param4, it.x_int(), it.y_int(), it.z, mm.MISSION_TYPE_FENCE)
+        assert m is not None and m.type == mm.ACCEPTED
+        texts += [m.text for m in g.collect(["STATUSTEXT"], 0.3)]
+    finally:
+        g.close()
+    assert "fence: mission item 1 is outside it" in texts
     assert client.download(mm.MISSION_TYPE_FENCE).same(fence_list().normalized())
 
 
