@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 from .kernels import (
-    FAILED, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_CD, W_CE, W_CN, W_DT, W_LIMITS, W_NAV, W_NP, W_NR,
+    FAILED, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_CD, W_CE, W_CN, W_DT, W_LIMITS, W_NAV, W_NP,
     adapt, controller_eval, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
 )
 
@@ -27,7 +27,7 @@ from .kernels import (
 # step of the steady-error window, steps of the run, Gauss-Markov errors started
 I_K, I_STATUS, I_LAST1, I_LAST01, I_STEADY0, I_STEPS, I_MINIT = range(7)
 N_INT = 7
-# float per-run columns: reference time [s], steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
+# float per-run columns: (unused), steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
 # estimate ratio min / max, last position error [m]
 F_TREF, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
 N_FLOAT = 8
@@ -42,12 +42,12 @@ REC_COLS = 58
 
 
 @njit(cache=True)
-def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, refc, gains, world, est, K, Brows, alo, ahi,
-            navp, markov, draws, draw_k0, Y, sig, tau, ach, applied, frozen):
+def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
+            navp, markov, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen):
     """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
     w = world[i]
+    j = ints[i, I_K] - draw_k0
     if w[W_NAV] != 0.0:
-        j = ints[i, I_K] - draw_k0
         if ints[i, I_MINIT] == 0:  # stationary start of the Gauss-Markov errors
             for c in range(10):
                 markov[i, c] = navp[i, NAV_STD, c] * draws[i, j, 10 + c]
@@ -59,8 +59,10 @@ def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, refc, gains, world, est, K,
     else:
         for c in range(10):
             nav[i, c] = s[i, c]
-    t = flts[i, F_TREF]
-    ref_rate(t, sd[i], nominal[i], refc[i], t, sdd[i])
+    g = gid[i]
+    for c in range(10):  # the reference sample of this step, shared by the runs of one reference
+        sd[i, c] = bsd[g, j, c]
+        sdd[i, c] = bsdd[g, j, c]
     ok, tu, tq, tr = controller_eval(nav[i], sd[i], sdd[i], gains[i], est[i], Y[i], sig[i])
     if not ok:
         return FAILED
@@ -76,9 +78,9 @@ def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, refc, gains, world, est, K,
 
 
 @njit(cache=True)
-def phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, hi, gamma, nom22, truth,
+def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
             Y, sig, tau, applied, frozen, nav, rec, rec_on, wk):
-    """Adaptation, metrics, recording, plant and reference steps of run ``i``'s step."""
+    """Adaptation, metrics, recording and plant step of run ``i``'s step."""
     w = world[i]
     dt = w[W_DT]
     g = gains[i]
@@ -122,13 +124,13 @@ def phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, h
             rec[k, REC_APPLIED + c] = applied[i, c]
     plant_step(s[i], applied[i, 0], applied[i, 1], applied[i, 2], plant[i], w[W_CN], w[W_CE], w[W_CD], dt,
                int(w[W_NP]), wk)
-    flts[i, F_TREF] = ref_step(sd[i], flts[i, F_TREF], nominal[i], refc[i], dt, int(w[W_NR]), wk)
     ints[i, I_K] = k + 1
 
 
 @njit(cache=True)
-def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, refc, gains, world, est, lo, hi, gamma, nom22,
-            truth, K, Brows, alo, ahi, navp, markov, draws, draw_k0, Y, sig, tau, ach, applied, frozen, rec, rec_on):
+def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, hi, gamma, nom22,
+            truth, K, Brows, alo, ahi, navp, markov, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen,
+            rec, rec_on):
     """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
     finishes its step with the ``applied`` / ``frozen`` Python wrote. Returns the pending count."""
     wk = np.empty((5, 10))
@@ -137,15 +139,29 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, refc, gains, wo
         stop = min(k_stop, ints[i, I_STEPS])
         if ints[i, I_STATUS] == PENDING:
             ints[i, I_STATUS] = RUNNING
-            phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, hi, gamma, nom22, truth,
+            phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
                     Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
         while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
-            st = phase_a(i, ints, flts, s, sd, sdd, nav, nominal, refc, gains, world, est, K, Brows, alo, ahi,
-                         navp, markov, draws, draw_k0, Y, sig, tau, ach, applied, frozen)
+            st = phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
+                         navp, markov, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen)
             if st != RUNNING:
                 ints[i, I_STATUS] = st
                 pending += st == PENDING
                 break
-            phase_b(i, ints, flts, s, sd, nominal, plant, refc, gains, world, est, lo, hi, gamma, nom22, truth,
+            phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
                     Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
     return pending
+
+
+@njit(cache=True)
+def reference_block(m, gsd, gtref, gnominal, grefc, gdt, gnr, bsd, bsdd):
+    """The next ``m`` reference samples (state, exact rate) of each distinct reference ``g``: the
+    virtual vehicle does not depend on the run, so the runs that share one step it once."""
+    wk = np.empty((5, 10))
+    for g in range(gsd.shape[0]):
+        for j in range(m):
+            t = gtref[g]
+            for c in range(10):
+                bsd[g, j, c] = gsd[g, c]
+            ref_rate(t, gsd[g], gnominal[g], grefc[g], t, bsdd[g, j])
+            gtref[g] = ref_step(gsd[g], t, gnominal[g], grefc[g], gdt[g], gnr[g], wk)

@@ -21,7 +21,7 @@ from autopilot.core.controller import ReferenceSample
 from autopilot.sim.harness import STEADY_FRACTION, through_actuators
 
 from . import closed_loop as cl
-from .kernels import FAILED, N_GAINS, N_REF, N_WORLD, PENDING
+from .kernels import FAILED, N_GAINS, N_REF, N_WORLD, PENDING, W_NR
 from .setup import RunSetup, gains_row, reference_row, world_row
 
 #: Steps per block: the navigation draws of a block take N x BLOCK x 20 doubles (20 MB at N = 1024).
@@ -72,7 +72,7 @@ class Batch:
         self.ints[:, cl.I_STEADY0] = [min(k - 1, int(k * (1.0 - STEADY_FRACTION))) for k in steps.tolist()]
         self.flts[:, cl.F_PU:cl.F_PR + 1] = -1.0
         self.flts[:, cl.F_RMIN], self.flts[:, cl.F_RMAX] = np.inf, -np.inf
-        self.flts[:, cl.F_TREF] = [su.reference.time for su in setups]
+        self._references(setups)
         self.record_first = record_first
         self.saturated = np.zeros(n, dtype=np.int64)
         self.rec = np.zeros((int(steps[0]) if record_first and n else 1, cl.REC_COLS))
@@ -105,8 +105,30 @@ class Batch:
             self.navp[i, cl.NAV_STD] = [s.markov_std for s in sig]
         self.draws = np.zeros((n if any(self.has_nav) else 1, self.block, 20))
 
+    def _references(self, setups: list[RunSetup]) -> None:
+        """One virtual vehicle per distinct reference (parameters, start, law, step): ``gid`` per run."""
+        keys: dict[tuple, int] = {}
+        gid = []
+        for i, su in enumerate(setups):
+            key = (tuple(self.nominal[i]), tuple(self.sd[i]), tuple(self.refc[i]), su.reference.time, su.dt,
+                   int(self.world[i, W_NR]))
+            gid.append(keys.setdefault(key, len(keys)))
+        self.gid = np.array(gid, dtype=np.int64)
+        first = [gid.index(g) for g in range(len(keys))]
+        self.gsd = self.sd[first].copy()
+        self.gtref = np.array([setups[i].reference.time for i in first], dtype=float)
+        self.gnominal, self.grefc = self.nominal[first].copy(), self.refc[first].copy()
+        self.gdt = np.array([setups[i].dt for i in first], dtype=float)
+        self.gnr = np.array([int(self.world[i, W_NR]) for i in first], dtype=np.int64)
+        self.bsd = np.zeros((len(keys), self.block, 10))
+        self.bsdd = np.zeros((len(keys), self.block, 10))
+
     def _draw(self, k0: int) -> None:
-        """The 20 normal draws per tick of steps ``k0 ...`` from each run's own generator."""
+        """The block's reference samples, and the 20 normal draws per tick of steps ``k0 ...`` from
+        each run's own generator."""
+        k_max = int(self.ints[:, cl.I_STEPS].max())
+        cl.reference_block(min(self.block, k_max - k0), self.gsd, self.gtref, self.gnominal, self.grefc, self.gdt,
+                           self.gnr, self.bsd, self.bsdd)
         for i, su in enumerate(self.setups):
             m = min(self.block, su.steps - k0)
             if self.has_nav[i] and m > 0:
@@ -123,10 +145,11 @@ class Batch:
                 progress(k0, k_max)
 
     def _advance(self, k_stop: int, k0: int) -> int:
-        return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant, self.nominal,
-                          self.refc, self.gains, self.world, self.est, self.lo, self.hi, self.gamma, self.nom22,
+        return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant,
+                          self.gains, self.world, self.est, self.lo, self.hi, self.gamma, self.nom22,
                           self.truth, self.K, self.Brows, self.alo, self.ahi, self.navp, self.markov, self.draws, k0,
-                          self.Y, self.sig, self.tau, self.ach, self.applied, self.frozen, self.rec, self.record_first)
+                          self.gid, self.bsd, self.bsdd, self.Y, self.sig, self.tau, self.ach, self.applied, self.frozen,
+                          self.rec, self.record_first)
 
     def _resolve_pending(self) -> None:
         """The allocation of each pending step by the daemon's active-set solver, as the harness makes it."""
