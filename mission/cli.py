@@ -267,7 +267,7 @@ def _fence_problems(m: mm.Mission, fence: mm.Mission, rally: mm.Mission, limits:
     out += [f"rally {p}" for p in mm.mission_problems(rally, limits)]
     if not out:
         try:
-            out += [str(e) for e in geofence.mission_problems(m, fence, limits.origin)]
+            out += [str(e) for e in geofence.mission_problems(m, fence, limits.origin, rally=rally)]
         except mm.ValidationError as e:
             out.append(f"fence {e}")
     return out

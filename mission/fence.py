@@ -172,10 +172,12 @@ class NavPoint:
         return (self.north_m, self.east_m, self.depth_m)
 
 
-def nav_points(mission: mm.Mission, origin: mm.Origin,
-               default_loiter_radius_m: float = DEFAULT_LOITER_RADIUS_M) -> list[NavPoint]:
-    """The positions the mission goes to, in order (RTL: the origin at the surface)."""
-    out = []
+def nav_points(mission: mm.Mission, origin: mm.Origin, default_loiter_radius_m: float = DEFAULT_LOITER_RADIUS_M,
+               rally: mm.Mission | None = None) -> list[NavPoint]:
+    """The positions the mission goes to, in order. RTL: as the executor flies it, the rally point
+    nearest to where the vehicle is (the previous point), else the origin at the surface."""
+    homes = [(*mm.item_ne(it, origin), max(0.0, mm.item_depth(it, origin))) for it in (rally.items if rally else ())]
+    out: list[NavPoint] = []
     for seq, it in enumerate(mission.items):
         if it.command in POSITION_COMMANDS:
             n, e = mm.item_ne(it, origin)
@@ -184,7 +186,9 @@ def nav_points(mission: mm.Mission, origin: mm.Origin,
                 r = abs(it.param3) if math.isfinite(it.param3) and it.param3 != 0 else default_loiter_radius_m
             out.append(NavPoint(seq, n, e, max(0.0, mm.item_depth(it, origin)), r))
         elif it.command == mm.CMD_NAV_RETURN_TO_LAUNCH:
-            out.append(NavPoint(seq, 0.0, 0.0, 0.0))
+            here = out[-1].ned if out else (0.0, 0.0, 0.0)
+            home = min(homes, key=lambda h: math.hypot(h[0] - here[0], h[1] - here[1])) if homes else (0.0, 0.0, 0.0)
+            out.append(NavPoint(seq, *home))
     return out
 
 
@@ -204,14 +208,15 @@ def legs(mission: mm.Mission, points: Sequence[NavPoint]) -> list[tuple[NavPoint
 
 
 def mission_problems(mission: mm.Mission, fence: Geofence | mm.Mission, origin: mm.Origin,
-                     max_depth_m: float | None = None) -> list[mm.ValidationError]:
+                     max_depth_m: float | None = None, rally: mm.Mission | None = None) -> list[mm.ValidationError]:
     """Each navigation item of ``mission`` that lies (or whose loiter circle lies) outside the fence
-    (INVALID_PARAM5_X) and each leg that leaves it (INVALID, named by the item the leg goes to)."""
+    (INVALID_PARAM5_X) and each leg that leaves it (INVALID, named by the item the leg goes to);
+    ``rally``: the rally points an RTL goes to."""
     if isinstance(fence, mm.Mission):
         fence = from_mission(fence, origin, max_depth_m)
     if fence.empty:
         return []
-    pts = nav_points(mission, origin)
+    pts = nav_points(mission, origin, rally=rally)
     out: list[mm.ValidationError] = []
     bad_points = set()
     for p in pts:
@@ -251,10 +256,12 @@ def upload_check(new: mm.Mission, stored: dict[int, mm.Mission], limits: mm.Miss
     """
     try:
         if new.mission_type == mm.MISSION_TYPE_MISSION:
-            problems = mission_problems(new, stored.get(mm.MISSION_TYPE_FENCE, mm.Mission()), limits.origin)
+            problems = mission_problems(new, stored.get(mm.MISSION_TYPE_FENCE, mm.Mission()), limits.origin,
+                                        rally=stored.get(mm.MISSION_TYPE_RALLY))
             return (problems[0] if problems else None), None
         if new.mission_type == mm.MISSION_TYPE_FENCE:
-            problems = mission_problems(stored.get(mm.MISSION_TYPE_MISSION, mm.Mission()), new, limits.origin)
+            problems = mission_problems(stored.get(mm.MISSION_TYPE_MISSION, mm.Mission()), new, limits.origin,
+                                        rally=stored.get(mm.MISSION_TYPE_RALLY))
             if problems:
                 return None, f"fence: mission item {problems[0].seq} is outside it"[:50]
     except mm.ValidationError as e:  # a broken polygon: in a new fence, refuse it; a stored one was refused

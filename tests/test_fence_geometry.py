@@ -84,8 +84,13 @@ def test_loiters_rtl_and_global_items():
                           lat, lon, -5)
     assert [p.seq for p in geofence.mission_problems(mm.Mission((wide,)), fl, o)] == [0]
     # RTL goes to the origin, 70.7 m from the centre: outside
-    probs = geofence.mission_problems(mm.Mission((mm.waypoint(50, 50, 5), mm.return_to_launch())), fl, o)
+    rtl = mm.Mission((mm.waypoint(50, 50, 5), mm.return_to_launch()))
+    probs = geofence.mission_problems(rtl, fl, o)
     assert [p.seq for p in probs] == [1]
+    # ... unless rally points exist: the nearest to the vehicle then (item 0) is inside
+    rally = mm.mission_of([mm.MissionItem(mm.CMD_NAV_RALLY_POINT, mm.MAV_FRAME_LOCAL_NED, 0, 0, 0, 0, n, e, 0)
+                           for n, e in [(60, 60), (-200, 0)]], mm.MISSION_TYPE_RALLY)
+    assert geofence.mission_problems(rtl, fl, o, rally=rally) == []
 
 
 def test_a_broken_polygon_is_named():
