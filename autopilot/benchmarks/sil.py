@@ -10,7 +10,8 @@ socketcand hub (:func:`autopilot.sim.sil.run_sil`), in lock step, in these setup
 * ``bridge-pair``: two ``bridge`` runs at once (two bridges, two daemons on the 2 CPUs), as SIL
   runs side by side on a busy worker: the figures are the first run's, ``runs`` the mean factor
   of the pair. Both sides poll only while that pays and block otherwise
-  (:class:`~autopilot.daemon.lockstep_wait.AdaptiveSpin`); a fixed 2 ms spin fell to about 1x here.
+  (:class:`~autopilot.daemon.lockstep_wait.AdaptiveSpin`); with the fixed 2 ms spin of before, two
+  runs at once each flew at about half the speed they fly now (docs/guides/sil.md, measured).
 
 Runs of the setups are interleaved (so a burst of load on this shared machine hits them alike)
 and each figure is the median over ``--repeat`` runs: the real-time factor (simulated time /
