@@ -351,7 +351,8 @@ def _parse_position(w: dict, where: str) -> tuple[int, float, float, float]:
     if "north" in w or "east" in w:
         if "lat" in w or "lon" in w or "alt" in w or "frame" in w:
             raise FormatError(f"{where}: mix of north/east and lat/lon")
-        return mm.MAV_FRAME_LOCAL_NED, _f(w, "north", where=where), _f(w, "east", where=where), _f(w, "depth", where=where)
+        return (mm.MAV_FRAME_LOCAL_NED, _f(w, "north", where=where), _f(w, "east", where=where),
+                _f(w, "depth", where=where))
     fname = w.get("frame", "global_relative_int")
     if fname not in FRAME_BY_NAME or FRAME_BY_NAME[fname] not in mm.GLOBAL_FRAMES:
         raise FormatError(f"{where}: frame must be one of "

@@ -24,7 +24,6 @@ from pymavlink import mavutil  # noqa: E402
 from autopilot.links.can.hub import start_hub_process  # noqa: E402
 from autopilot.links.can.vehicle import CanNavPublisher  # noqa: E402
 from autopilot.sim.sil import daemon_command, free_udp_port, mission_command  # noqa: E402
-from mission import formats  # noqa: E402
 from mission import model as mm  # noqa: E402
 from mission.client import MissionClient  # noqa: E402
 

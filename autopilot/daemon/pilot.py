@@ -420,7 +420,8 @@ class Pilot:
         """Hand the executor's command to the guidance (its loiter API: loiter_at, set_speed)."""
         g = self.guidance
         if isinstance(cmd, mex.Leg):
-            wps = [Waypoint(n, e, d, acc, cmd.speed_mps if i == 0 else None) for i, (n, e, d, acc) in enumerate(cmd.points)]
+            wps = [Waypoint(n, e, d, acc, cmd.speed_mps if i == 0 else None)
+                   for i, (n, e, d, acc) in enumerate(cmd.points)]
             g.set_waypoints(wps, start=cmd.start)
             return
         g.set_speed(cmd.speed_mps)
