@@ -34,6 +34,8 @@ CASES = {
                                                actuator_aware=False, estimate_factor=2.0,
                                                current=Current(0.2, 45.0), nav_errors=nav_noise(7)),
     "helix, no estimates recorded": lambda: dict(scenario="helix", duration=10.0, record_estimates=False),
+    "auv-sim run's defaults: limits, aware": lambda: dict(scenario="paper", duration=12.0, actuator_limits=True,
+                                                          actuator_aware=True, estimate_factor=1.8),
 }
 
 

@@ -137,6 +137,9 @@ WHOLE_RUNS = {
         duration=30.0, current=Current(0.3, 120.0), estimate_factor=1.8),
     "actuator limits, saturating": dict(scenario="paper", duration=15.0, actuator_limits=True, actuator_aware=False,
                                         estimate_factor=2.0),
+    "actuator-aware, saturating": dict(
+        scenario=replace(get_scenario("paper"), vehicle_initial_state=(20.0, 60.0, 0.0, 0.0, 2.5, 0.0, 0.0, 0.0, 0.0, 0.0)),
+        duration=15.0, actuator_limits=True, estimate_factor=2.0),
 }
 
 
@@ -151,10 +154,12 @@ def test_whole_runs_give_the_harness_summary_bit_for_bit(case):
     assert {k: outcome.summary[k] for k in SUMMARY_KEYS} == {k: scalar[k] for k in SUMMARY_KEYS}
 
 
-def test_a_saturating_run_goes_through_the_allocation_solver_and_still_matches():
-    kwargs = WHOLE_RUNS["actuator limits, saturating"]
-    res = run_scenario(**kwargs, simulator="scalar")
+@pytest.mark.parametrize("case", ["actuator limits, saturating", "actuator-aware, saturating"])
+def test_the_saturating_runs_go_through_the_scalar_steps(case):
+    res = run_scenario(**WHOLE_RUNS[case], simulator="scalar")
     assert res.saturated_steps > 0  # so the batch's PENDING path (Python's active-set solver) was taken
+    if case.startswith("actuator-aware"):
+        assert res.summary["adaptation_frozen_steps"] > 0  # and the scalar controller's freeze
 
 
 CAMPAIGN = {"runs": 6, "seed": 4, "scenario": "paper", "duration_s": 8.0, "name": "batch-pin",
@@ -177,9 +182,18 @@ def test_campaign_rows_of_the_batch_equal_the_scalar_rows():
         assert {k: v for k, v in row.items() if k != "simulator"} == {k: v for k, v in scalar.items() if k != "simulator"}
 
 
+def test_actuator_aware_campaign_rows_equal_the_scalar_rows():
+    spec = spec_from_dict({**CAMPAIGN, "controller": {"actuator_aware": "on"}})
+    rows = fly_chunk(spec, list(range(spec.runs)))
+    assert [r["simulator"] for r in rows] == ["batch"] * spec.runs
+    for row in rows:
+        scalar = fly_run(spec, row["run_id"])
+        assert {k: v for k, v in row.items() if k != "simulator"} == {k: v for k, v in scalar.items() if k != "simulator"}
+
+
 def test_uncovered_options_are_named_and_left_to_the_harness():
     assert batch.prepare("paper", plant="fmu") == "plant other than 'python'"
     assert batch.prepare("paper", derivative_mode="central") == "derivative_mode 'central'"
     assert batch.prepare("box_mission") == "waypoint guidance"
-    spec = spec_from_dict({**CAMPAIGN, "controller": {"actuator_aware": "on"}, "runs": 2})
+    spec = spec_from_dict({**CAMPAIGN, "controller": {"current_compensation": True}, "runs": 2})
     assert [r["simulator"] for r in fly_chunk(spec, [0, 1])] == ["scalar", "scalar"]

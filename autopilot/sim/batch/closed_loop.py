@@ -6,9 +6,10 @@ N = 1024, where the array-over-the-batch form needs N >= 1024 to come close.
 
 A step is split in two phases around the allocation: ``A`` (navigation errors, reference sample,
 controller torques, the allocation's fast path) and ``B`` (adaptation, metrics, recording, plant
-and reference steps). A run whose step needs the allocation's active-set solver stops between
-them as ``PENDING``; Python solves it with :func:`autopilot.core.allocation.allocate` (the
-daemon's code) and the run resumes at phase ``B``.
+step). A run whose step needs the allocation's active-set solver, or (actuator-aware) whose demand
+exceeds an axis' capacity, stops between them as ``PENDING``; Python finishes that step with the
+scalar code (:func:`autopilot.core.allocation.allocate`; with awareness the scalar controller's
+whole step, steering priority and adaptation freeze included) and the run resumes at phase ``B``.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import numpy as np
 from numba import njit
 
 from .kernels import (
-    FAILED, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_CD, W_CE, W_CN, W_DT, W_LIMITS, W_NAV, W_NP,
+    FAILED, G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_CD, W_CE, W_CN, W_DT, W_LIMITS, W_NAV, W_NP,
     adapt, controller_eval, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
 )
 
@@ -69,6 +70,8 @@ def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
     tau[i, 0], tau[i, 1], tau[i, 2] = tu, tq, tr
     frozen[i, 0] = frozen[i, 1] = frozen[i, 2] = 0.0
     applied[i, 0], applied[i, 1], applied[i, 2] = tu, tq, tr
+    if w[W_AWARE] != 0.0 and (abs(tr) > gains[i, G_CAP_R] or abs(tq) > gains[i, G_CAP_Q]):
+        return PENDING  # beyond an axis' capacity: the scalar controller steps (its steering priority, freeze)
     if w[W_LIMITS] != 0.0 or w[W_AWARE] != 0.0:
         if not fast_allocate(tu, tq, tr, K, Brows, alo, ahi, ach[i]):
             return PENDING  # the active-set solver's case: Python allocates

@@ -39,8 +39,8 @@ REF_KIND, SWITCH_T, CRUISE, CURVE_SIGN, SPEED, PITCH, YAW_RATE, K_U, WN, ZETA, K
 N_REF = 11
 # gains columns
 (G_D0, G_D1, G_D2, G_C1, G_C2, G_RHO_U, G_RHO_Q, G_RHO_R, G_FD, G_DZ, G_LEAK, G_SAT, G_LEVELS,
- G_KU, G_KQ, G_KR) = range(16)
-N_GAINS = 16
+ G_KU, G_KQ, G_KR, G_CAP_Q, G_CAP_R) = range(18)
+N_GAINS = 18
 # world columns: current (NED), control period, plant and reference RK4 sub-step counts
 W_CN, W_CE, W_CD, W_DT, W_NP, W_NR, W_LIMITS, W_AWARE, W_NAV = range(9)
 N_WORLD = 9

@@ -8,6 +8,7 @@ then reads off the numbers the kernels need. A run the kernels do not cover gets
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -23,7 +24,6 @@ UNCOVERED = (
     "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)", "time-varying current",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
     "navigation errors with a delay or a quantum",
-    "actuator-aware control (its steering priority and adaptation freeze are being reworked in issue 11)",
     "a controller gain the kernels do not know, set to other than its default",
 )
 
@@ -107,9 +107,6 @@ def _argument_reason(a: dict[str, Any]) -> str:
         return "derivative_mode 'central'"
     if a["current_compensation"]:
         return "current compensation"
-    aware = a["actuator_limits"] if a["actuator_aware"] is None else a["actuator_aware"]
-    if aware:
-        return "actuator-aware control"
     return _gains_reason(a["gains"])
 
 
@@ -159,8 +156,9 @@ def gains_row(ctrl: AdaptiveController) -> list[float]:
     """The gains columns of :mod:`.kernels` (G_D0 ... G_KR)."""
     g = ctrl.gains
     levels = tuple(ctrl.feedback_levels)
+    cap = ctrl.capacity if ctrl.capacity is not None else (math.inf,) * 3
     return [g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone, g.adapt_leakage,
-            1.0 if ctrl.saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0, *levels]
+            1.0 if ctrl.saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0, *levels, cap[1], cap[2]]
 
 
 def world_row(s: RunSetup) -> list[float]:

@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
@@ -152,20 +151,35 @@ class Batch:
                           self.rec, self.record_first)
 
     def _resolve_pending(self) -> None:
-        """The allocation of each pending step by the daemon's active-set solver, as the harness makes it."""
+        """Each pending step finished by the scalar code, as the harness's loop would: the daemon's
+        active-set allocation; with awareness, first the scalar controller's whole step on the
+        kernel's estimates (its torques, its adaptation with the freeze, then the estimates back)."""
         for i in np.flatnonzero(self.ints[:, cl.I_STATUS] == PENDING).tolist():
             su = self.setups[i]
-            tau = tuple(float(v) for v in self.tau[i])
             u_nav, u_true = float(self.nav[i, 5]), float(self.s[i, 5])
             ctrl = su.controller
-            if su.actuator_aware:  # the controller's own check: which channels it cannot reproduce
-                lost = ctrl._allocation_saturated(SimpleNamespace(tau_u=tau[0], tau_q=tau[1], tau_r=tau[2]), u_nav)
-                self.frozen[i] = [float(b) for b in lost]
+            if su.actuator_aware:
+                self._scalar_controller_step(i, su)
+            tau = tuple(float(v) for v in self.tau[i])
             if su.actuator_limits:
                 applied, sat = through_actuators(su.layout, tau, u_nav, u_true,
                                                  ctrl.allocation_for(su.layout, tau, u_nav))
                 self.applied[i] = applied
                 self.saturated[i] += bool(sat)
+
+    def _scalar_inputs(self, i: int, su: RunSetup) -> ReferenceSample:
+        """The scalar controller given run ``i``'s estimates; its reference sample of the step."""
+        est = self.est[i].tolist()
+        ctrl = su.controller
+        ctrl.surge.theta_hat, ctrl.pitch.theta_hat, ctrl.yaw.theta_hat = est[:5], est[5:14], est[14:]
+        return ReferenceSample(tuple(self.sd[i].tolist()), tuple(self.sdd[i].tolist()))
+
+    def _scalar_controller_step(self, i: int, su: RunSetup) -> None:
+        ctrl, ref = su.controller, self._scalar_inputs(i, su)
+        out = ctrl.step(tuple(self.nav[i].tolist()), ref, su.dt)
+        self.est[i] = [*ctrl.surge.theta_hat, *ctrl.pitch.theta_hat, *ctrl.yaw.theta_hat]
+        self.tau[i] = self.applied[i] = (out.tau_u, out.tau_q, out.tau_r)
+        self.frozen[i] = 1.0  # the step's adaptation is done: phase B leaves the estimates alone
 
     def outcomes(self) -> list[BatchOutcome]:
         out = []
@@ -181,10 +195,7 @@ class Batch:
     def _error(self, i: int, su: RunSetup) -> BaseException | None:
         """What ``run_scenario`` raises at run ``i``'s failing step: the scalar controller, given the
         kernel's estimates, evaluated on the kernel's inputs of that step (the same check raises)."""
-        ctrl = su.controller
-        est = self.est[i].tolist()
-        ctrl.surge.theta_hat, ctrl.pitch.theta_hat, ctrl.yaw.theta_hat = est[:5], est[5:14], est[14:]
-        ref = ReferenceSample(tuple(self.sd[i].tolist()), tuple(self.sdd[i].tolist()))
+        ctrl, ref = su.controller, self._scalar_inputs(i, su)
         try:
             ctrl.evaluate(tuple(self.nav[i].tolist()), ref)
         except Exception as exc:  # noqa: BLE001 - the run's failure, as the harness would report it
