@@ -52,6 +52,9 @@ def test_sample_flies_in_sil_within_1cm_of_in_process(tmp_path, capsys):
         assert run["max_position_gap_m"] < 0.01  # the same run: same plant, start, current, noise seed
         for metric, rel in run["relative_difference"].items():
             assert rel is None or rel < 1e-3, metric  # CAN resolution, not another run
+        own = run["campaign_row"]  # the campaign's row, with its python plant, flown now (no results.parquet)
+        assert own["source"] == "fly_run" and own["plant"] == "python"
+        assert run["difference_to_campaign_row"]["final_position_error_m"] < 0.01
     # the sampled inputs reached the SIL: the two runs differ from each other much more than from their twins
     a, b = (r["sil"]["final_position_error_m"] for r in result["runs"])
     assert abs(a - b) > 100 * result["max_metric_difference"]["final_position_error_m"]["difference"]
@@ -87,3 +90,16 @@ def test_sample_flags_are_checked(tmp_path, capsys):
     assert main(["run", path, "--loop", "daemon", "--sample", "0", "--out", str(tmp_path / "o")]) == 2
     assert main(["run", path]) == 2
     assert "--out: required" in capsys.readouterr().err
+
+
+def test_sample_reads_the_campaign_rows_of_a_flown_campaign(tmp_path):
+    path = _write(tmp_path, SPEC | {"runs": 4, "duration_s": 6})
+    out = tmp_path / "camp"
+    assert main(["run", path, "--out", str(out), "--workers", "1", "--no-report"]) == 0
+    assert main(["run", path, "--loop", "daemon", "--sample", "1", "--out", str(out)]) == 0
+    run = json.loads((out / RESULT_FILE).read_text())["runs"][0]
+    import pyarrow.parquet as pq
+
+    row = next(r for r in pq.read_table(out / "results.parquet").to_pylist() if r["run_id"] == run["run_id"])
+    assert run["campaign_row"]["source"] == "results.parquet"
+    assert run["campaign_row"]["final_position_error_m"] == row["final_position_error_m"]

@@ -9,7 +9,9 @@ The same run is flown in-process (:func:`autopilot.campaign.fly.run_arguments`, 
 campaign's scalar path uses) with the plant FMU, so the two differ only by the loop: the CAN
 encoding, the daemon's allocation, its own process. ``DIR/sil_sample.json`` holds both rows of
 each run, the metric differences, the largest of each metric over the sample and the largest
-position gap over time.
+position gap over time; and, per run, the campaign's own row (``DIR/results.parquet`` when DIR
+holds the campaign flown, else flown now; with the campaign's plant, python by default) and the
+SIL's difference to it.
 
 The runs are drawn deterministically from the campaign seed (the same K for the same spec), among
 the runs the daemon can fly. What the SIL cannot take:
@@ -110,21 +112,39 @@ def metric_differences(a: dict[str, Any], b: dict[str, Any], relative: bool = Fa
     return out
 
 
-def fly_pair(spec: CampaignSpec, run_id: int, out: Path) -> dict[str, Any]:
-    """One sampled run in SIL and in-process (the plant FMU both): both rows, their differences, the gap."""
+def campaign_row(spec: CampaignSpec, out: Path, run_id: int) -> tuple[dict[str, Any], str]:
+    """The campaign's own row of ``run_id`` (its plant, python or FMU): from ``out/results.parquet`` when
+    ``out`` holds this campaign flown, else flown now by :func:`.fly.fly_run`; and where it came from."""
+    from .fly import fly_run
+    from .results import RESULTS_FILE, load_dir_spec, read_results
+
+    if (out / RESULTS_FILE).exists() and load_dir_spec(out).identity() == spec.identity():
+        for row in read_results(out).to_pylist():
+            if row["run_id"] == run_id:
+                return row, RESULTS_FILE
+    return fly_run(spec, run_id), "fly_run"
+
+
+def fly_pair(spec: CampaignSpec, run_id: int, campaign_dir: Path) -> dict[str, Any]:
+    """One sampled run in SIL and in-process (the plant FMU both): both rows, their differences, the gap;
+    and the difference to the campaign's own row (``campaign_row``)."""
     from autopilot.sim.harness import run_scenario
     from autopilot.sim.sil import run_sil
 
     args = run_arguments(spec, run_id)  # raises on an impossible input, as in the campaign
     ref = run_scenario(**(args | {"plant": "fmu"}), record_estimates=True)
-    sil = run_sil(out=out / f"run_{run_id}", plot=False, **sil_arguments(spec, run_arguments(spec, run_id)))
-    rows = _positions(out / f"run_{run_id}" / "timeseries.csv")
+    run_dir = campaign_dir / "sil" / f"run_{run_id}"
+    sil = run_sil(out=run_dir, plot=False, **sil_arguments(spec, run_arguments(spec, run_id)))
+    rows = _positions(run_dir / "timeseries.csv")
     gap = max((math.dist(p, s[:3]) for p, s in zip(rows, ref.states)), default=math.inf)
     a, b = row_metrics(sil.summary), row_metrics(ref.summary)
+    own, source = campaign_row(spec, campaign_dir, run_id)
     return {"run_id": run_id, "seed": spec.run_seed(run_id), "inputs": spec.sample(run_id), "sil": a,
             "in_process": b, "difference": metric_differences(a, b),
             "relative_difference": metric_differences(a, b, relative=True), "max_position_gap_m": gap,
-            "ticks": {"sil": len(rows), "in_process": len(ref.states)}, "sil_ok": sil.ok}
+            "ticks": {"sil": len(rows), "in_process": len(ref.states)}, "sil_ok": sil.ok,
+            "campaign_row": {"source": source, "plant": spec.plant, **{k: own[k] for k in (*METRICS, "converged")}},
+            "difference_to_campaign_row": metric_differences(a, own)}
 
 
 def _positions(path: Path) -> list[tuple[float, float, float]]:
@@ -142,7 +162,7 @@ def run_sample(spec: CampaignSpec, k: int, out: Path, progress=print) -> dict[st
     out.mkdir(parents=True, exist_ok=True)
     runs = []
     for n, run_id in enumerate(ids, 1):
-        runs.append(fly_pair(spec, run_id, out / "sil"))
+        runs.append(fly_pair(spec, run_id, out))
         progress(f"SIL sample {n}/{len(ids)}: run {run_id}, position gap {runs[-1]['max_position_gap_m']:.3g} m")
     largest = {}
     for m in METRICS:
