@@ -78,10 +78,12 @@ def _plot(path: Path, t, sil_err, ref_err, gaps, result) -> None:
     top.set_ylabel("position error [m]")
     top.legend()
     comp = "on" if result["current_compensation"] else "off"
-    top.set_title(f"{result['scenario']}: current {result['current']}, nav noise {result['nav_noise']}, "
-                  f"compensation {comp}", fontsize=9)
+    cur, nav = result["current"] or {}, result["nav_noise"] or {}
+    top.set_title(f"{result['scenario']}: current {cur.get('speed_mps', 0):g} m/s toward "
+                  f"{cur.get('direction_deg', 0):g} deg, nav noise {nav.get('model', 'off')} (seed "
+                  f"{nav.get('seed', '-')}), current compensation {comp}", fontsize=9)
     bottom.plot(t[:n], [g * 100 for g in gaps[:n]], color="k", lw=1.0)
-    bottom.set_ylabel("SIL - in-process [cm]")
+    bottom.set_ylabel("|SIL - in-process| [cm]")
     bottom.set_xlabel("t [s]")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
