@@ -58,4 +58,5 @@ def test_sil_bench_pair_row(capsys):
     out = json.loads(capsys.readouterr().out)
     pair = out["setups"]["bridge-pair"]
     assert pair["realtime_factor"] > 0 and 0 < pair["wait_ms"] < pair["tick_ms"]
+    assert all(0.0 <= r["spun_fraction"] <= 1.0 for r in out["setups"].values())
     assert out["pair_ratio"] == pair["realtime_factor"] / out["setups"]["bridge"]["realtime_factor"]

@@ -28,7 +28,8 @@ above) and ``transport_ms``, the rest of ``tick_ms`` (sockets, the hub's forward
 wake-ups, Python's per-frame work around the codec, the daemon's bookkeeping before its send).
 
 ``--json``: one object with ``setups`` (per setup: ``realtime_factor``, ``tick_ms``, ``wait_ms``,
-``bridge_ms``, ``daemon_exec_ms``, ``runs``), ``split`` (``tick_ms``, ``compute_ms``,
+``bridge_ms``, ``daemon_exec_ms``, ``spun_fraction``: the bridge's waits that polled before blocking,
+``runs``), ``split`` (``tick_ms``, ``compute_ms``,
 ``encoding_ms``, ``bridge_other_ms``, ``transport_ms``), ``pair_ratio`` (``bridge-pair`` over
 ``bridge``, with both), ``target_met`` (the ``bridge`` setup at
 least 20x) and ``machine``.
@@ -79,7 +80,7 @@ def run_once(setup: str, duration_s: float) -> dict:
                       daemon_args=("--stats-out", str(stats), "--log-level", "WARNING"), **SETUPS[setup])
         daemon = json.loads(stats.read_text())
     return {"realtime_factor": res.summary["realtime_factor"], **{k: res.timing[k] for k in
-            ("tick_ms", "wait_ms", "bridge_ms")}, "daemon_exec_ms": daemon["exec_p50_ms"]}
+            ("tick_ms", "wait_ms", "bridge_ms", "spun_fraction")}, "daemon_exec_ms": daemon["exec_p50_ms"]}
 
 
 def pilot_compute_ms(ticks: int = 3000) -> float:
@@ -150,11 +151,12 @@ def _print_table(result: dict) -> None:
     print(f"SIL lock-step benchmark -- {machine_line()}")
     print(f"paper scenario, {result['duration_s']:g} s simulated at 100 Hz per run, {result['repeat']} runs per "
           f"setup (interleaved), medians")
-    print(f"  {'setup':<15}{'rtf':>7}{'tick_ms':>9}{'wait_ms':>9}{'bridge_ms':>11}{'daemon_exec_ms':>16}  runs (rtf)")
+    print(f"  {'setup':<15}{'rtf':>7}{'tick_ms':>9}{'wait_ms':>9}{'bridge_ms':>11}{'daemon_exec_ms':>16}{'spun':>6}"
+          "  runs (rtf)")
     for s, r in result["setups"].items():
         runs = " ".join(f"{v:.1f}" for v in r["runs"])
         print(f"  {s:<15}{r['realtime_factor']:>7.1f}{r['tick_ms']:>9.3f}{r['wait_ms']:>9.3f}{r['bridge_ms']:>11.3f}"
-              f"{r['daemon_exec_ms']:>16.3f}  {runs}")
+              f"{r['daemon_exec_ms']:>16.3f}{r['spun_fraction']:>6.0%}  {runs}")
     sp = result["split"]
     print("\nwhere one tick goes (setup 'bridge'):")
     print(f"  compute   pilot tick, no I/O (guidance, controller, allocation)   {sp['compute_ms']:.3f} ms")

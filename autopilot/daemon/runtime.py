@@ -210,6 +210,7 @@ class Daemon:
             start = time.monotonic()
             self.iterate(nav.tick * self.period, lockstep=True)
             self.stats.record(0.0, time.monotonic() - start, False)
+        log.info("lock-step waits: %s", policy.summary())  # how often it spun (uncontended) or blocked
 
     def run(self) -> None:
         if self.config.loop.clock == "lockstep":

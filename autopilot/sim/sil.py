@@ -87,7 +87,8 @@ class SilResult:
     ok: bool = True
     #: lock step: medians over the flight ticks [ms] of ``tick_ms`` (one whole tick, wall time),
     #: ``wait_ms`` (nav sent -> commands back: transport + the daemon) and ``bridge_ms`` (the rest:
-    #: plant step, nav encoding, command decoding, logging)
+    #: plant step, nav encoding, command decoding, logging); ``spun_fraction``: the bridge's waits
+    #: that polled before blocking (the rest blocked at once: the CPUs were contended)
     timing: dict = field(default_factory=dict)
 
 
@@ -413,8 +414,9 @@ class Bridge:
         from autopilot.benchmarks.machine import percentile
 
         tick, wait = percentile(self._tick_s, 50), percentile(self._wait_s, 50)
+        w = self.wait_policy.summary()
         return {"tick_ms": tick * 1e3, "wait_ms": wait * 1e3, "bridge_ms": (tick - wait) * 1e3,
-                "ticks": len(self._tick_s)}
+                "ticks": len(self._tick_s), "spun_fraction": w["spun"] / max(w["spun"] + w["blocked"], 1)}
 
     def close(self):
         self.pub.close()
