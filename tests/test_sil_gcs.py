@@ -94,3 +94,40 @@ def test_gcs_with_a_cut_ground_link_is_refused(tmp_path):
                         "--gcs", "--fault", "cut_gcs@1", "--out", str(tmp_path)], capture_output=True, text=True,
                        timeout=120)
     assert p.returncode == 2 and "cut_gcs" in p.stderr
+
+
+def test_relay_udpin_primes_the_daemon_and_forwards_both_ways():
+    """The relay between a UDP socket standing for the daemon's port and a pymavlink ground station that
+    connects to the relay's udpin address (``mavproxy.py --master udpout:...``)."""
+    import socket
+
+    from mission.mavlink2 import mavlink, mavutil
+
+    from autopilot.sim.sil_gcs import RELAY_COMPONENT, GcsRelay
+
+    daemon = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    daemon.bind(("127.0.0.1", 0))
+    daemon.settimeout(5.0)
+    port = free_udp_port()
+    relay = GcsRelay(daemon.getsockname()[1], f"udpin:127.0.0.1:{port}").start()
+    gcs = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=1)
+    try:
+        parser = mavlink.MAVLink(None)
+        data, relay_address = daemon.recvfrom(65535)  # the relay's own GCS heartbeat, before anyone spoke
+        prime = parser.parse_char(data)
+        assert prime.get_type() == "HEARTBEAT" and prime.get_srcComponent() == RELAY_COMPONENT
+        gcs.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        while True:  # the ground station's heartbeat reaches the daemon through the relay
+            msg = parser.parse_char(daemon.recvfrom(65535)[0])
+            if msg is not None and msg.get_srcComponent() == 1:
+                break
+        vehicle = mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+        daemon.sendto(vehicle.heartbeat_encode(mavlink.MAV_TYPE_SUBMARINE, mavlink.MAV_AUTOPILOT_GENERIC, 0, 0, 0)
+                      .pack(vehicle), relay_address)
+        got = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5.0)
+        assert got is not None and got.type == mavlink.MAV_TYPE_SUBMARINE  # and the vehicle's reaches the GCS
+        assert relay.forwarded["to_gcs"] >= 1 and relay.forwarded["to_vehicle"] >= 1
+    finally:
+        relay.close()
+        gcs.close()
+        daemon.close()
