@@ -6,16 +6,18 @@ The world is the vehicle as it is (the daemon's allocation and actuator limits, 
 controller) unless a table says otherwise.
 
 * ``current``: a constant 0.3 m/s current from 4 (``--full``: 8) directions on ``line``, ``helix``
-  and ``paper``, current compensation off and on: ``steady_error_m`` (mean position error over the
-  last 20 % of the run) and the largest current estimate;
-* ``settle``: no current, compensation off and on: the paper's settle times;
+  and ``paper``, current compensation off, on with the integral law, and on as the daemon ships it
+  (the pre-filter's kinematic current): ``steady_error_m`` (mean position error over the last 20 %
+  of the run) and the largest current estimate;
+* ``settle``: no current, compensation off and on (those variants and two more): the paper's settle times;
 * ``limits``: estimates starting at 2.0x on ``paper`` and ``line``: unlimited actuators, then the
   daemon's allocation and limits with the actuator-aware controller: time to 0.1 m, peak demand and
   peak force produced against the capacity;
-* ``noise``: ``--nav-noise default`` on ``line`` and ``paper`` with compensation on, with and
-  without the navigation pre-filter (position rms over the second half, command rms change against
-  the noise-free run), and a long ``line`` run (600 s; ``--full``: 30 min) without the filter, with
-  it, and with it and the dead zone: how close any estimate comes to its projection bound.
+* ``noise``: ``--nav-noise default`` on ``line`` and ``paper`` with compensation on, without the
+  navigation pre-filter, with it, as the daemon ships, and with the 10 ms latency compensated
+  (position rms over the second half, command rms change against the noise-free run), and a long
+  ``line`` run (600 s; ``--full``: 30 min) without the filter, with it, as the daemon with the
+  latency, and that with the dead zone: how close any estimate comes to its projection bound.
 
 Every tracking figure is computed from the true state. Runs go to ``--jobs`` worker processes
 (default: the CPU count). ``--out DIR`` also writes the long runs' estimate traces (CSV and PNG).
@@ -45,6 +47,11 @@ from .machine import machine_info, machine_line
 SECTIONS = ("current", "settle", "limits", "noise")
 #: The navigation pre-filter bandwidth the noise table flies with (and compares against none).
 FILTER = {"nav_filter_bw": 4.0}
+#: What the daemon ships (autopilot/daemon/default_config.yaml): the pre-filter's kinematic current
+#: estimate, no integral part.
+DAEMON = {"nav_filter_bw": 4.0, "current_gain": 0.0}
+#: The latency of ``--nav-noise default`` (10 ms), told to the controller.
+LATENCY = {"nav_latency_s": 0.01}
 #: The robust modification the long noise run compares against none.
 ROBUST = {"adapt_deadzone": 0.01}
 
@@ -102,15 +109,20 @@ def run_case(case: Case) -> dict[str, Any]:
     return out
 
 
+#: The compensation variants of the current and settle tables: (tag, compensation, gains).
+COMPENSATION = (("off", False, {}), ("integral", True, {}), ("daemon", True, DAEMON))
+
+
 def current_cases(full: bool) -> list[Case]:
     directions = range(0, 360, 45) if full else range(0, 360, 90)
-    return [Case("current", f"{sc} {d:3d} deg {'on' if comp else 'off'}", sc, 0.3, float(d), comp, actuator_limits=True)
-            for sc in ("line", "helix", "paper") for d in directions for comp in (False, True)]
+    return [Case("current", f"{sc} {d:3d} deg {tag}", sc, 0.3, float(d), comp, actuator_limits=True, gains=dict(g))
+            for sc in ("line", "helix", "paper") for d in directions for tag, comp, g in COMPENSATION]
 
 
 def settle_cases() -> list[Case]:
-    return [Case("settle", f"paper {'on' if comp else 'off'}", "paper", compensation=comp, actuator_limits=True)
-            for comp in (False, True)]
+    variants = COMPENSATION + (("integral + filter", True, FILTER), ("filter, gain 0.01", True, FILTER | {"current_gain": 0.01}))
+    return [Case("settle", tag, "paper", compensation=comp, actuator_limits=True, gains=dict(g))
+            for tag, comp, g in variants]
 
 
 def limits_cases() -> list[Case]:
@@ -121,12 +133,14 @@ def limits_cases() -> list[Case]:
 def noise_cases(full: bool) -> list[Case]:
     cases = []
     for sc in ("line", "paper"):
-        variants = (("off", FILTER, "filter"), ("default", {}, "no filter"), ("default", FILTER, "filter"))
+        variants = (("off", DAEMON, "daemon"), ("default", {}, "no filter"), ("default", FILTER, "filter"),
+                    ("default", DAEMON, "daemon"), ("default", DAEMON | LATENCY, "daemon + latency"))
         for noise, gains, tag in variants:
             cases.append(Case("noise", f"{sc} noise {noise}, {tag}", sc, nav_noise=noise, actuator_limits=True,
                               compensation=True, gains=dict(gains)))
     long_s = 1800.0 if full else 600.0
-    for gains, tag in (({}, "no filter, plain"), (FILTER, "filter, plain"), (FILTER | ROBUST, "filter, dead zone")):
+    for gains, tag in (({}, "no filter, plain"), (FILTER, "filter, plain"), (DAEMON | LATENCY, "daemon + latency"),
+                       (DAEMON | LATENCY | ROBUST, "daemon + latency, dead zone")):
         cases.append(Case("noise", f"line {long_s:.0f} s {tag}", "line", nav_noise="default", actuator_limits=True,
                           compensation=True, duration_s=long_s, gains=dict(gains), traces=True))
     return cases
@@ -160,21 +174,25 @@ def print_tables(results: list[dict[str, Any]]) -> None:
     for r in results:
         by.setdefault(r["case"].section, []).append(r)
     if "current" in by:
-        print("\n0.3 m/s current, compensation off | on: steady_error_m (last 20 %), max |current estimate| [m/s]")
-        print("| scenario | toward [deg] | off: steady [m] | on: steady [m] | on: <0.1 m [s] | on: max est [m/s] |")
-        print("|---|---|---|---|---|---|")
+        print("\n0.3 m/s current: compensation off | on with the integral law (filter off, current_gain 0.05) | on as the"
+              " daemon ships it (pre-filter's kinematic current): steady_error_m (last 20 %), time below 0.1 m, "
+              "max |current estimate|")
+        print("| scenario | toward [deg] | off: steady [m] | integral: steady [m] | integral: <0.1 m [s] "
+              "| daemon: steady [m] | daemon: <0.1 m [s] | max est int / daemon [m/s] |")
+        print("|---|---|---|---|---|---|---|---|")
         rows = by["current"]
-        for off, on in zip(rows[::2], rows[1::2]):
+        for off, on, dae in zip(rows[::3], rows[1::3], rows[2::3]):
             c = on["case"]
             print(f"| {c.scenario} | {c.direction_deg:.0f} | {off['steady_error_m']:.3f} | {on['steady_error_m']:.4f} "
-                  f"| {_f(on['settle_0p1m_s'], '.1f')} | {on['current_estimate_max_mps']:.3f} |")
+                  f"| {_f(on['settle_0p1m_s'], '.1f')} | {dae['steady_error_m']:.4f} | {_f(dae['settle_0p1m_s'], '.1f')} "
+                  f"| {on['current_estimate_max_mps']:.3f} / {dae['current_estimate_max_mps']:.3f} |")
     if "settle" in by:
-        print("\nNo current, paper: settle times with compensation off and on")
-        print("| compensation | <1 m [s] | <0.1 m [s] | final error [m] |")
-        print("|---|---|---|---|")
+        print("\nNo current, paper: settle times with compensation off and on (limits on)")
+        print("| compensation | <1 m [s] | <0.1 m [s] | final error [m] | max est [m/s] |")
+        print("|---|---|---|---|---|")
         for r in by["settle"]:
-            print(f"| {'on' if r['case'].compensation else 'off'} | {_f(r['settle_1m_s'], '.1f')} "
-                  f"| {_f(r['settle_0p1m_s'], '.1f')} | {r['final_error_m']:.4f} |")
+            print(f"| {r['case'].label} | {_f(r['settle_1m_s'], '.1f')} "
+                  f"| {_f(r['settle_0p1m_s'], '.1f')} | {r['final_error_m']:.4f} | {r['current_estimate_max_mps']:.3f} |")
     if "limits" in by:
         cap = default_layout().capacity()
         print(f"\nEstimates at 2.0x: unlimited vs the daemon's allocation and limits (capacity "
@@ -189,14 +207,18 @@ def print_tables(results: list[dict[str, Any]]) -> None:
                   f"| {r['frozen_steps']} |")
     if "noise" in by:
         print("\nNavigation errors (--nav-noise default), actuator limits on")
-        print("| run | rms error, 2nd half [m] | steady [m] | cmd rms change u/q/r | estimate / nominal "
-              "| closest to bound |")
-        print("|---|---|---|---|---|---|")
+        print("| run | rms error, 2nd half [m] | steady [m] | cmd rms change u/q/r | vs noise-free u/q/r "
+              "| estimate / nominal | closest to bound | max current est [m/s] |")
+        print("|---|---|---|---|---|---|---|---|")
+        clean = {r["case"].scenario: r["command_rms_change"] for r in by["noise"] if r["case"].nav_noise == "off"}
         for r in by["noise"]:
             crc = r["command_rms_change"]
+            ref = clean.get(r["case"].scenario)
+            rel = "/".join(f"{crc[a] / ref[a]:.2f}" for a in ("tau_u", "tau_q", "tau_r")) if ref else "-"
             print(f"| {r['case'].label} | {r['rms_second_half_m']:.4f} | {r['steady_error_m']:.4f} "
-                  f"| {crc['tau_u']:.2f}/{crc['tau_q']:.2f}/{crc['tau_r']:.2f} "
-                  f"| {r['ratio_min']:.2f}-{r['ratio_max']:.2f} | {r['bound_margin']:.3f} |")
+                  f"| {crc['tau_u']:.2f}/{crc['tau_q']:.2f}/{crc['tau_r']:.2f} | {rel} "
+                  f"| {r['ratio_min']:.2f}-{r['ratio_max']:.2f} | {r['bound_margin']:.3f} "
+                  f"| {r['current_estimate_max_mps']:.3f} |")
 
 
 def write_traces(results: list[dict[str, Any]], out: Path) -> list[Path]:

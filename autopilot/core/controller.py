@@ -25,7 +25,7 @@ from typing import Any, Mapping, NamedTuple, Sequence
 
 from .allocation import ActuatorLayout, allocate
 from .current import CurrentTerms, current_estimate_rate, project_to_ball, virtual_controls_current
-from .navfilter import NavFilter
+from .navfilter import NavFilter, extrapolate
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import (
     ErrorTerms,
@@ -78,6 +78,11 @@ class ControllerGains:
     feedback_share: float = 1.0
     #: bandwidth of the navigation pre-filter (autopilot/core/navfilter.py) [1/s], >= 0; 0 = off
     nav_filter_bw: float = 0.0
+    #: latency of the navigation solution the controller compensates (navfilter.extrapolate) [s], >= 0; 0 = off
+    nav_latency_s: float = 0.0
+    #: steering priority (actuator-aware only): share of the yaw / pitch capacity the hull's Munk
+    #: moment may take while that axis saturates before the surge demand brakes, in (0, 1]
+    steering_share: float = 0.3
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -91,11 +96,12 @@ class ControllerGains:
         for name in ("d1", "d2"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name}: must be in (0, 1), got {getattr(self, name)!r}")
-        for name in ("gamma_a", "current_gain", "adapt_deadzone", "adapt_leakage", "nav_filter_bw"):
+        for name in ("gamma_a", "current_gain", "adapt_deadzone", "adapt_leakage", "nav_filter_bw", "nav_latency_s"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
-        if not 0.0 < self.feedback_share <= 1.0:
-            raise ConfigError(f"feedback_share: must be in (0, 1], got {self.feedback_share!r}")
+        for name in ("feedback_share", "steering_share"):
+            if not 0.0 < getattr(self, name) <= 1.0:
+                raise ConfigError(f"{name}: must be in (0, 1], got {getattr(self, name)!r}")
         if self.box_hi <= self.box_lo:
             raise ConfigError(f"box_hi: must be > box_lo ({self.box_lo}), got {self.box_hi!r}")
 
@@ -260,13 +266,15 @@ class AdaptiveController:
         )
         self.projection_active = False
         self.current_compensation = bool(current_compensation)
-        self.current_ned = (0.0, 0.0, 0.0)  #: the current estimate [m/s], NED
+        self.current_ned = (0.0, 0.0, 0.0)  #: the current estimate the design uses [m/s], NED
+        self._current_int = (0.0, 0.0, 0.0)  #: its integral part (the tracking-error update law) [m/s]
         self.actuators = actuators
         self.capacity = None if actuators is None else tuple(actuators.capacity())
         if self.capacity is not None and not all(c > 0 for c in self.capacity):
             raise ConfigError(f"actuators: every axis needs some capacity, got (tau_u, tau_q, tau_r) = {self.capacity}")
         self.feedback_levels = self._feedback_levels()
         self.frozen_steps = 0  #: steps at which some channel's adaptation was frozen (demand beyond capacity)
+        self.steering_priority_steps = 0  #: steps at which the surge demand braked for steering authority
         bw = self.gains.nav_filter_bw
         self.nav_filter = NavFilter(nominal, bw, 0.5 * bw, bw) if bw > 0.0 else None
         self._applied = (0.0, 0.0, 0.0)  #: the torques the actuators produce for the last demand
@@ -310,9 +318,19 @@ class AdaptiveController:
         """
         if self.nav_filter is not None:
             state = self.nav_filter.update(_checked(state, "state"), self._applied, dt)
+        gn = self.gains
+        if gn.nav_latency_s > 0.0:
+            beta = self.nav_filter.beta if self.nav_filter is not None else (0.0, 0.0, 0.0)
+            state = extrapolate(_checked(state, "state"), self._applied, self.nominal, gn.nav_latency_s, beta)
         out, regressors, signals, current_rate = self._evaluate(state, ref)
+        braking = False
+        if self.capacity is not None:
+            out, braking = self._steering_priority(out, state)
         if dt > 0.0:
             frozen = self._allocation_saturated(out, state[5])
+            if braking:  # the surge law's torque was overridden: its gradient no longer describes tau_u
+                frozen = (True, frozen[1], frozen[2])
+                self.steering_priority_steps += 1
             dz = self.gains.adapt_deadzone
             flags = []
             for ch, Y, sig, stop in zip((self.surge, self.pitch, self.yaw), regressors, signals, frozen):
@@ -325,11 +343,40 @@ class AdaptiveController:
             if any(frozen):
                 self.frozen_steps += 1
             elif self.current_compensation:
-                c = self.current_ned
-                self.current_ned = project_to_ball(
+                c = self._current_int
+                self._current_int = project_to_ball(
                     tuple(a + dt * b for a, b in zip(c, current_rate)), self.gains.current_max_mps
                 )
+                self.current_ned = self._current_total()
         return out
+
+    def _steering_priority(self, out: "ControlOutput", state: Sequence[float]) -> tuple["ControlOutput", bool]:
+        """Brake while a saturated yaw or pitch axis loses to the hull's Munk moment.
+
+        The destabilising Munk moments ``(m11 - m22) u v`` (yaw) and ``(m33 - m11) u w`` (pitch) grow
+        with the surge speed times the sideslip; once one exceeds what the axis can produce, no
+        moment stops the rotation and the vehicle departs (measured: the paper's 10 m/s approach
+        with a 20-45 deg heading error spins out within 2 s). Only the surge speed restores the
+        authority, so while the yaw or pitch demand is beyond capacity and its Munk moment (nominal
+        coefficients) beyond ``steering_share`` of that capacity, the surge demand is at most
+        ``-m11 rho_u (u - u_safe)``, a brake towards the speed at which the moment is that
+        share. Returns the (possibly) changed output and whether it braked.
+        """
+        u, v, w = state[5], state[6], state[7]
+        cap = self.capacity
+        if u <= 0.0 or (abs(out.tau_r) <= cap[2] and abs(out.tau_q) <= cap[1]):
+            return out, False
+        share = self.gains.steering_share
+        # the nominal hull coefficients, not the estimates: those wander in their box while the
+        # axes saturate, and the Munk coefficient is what the designer knows best of the hull
+        excess = max(abs(self._true[2][1] * u * v) / (share * cap[2]),
+                     abs(self._true[1][1] * u * w) / (share * cap[1]))
+        if excess <= 1.0:
+            return out, False
+        brake = -self._true[0][0] * self.gains.rho_u * (u - u / excess)
+        if brake >= out.tau_u:
+            return out, False
+        return out._replace(tau_u=brake), True
 
     def _allocation_saturated(self, out: "ControlOutput", u: float) -> tuple[bool, bool, bool]:
         """Per channel: the allocation cannot reproduce the demand (its adaptation is frozen)."""
@@ -354,6 +401,14 @@ class AdaptiveController:
         if last is not None and layout is self.actuators and last[0] == tuple(demand) and last[1] == u:
             return last[2]
         return None
+
+    def _current_total(self) -> tuple[float, float, float]:
+        """The estimate the design uses: the navigation pre-filter's kinematic current (its ``beta``,
+        when the filter runs) plus the integral part, projected to the ball (docs/controller-current.md 3.6)."""
+        if self.nav_filter is None:
+            return self._current_int
+        b, c = self.nav_filter.beta, self._current_int
+        return project_to_ball((b[0] + c[0], b[1] + c[1], b[2] + c[2]), self.gains.current_max_mps)
 
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
@@ -380,6 +435,8 @@ class AdaptiveController:
         cur = None
         current_rate = (0.0, 0.0, 0.0)
         if self.current_compensation:
+            if self.nav_filter is not None:  # the filter has just moved its kinematic current
+                self.current_ned = self._current_total()
             current_rate = self.current_rate(state, ref)
             cur = CurrentTerms(*self.current_ned, *current_rate, thdd, uddot, wddot)
             e = virtual_controls_current(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g,

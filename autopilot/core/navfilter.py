@@ -22,6 +22,13 @@ Per tick (forward Euler at the control period ``dt``):
 
 With exact model and torques the estimation errors decay as ``exp(-L_v t)`` whatever the
 controller does; model errors leave a velocity bias of order ``(f - f_nominal) / L_v``.
+
+Latency (:func:`extrapolate`): a navigation solution is some milliseconds old when the controller
+gets it (the default model: 10 ms, 50 ms for depth); at the paper's 6-10 m/s that is 6-10 cm of
+along-track error no filter can see, the largest part of the tracking error under noise. An INS
+time-stamps its output, so the latency is known: the state handed to the controller is the
+estimate moved forward by it along the same model (positions with ``R nu + beta``, velocities with
+the model's accelerations under the applied torques).
 Pure: plain floats, deterministic.
 """
 
@@ -78,4 +85,15 @@ class NavFilter:
         return self.state
 
 
-__all__ = ["NavFilter"]
+def extrapolate(state: Sequence[float], tau: Sequence[float], params: VehicleParams, latency_s: float,
+                beta: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[float, ...]:
+    """``state`` moved forward by ``latency_s`` [s] along the nominal model: one Euler step, exact to ``O(latency^2)`` (a few 1e-5 m at 10 ms and 10 m/s, turning);
+    ``beta`` [m/s] is the NED velocity the kinematics miss (the filter's current estimate)."""
+    x, y, z, th, ps, u, v, w, q, r = state
+    d = derivatives(state, tau[0], tau[1], tau[2], params, beta)
+    lat = latency_s
+    return (x + lat * d[0], y + lat * d[1], z + lat * d[2], th + lat * d[3], ps + lat * d[4],
+            u + lat * d[5], v + lat * d[6], w + lat * d[7], q + lat * d[8], r + lat * d[9])
+
+
+__all__ = ["NavFilter", "extrapolate"]

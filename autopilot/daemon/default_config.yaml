@@ -22,8 +22,9 @@ controller:
   kind: saturated          # saturated (paper part 2) | unsaturated (part 1)
   estimate_factor: 0.4     # initial parameter estimates as a fraction of the nominal values
   # Beyond the paper (docs/controller-current.md; measured with auv-bench ocean, README):
-  current_compensation: true  # adapt an ocean-current estimate: 0.3 m/s leaves < 3 cm, not 0.3-0.6 m
-  actuator_aware: true     # part-2 levels from the actuator capacity; no adaptation while saturated
+  current_compensation: true  # a current estimate in the design: 0.3 m/s leaves ~1 cm, not 0.3-0.6 m
+  actuator_aware: true     # part-2 levels from the actuator capacity; no adaptation while saturated;
+                           # brakes while a saturated yaw/pitch axis loses to the Munk moment (no spin-out)
   gains:                   # also MAVLink parameters CTL_*; a value set over MAVLink persists and wins
     d0: 0.8
     d1: 0.4
@@ -34,9 +35,14 @@ controller:
     rho_q: 5.0
     rho_r: 5.0
     gamma_a: 0.001
-    current_gain: 0.05     # current estimate: Vh' = current_gain (p - pd) / (1 + |p - pd|^2) [m^2/s^2]
+    current_gain: 0.0      # integral part of the current estimate, Vh' = current_gain (p - pd) / (1 + |p - pd|^2)
+                           # [m^2/s^2]; 0: the pre-filter's kinematic current alone (the paper's settle times
+                           # unchanged; 0.05 also takes up model errors, but settles the paper 3.6 s sooner)
     current_max_mps: 1.0   # projection radius of the current estimate [m/s]
     nav_filter_bw: 4.0     # navigation pre-filter [1/s]; 0 = off (commands then jitter 20x with DVL/INS noise)
+    nav_latency_s: 0.0     # latency of the navigation solution, compensated [s]: set it to your INS's
+                           # (10 ms of it at 6 m/s is 6 cm of tracking error); 0 with a latency-free source
+    steering_share: 0.3    # steering priority: Munk-moment share of the yaw/pitch capacity before braking
     adapt_deadzone: 0.0    # robust modifications, off: with the filter no estimate drifts (30 min measured)
     adapt_leakage: 0.0
 

@@ -1,0 +1,96 @@
+"""Issue 11, the last misses: steering priority of the actuator-aware controller (no spin-out of
+the paper's 10 m/s approach under a large heading error) and the navigation latency compensation.
+"""
+
+import math
+from dataclasses import replace
+
+import pytest
+
+from autopilot.core.allocation import default_layout
+from autopilot.core.controller import AdaptiveController, ControllerGains, ReferenceSample
+from autopilot.core.dynamics import PythonPlant
+from autopilot.core.navfilter import extrapolate
+from autopilot.core.params import VehicleParams
+from autopilot.sim.harness import run_scenario
+from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
+from autopilot.sim.ocean import Current
+from autopilot.sim.scenarios import get_scenario
+
+P = VehicleParams()
+
+
+def heading_errors(res):
+    return [abs(math.degrees(math.remainder(s[4] - r[4], math.tau))) for s, r in zip(res.states, res.refs)]
+
+
+def start_off_heading(deg, **plant_factors):
+    sc = get_scenario("paper")
+    s0 = list(sc.vehicle_initial_state)
+    s0[4] += math.radians(deg)
+    plant = replace(sc.plant, **{k: getattr(sc.plant, k) * f for k, f in plant_factors.items()})
+    return replace(sc, vehicle_initial_state=tuple(s0), plant=plant)
+
+
+@pytest.mark.parametrize("deg, factor, plant, current", [
+    (45.0, 1.0, {}, (0.0, 0.0)),
+    # campaign `default` run 0 (the 446 m divergence): 21 deg off, estimates 1.28x, a plant 11 % lighter in surge
+    (21.2, 1.28, {"m11": 0.887, "m55": 0.962, "m66": 1.047, "d11": 1.038, "d66": 1.058}, (0.153, 84.7)),
+], ids=["45deg", "campaign-run-0"])
+def test_aware_controller_does_not_spin_out_of_a_large_heading_error(deg, factor, plant, current):
+    """Before: the yaw axis saturated at 9 m/s against the Munk moment of the sideslip and the vehicle
+    spun round (heading error 376 and 520 deg within 10 s, then never converged)."""
+    res = run_scenario(start_off_heading(deg, **plant), duration=10.0, estimate_factor=factor, actuator_limits=True,
+                       current=Current(*current), record_estimates=False)
+    assert max(heading_errors(res)) <= deg + 1.0  # it turns onto the track, never past it by more
+    assert res.summary["max_pitch_rad"] < 0.3
+
+
+def test_steering_priority_brakes_only_a_saturated_axis_losing_to_the_munk_moment():
+    ctrl = AdaptiveController(P, actuators=default_layout())
+    sd = (0.0, 0.0, 10.0, 0.0, 0.0, 9.0, 0.0, 0.0, 0.0, 0.0)
+    ref = ReferenceSample(sd, (9.0,) + (0.0,) * 9)
+    sliding = (0.0, 0.0, 10.0, 0.0, 1.0, 9.0, 4.0, 0.0, 0.0, -2.5)  # 9 m/s, 4 m/s sideslip, spinning
+    out, _ = ctrl.evaluate(sliding, ref)
+    assert abs(out.tau_r) > ctrl.capacity[2]  # the yaw demand is beyond the axis
+    braked, did = ctrl._steering_priority(out, sliding)
+    assert did and braked.tau_u < 0.0 and braked.tau_q == out.tau_q and braked.tau_r == out.tau_r
+    # the same demand with no sideslip: the Munk moment is nothing, no brake
+    assert ctrl._steering_priority(out, sliding[:6] + (0.0,) + sliding[7:]) == (out, False)
+    ctrl.step(sliding, ref, 0.01)
+    assert ctrl.steering_priority_steps == 1 and ctrl.frozen_steps == 1  # the surge estimates did not adapt
+
+
+def test_paper_flies_the_same_with_or_without_steering_priority():
+    """Nothing saturates in the paper scenario: the aware controller is the paper's law there."""
+    a = run_scenario("paper", duration=20.0, record_estimates=False, actuator_limits=True)
+    b = run_scenario("paper", duration=20.0, record_estimates=False, actuator_limits=True,
+                     gains=ControllerGains(steering_share=1.0))
+    assert a.states == b.states
+
+
+def delay_only(seconds):
+    return NavigationErrors(NavErrorModel(tuple(SignalErrors(delay_s=seconds) for _ in range(10)), "delay"), 1)
+
+
+def test_latency_compensation_removes_the_along_track_lag():
+    """A 10 ms old navigation solution at the paper's 6-7 m/s leaves ~5 cm of tracking error; told the
+    latency, the controller moves the solution forward and the error is the paper's again."""
+    kw = dict(duration=90.0, record_estimates=False, actuator_limits=True, nav_errors=None)
+    lagged = run_scenario("paper", **{**kw, "nav_errors": delay_only(0.01)}).summary
+    fixed = run_scenario("paper", **{**kw, "nav_errors": delay_only(0.01)},
+                         gains=ControllerGains(nav_latency_s=0.01)).summary
+    assert lagged["steady_error_m"] > 0.03
+    assert fixed["steady_error_m"] < 0.3 * lagged["steady_error_m"]
+
+
+def test_extrapolate_predicts_the_plant_a_latency_ahead():
+    s0 = (1.0, 2.0, 10.0, 0.05, 0.3, 6.0, 0.4, -0.1, 0.01, -0.2)
+    tau, current = (800.0, 200.0, -500.0), (0.1, -0.2, 0.0)
+    plant = PythonPlant(P, s0)
+    plant.set_inputs(tau, current)
+    truth = plant.step(0.01)
+    guess = extrapolate(s0, tau, P, 0.01, current)
+    assert max(abs(a - b) for a, b in zip(truth, guess)) < 2e-4
+    assert max(abs(a - b) for a, b in zip(truth, s0)) > 0.05  # and it did move
+    assert extrapolate(s0, tau, P, 0.0) == s0
