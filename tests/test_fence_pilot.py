@@ -101,3 +101,20 @@ def test_a_new_fence_list_replaces_the_old_one():
     pilot.set_fence(box(100.0))
     rows = fly(pilot, plant, 6000, requests=[Request("arm"), Request("start")])
     assert all(r[1].failsafe is None for r in rows)
+
+
+def test_the_fence_action_is_configured_and_checked():
+    import pytest
+
+    from autopilot.core.params import ConfigError
+
+    assert CFG.failsafe.fence_action == "return"
+    assert load_config(overrides={"failsafe.fence_action": "surface"}).failsafe.fence_action == "surface"
+    with pytest.raises(ConfigError, match="failsafe.fence_action: expected one of"):
+        load_config(overrides={"failsafe.fence_action": "ascend"})
+
+
+def test_armed_outside_the_fence_the_action_runs_at_once():
+    pilot, plant = flight(box(30.0, south=10.0))   # the vehicle starts at the origin, south of the fence
+    rows = fly(pilot, plant, 3, inputs=GroundInputs(), requests=[Request("arm")])
+    assert rows[0][1].failsafe == "fence" and rows[0][1].mode == Mode.RETURN
