@@ -30,7 +30,7 @@ I_K, I_STATUS, I_LAST1, I_LAST01, I_STEADY0, I_STEPS, I_MINIT = range(7)
 N_INT = 7
 # float per-run columns: (unused), steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
 # estimate ratio min / max, last position error [m]
-F_TREF, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
+F_SPARE, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
 N_FLOAT = 8
 # navigation-error parameter planes of ``navp`` (N, 5, 10): white sigma, bias, Markov a, b, std
 NAV_NOISE, NAV_BIAS, NAV_A, NAV_B, NAV_STD = range(5)

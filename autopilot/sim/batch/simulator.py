@@ -1,11 +1,11 @@
 """Fly a batch of prepared runs through the compiled loop; their metrics as the harness sums them up.
 
-:func:`fly` packs the runs' numbers into arrays, advances the batch in blocks of steps (the
-navigation errors' random numbers are drawn per block from each run's own generator, so memory
-stays bounded and the draws are those the scalar harness makes), hands the steps the allocation's
-fast path cannot take to :func:`autopilot.core.allocation.allocate`, and returns per run a
-:class:`BatchOutcome`: the summary figures ``run_scenario`` would report, or ``failed`` (the
-controller would raise: the caller re-flies that run with the scalar harness for its exact error).
+:func:`fly` packs the runs' numbers into arrays, advances the batch in blocks of steps (each
+distinct reference trajectory is stepped once per block, and the navigation errors' random numbers
+are drawn per block from each run's own generator, so memory stays bounded and the draws are those
+the scalar harness makes), finishes the steps the kernels leave PENDING with the scalar code, and
+returns per run a :class:`BatchOutcome`: the summary figures ``run_scenario`` would report, or
+``failed`` with the error the scalar controller raises on that step's inputs.
 """
 
 from __future__ import annotations
