@@ -71,6 +71,24 @@ def test_draw_is_deterministic_and_leaves_out_runs_the_daemon_cannot_fly(tmp_pat
     assert draw(spec.with_overrides(seed=4), 5)[0] != ids
 
 
+def test_a_mission_campaign_sample_flies_the_mission_through_the_daemon(tmp_path):
+    """The mission is uploaded to the daemon and flown by its own waypoint guidance, for the whole duration."""
+    from pathlib import Path
+
+    box = Path(__file__).resolve().parents[1] / "mission" / "examples" / "box.yaml"
+    spec = {k: v for k, v in SPEC.items() if k != "scenario"} | {"mission": str(box), "duration_s": 30}
+    spec["inputs"] = {k: SPEC["inputs"][k] for k in ("estimate_factor", "plant_factors", "offset_north_m",
+                                                     "current_speed_mps", "current_direction_deg")}
+    out = tmp_path / "camp"
+    assert main(["run", _write(tmp_path, spec), "--loop", "daemon", "--sample", "1", "--out", str(out)]) == 0
+    run = json.loads((out / RESULT_FILE).read_text())["runs"][0]
+    assert run["ticks"]["sil"] == run["ticks"]["in_process"] == 3000
+    assert run["max_position_gap_m"] < 0.01
+    summary = json.loads((out / "sil" / f"run_{run['run_id']}" / "summary.json").read_text())
+    assert summary["mission_items_total"] == 6 and summary["mission_complete"] is False  # uploaded, under way
+    assert run["relative_difference"]["steady_error_m"] < 1e-3
+
+
 @pytest.mark.parametrize("change, words", [
     ({"estimate_factors": {"m11": {"uniform": [0.5, 1.5]}}}, "estimate_factors"),
     ({"actuator_limits": False}, "actuator_limits false"),

@@ -18,8 +18,6 @@ the runs the daemon can fly. What the SIL cannot take:
 
 * per-estimate initial factors (``inputs.estimate_factors``): the daemon's config has one common
   ``controller.estimate_factor``; such a campaign is refused;
-* a mission file (``mission:``): refused (the SIL flies missions through the daemon's own
-  waypoint guidance, which the campaign's in-process harness does not share);
 * runs with ``actuator_limits`` false: the daemon always allocates within the actuator limits;
   those runs are left out of the draw (counted in the JSON), and a campaign with none left is refused.
 """
@@ -43,9 +41,6 @@ RESULT_FILE = "sil_sample.json"
 
 def check_flyable(spec: CampaignSpec) -> None:
     """Refuse a campaign whose every run has an input the SIL cannot take (naming the input)."""
-    if spec.mission is not None:
-        raise ConfigError("--loop daemon: a mission campaign (mission:) is not flown in SIL; "
-                          "use a scenario campaign")
     prefix = GROUP_INPUTS["estimate_factors"][1]
     per_estimate = sorted(k for k in spec.inputs if k.startswith(prefix))
     if per_estimate:
@@ -81,7 +76,8 @@ def draw(spec: CampaignSpec, k: int) -> tuple[list[int], int]:
 
 def sil_arguments(spec: CampaignSpec, args: dict[str, Any]) -> dict[str, Any]:
     """``run_sil``'s keyword arguments for a run's ``run_scenario`` arguments (``fly.run_arguments``): the
-    campaign's scenario (a name or a scenario file, which the daemon loads too) with the run's plant and start."""
+    campaign's scenario (a name or a scenario file, which the daemon loads too) or mission (uploaded to the
+    daemon, which flies it with its own waypoint guidance) with the run's plant and start."""
     sc = args["scenario"]
     overrides = {"controller.current_compensation": bool(args["current_compensation"]),
                  "controller.actuator_aware": bool(args["actuator_aware"])}
@@ -90,8 +86,10 @@ def sil_arguments(spec: CampaignSpec, args: dict[str, Any]) -> dict[str, Any]:
 
         # the SIL turns the daemon's nav filter off, as in-process; the campaign's gains on top
         overrides["controller.gains"] = {"nav_filter_bw": 0.0} | asdict(args["gains"])
-    return {"scenario": spec.scenario or "paper", "controller": args["controller"], "rate_hz": args["rate_hz"],
-            "duration": args["duration"], "estimate_factor": args["estimate_factor"], "current": args["current"],
+    where = ({"mission": spec.mission, "stop_at_mission_end": False} if spec.mission is not None
+             else {"scenario": spec.scenario or "paper"})  # a mission flies the whole duration, as in-process
+    return {**where, "controller": args["controller"], "rate_hz": args["rate_hz"],
+            "duration": args["duration"] or sc.duration_s, "estimate_factor": args["estimate_factor"], "current": args["current"],
             "nav_errors": args["nav_errors"], "true_plant": sc.plant, "initial_state": sc.vehicle_initial_state,
             "overrides": overrides}
 

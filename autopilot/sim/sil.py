@@ -113,7 +113,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             duration=None, estimate_factor=None, realtime=False, can_interface=None, can_channel="vcan0",
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
             daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None,
-            thrusters=None, gcs_url=None, true_plant=None, initial_state=None) -> SilResult:
+            thrusters=None, gcs_url=None, true_plant=None, initial_state=None,
+            stop_at_mission_end=True) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
@@ -124,7 +125,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     FMU's thruster dynamics (:class:`plant_fmu.plant.ThrusterDynamics`, or None: none); ``gcs_url``:
     a ground station of the user's the vehicle's MAVLink is forwarded to (:mod:`autopilot.sim.sil_gcs`);
     ``true_plant`` (:class:`~autopilot.core.params.VehicleParams`) and ``initial_state`` replace the
-    scenario's plant FMU parameters and start (a campaign's sampled run, :mod:`autopilot.campaign.sil_sample`)."""
+    scenario's plant FMU parameters and start (a campaign's sampled run, :mod:`autopilot.campaign.sil_sample`);
+    ``stop_at_mission_end``: a mission run ends when the mission completes (False: it flies ``duration``)."""
     spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -223,7 +225,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         _run([*mission_command(), "start", "--arm", "--connect", f"udpout:127.0.0.1:{mav_port}", "-q"])
         bridge.keepalive_stop()
         wall0 = time.perf_counter()
-        rows = bridge.fly(steps, faults, gcs, progress, stop_when_complete=mission is not None,
+        rows = bridge.fly(steps, faults, gcs, progress, stop_when_complete=mission is not None and stop_at_mission_end,
                           mission_timeout_s=mission_timeout_s)
         wall = time.perf_counter() - wall0
         if progress is not None:
