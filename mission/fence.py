@@ -31,11 +31,9 @@ from mission import model as mm
 
 Point = tuple[float, float]
 
-CMD_NAV_LOITER_UNLIM = 17
-CMD_NAV_LOITER_TURNS = 18
-CMD_NAV_LOITER_TIME = 19
-CMD_DO_JUMP = 177
-LOITER_COMMANDS = (CMD_NAV_LOITER_UNLIM, CMD_NAV_LOITER_TURNS, CMD_NAV_LOITER_TIME)
+CMD_NAV_LOITER_TURNS = mm.CMD_NAV_LOITER_TURNS
+CMD_DO_JUMP = mm.CMD_DO_JUMP
+LOITER_COMMANDS = tuple(sorted(mm.LOITER_COMMANDS))
 #: Commands with a position the vehicle goes to (RTL goes to the origin).
 POSITION_COMMANDS = (mm.CMD_NAV_WAYPOINT, *LOITER_COMMANDS)
 POLYGON_COMMANDS = (mm.CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION, mm.CMD_NAV_FENCE_POLYGON_VERTEX_EXCLUSION)
@@ -181,9 +179,11 @@ def nav_points(mission: mm.Mission, origin: mm.Origin, default_loiter_radius_m: 
     for seq, it in enumerate(mission.items):
         if it.command in POSITION_COMMANDS:
             n, e = mm.item_ne(it, origin)
-            r = 0.0
             if it.command in LOITER_COMMANDS:
                 r = abs(it.param3) if math.isfinite(it.param3) and it.param3 != 0 else default_loiter_radius_m
+            else:  # a waypoint passed beside (param3) or held (param1) within its acceptance radius (param2)
+                r = max(abs(it.param3) if math.isfinite(it.param3) else 0.0,
+                        it.param2 if it.param1 > 0 and math.isfinite(it.param2) else 0.0)
             out.append(NavPoint(seq, n, e, max(0.0, mm.item_depth(it, origin)), r))
         elif it.command == mm.CMD_NAV_RETURN_TO_LAUNCH:
             here = out[-1].ned if out else (0.0, 0.0, 0.0)

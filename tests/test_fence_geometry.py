@@ -93,6 +93,15 @@ def test_loiters_rtl_and_global_items():
     assert geofence.mission_problems(rtl, fl, o, rally=rally) == []
 
 
+def test_a_waypoint_passed_beside_or_held_counts_its_circle():
+    fl = mm.Mission(tuple(circle(0, 0, 100)), mm.MISSION_TYPE_FENCE)
+    o = mm.Origin()
+    beside = mm.MissionItem(mm.CMD_NAV_WAYPOINT, mm.MAV_FRAME_LOCAL_NED, 0, 0, 15, math.nan, 90, 0, 5)
+    held = mm.MissionItem(mm.CMD_NAV_WAYPOINT, mm.MAV_FRAME_LOCAL_NED, 20, 15, 0, math.nan, 90, 0, 5)
+    plain = mm.waypoint(90, 0, 5)
+    assert [p.seq for p in geofence.mission_problems(mm.Mission((beside, held, plain)), fl, o)] == [0, 1]
+
+
 def test_a_broken_polygon_is_named():
     items = polygon(U_AREA)
     items[5] = polygon([(0, 0), (1, 0), (1, 1)])[0]
