@@ -44,7 +44,7 @@ SETTLE_RADII = 3.0
 #: The guidance defaults (autopilot.core.guidance.GuidanceSettings / the shipped config).
 CRUISE_SPEED_MPS = 1.5
 R_MAX_RADPS = 0.12
-CMD_DO_JUMP = 177
+CMD_DO_JUMP = mm.CMD_DO_JUMP
 
 
 def min_turn_radius_m(speed_mps: float, r_max_radps: float = R_MAX_RADPS) -> float:
@@ -89,7 +89,8 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
     lines = _lines(poly, u, v, spacing_m)
     if not lines:
         raise ValueError("the polygon has no extent across the lines")
-    order = line_order(len(lines), spacing_m, radius)
+    arc_radius = turn_circle_radius_m(speed, radius)
+    order = line_order(len(lines), spacing_m, arc_radius)
     # (across, start, end, direction) of each line in flight order, directions alternating
     flights = []
     for k, i in enumerate(order):
@@ -114,7 +115,7 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
             nc, na0, _, _ = flights[k + 1]
             outer = d * max(d * (a1 + d * ext), d * (na0 + d * ext))  # both extensions reach it
             add(outer, c)
-            for a, cc in _arc((outer, c), (outer, nc), d, 2.0 * radius):
+            for a, cc in _arc((outer, c), (outer, nc), d, arc_radius):
                 add(a, cc)
             add(outer, nc)
         else:
@@ -126,11 +127,21 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
                       _path_length(mission, first, repeat))
 
 
-def line_order(n: int, spacing_m: float, radius_m: float) -> tuple[int, ...]:
-    """The order the lines are flown in: consecutive lines at least 4 turn radii apart (a turn on a
-    circle of 2 R, half the tightest), so lines closer than that are interleaved: with 25 m spacing
-    and R = 12.5 m, every second line: 0, 2, 4, 1, 3, 5."""
-    skip = max(1, math.ceil(4.0 * radius_m / spacing_m - 1e-9))
+def turn_circle_radius_m(speed_mps: float, turn_radius_m: float) -> float:
+    """Radius of the turns between lines [m]: twice the tightest turn (the reference keeps half its
+    turn rate to correct with), and no less than the guidance's smallest loiter circle at that
+    speed for the shipped vehicle (20.6 m at 1.5 m/s: sideslip included)."""
+    from autopilot.core.loiter import min_loiter_radius_m
+    from autopilot.core.params import VehicleParams
+
+    return max(2.0 * turn_radius_m, min_loiter_radius_m(VehicleParams(), speed_mps, R_MAX_RADPS))
+
+
+def line_order(n: int, spacing_m: float, arc_radius_m: float) -> tuple[int, ...]:
+    """The order the lines are flown in: consecutive lines at least two turn-circle radii apart, so
+    lines closer than that are interleaved: with 25 m spacing and 25 m turns, every second line:
+    0, 2, 4, 1, 3, 5."""
+    skip = max(1, math.ceil(2.0 * arc_radius_m / spacing_m - 1e-9))
     return tuple(i for r in range(skip) for i in range(r, n, skip))
 
 

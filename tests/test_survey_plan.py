@@ -119,3 +119,15 @@ def test_the_fence_around_holds_the_pattern():
     fl = survey.fence_around(plan, 20.0)
     assert geofence.mission_problems(plan.mission, fl, mm.Origin()) == []
     assert geofence.mission_problems(plan.mission, survey.fence_around(plan, 0.0), mm.Origin()) == []
+
+
+def test_turns_are_no_tighter_than_the_guidance_can_loiter():
+    from autopilot.core.loiter import min_loiter_radius_m
+    from autopilot.core.params import VehicleParams
+
+    floor = min_loiter_radius_m(VehicleParams(), 1.5, survey.R_MAX_RADPS)
+    assert survey.turn_circle_radius_m(1.5, 12.5) == 25.0 > floor
+    # a turn radius given smaller than the vehicle's: the turns still fit the guidance's circle
+    plan = survey.plan_survey(RECT, 25.0, 5.0, turn_radius_m=5.0)
+    assert plan.order == (0, 2, 4, 1, 3, 5)   # 25 m apart < 2 x 20.6 m: interleaved still
+    assert survey.turn_circle_radius_m(1.5, 5.0) == floor
