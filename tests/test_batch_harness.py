@@ -11,8 +11,9 @@ import pytest
 
 from autopilot.core.controller import ControllerInputError
 from autopilot.core.params import ConfigError
+from autopilot.sim import batch
 from autopilot.sim.harness import run_scenario
-from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
+from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors, from_choice
 from autopilot.sim.ocean import Current
 from autopilot.sim.scenarios import get_scenario
 
@@ -22,8 +23,9 @@ TIMING = ("wall_time_s", "realtime_factor")
 
 
 def nav_noise(seed: int) -> NavigationErrors:
-    """White noise and Gauss-Markov errors on every signal (no delay, no quantum: covered)."""
-    sig = tuple(SignalErrors(noise=0.01 * (i + 1), bias=0.001 * i, markov_std=0.02, markov_time_s=30.0)
+    """White noise, Gauss-Markov errors, latencies of 0 to 4 ticks and a quantum on some signals."""
+    sig = tuple(SignalErrors(noise=0.01 * (i + 1), bias=0.001 * i, markov_std=0.02, markov_time_s=30.0,
+                             delay_s=0.01 * (i % 5), quantum=0.002 if i % 3 == 0 else 0.0)
                 for i in range(10))
     return NavigationErrors(NavErrorModel(sig, "test"), seed)
 
@@ -34,6 +36,8 @@ CASES = {
                                                actuator_aware=False, estimate_factor=2.0,
                                                current=Current(0.2, 45.0), nav_errors=nav_noise(7)),
     "helix, no estimates recorded": lambda: dict(scenario="helix", duration=10.0, record_estimates=False),
+    "the default navigation errors: latency, quantum": lambda: dict(scenario="paper", duration=10.0,
+                                                                    nav_errors=from_choice("default", 3)),
     "auv-sim run's defaults: limits, aware": lambda: dict(scenario="paper", duration=12.0, actuator_limits=True,
                                                           actuator_aware=True, estimate_factor=1.8),
 }
@@ -41,6 +45,7 @@ CASES = {
 
 @pytest.mark.parametrize("case", list(CASES))
 def test_the_compiled_run_has_the_time_series_and_summary_of_the_python_loop(case):
+    assert isinstance(batch.prepare(**CASES[case]()), batch.RunSetup)  # covered: "auto" is the compiled loop
     fast = run_scenario(**CASES[case](), simulator="auto")
     slow = run_scenario(**CASES[case](), simulator="scalar")
     for name in SERIES:

@@ -32,8 +32,10 @@ N_INT = 7
 # estimate ratio min / max, last position error [m]
 F_SPARE, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
 N_FLOAT = 8
-# navigation-error parameter planes of ``navp`` (N, 5, 10): white sigma, bias, Markov a, b, std
-NAV_NOISE, NAV_BIAS, NAV_A, NAV_B, NAV_STD = range(5)
+# navigation-error parameter planes of ``navp`` (N, 7, 10): white sigma, bias, Markov a, b, std,
+# output quantum, latency [ticks]
+NAV_NOISE, NAV_BIAS, NAV_A, NAV_B, NAV_STD, NAV_QUANTUM, NAV_DELAY = range(7)
+N_NAV = 7
 
 
 # columns of the recording of one run (``rec``, steps x REC_COLS): true state, reference, navigation
@@ -44,7 +46,7 @@ REC_COLS = 58
 
 @njit(cache=True)
 def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
-            navp, markov, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen):
+            navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen):
     """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
     w = world[i]
     j = ints[i, I_K] - draw_k0
@@ -53,8 +55,17 @@ def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
             for c in range(10):
                 markov[i, c] = navp[i, NAV_STD, c] * draws[i, j, 10 + c]
             ints[i, I_MINIT] = 1
+        k = ints[i, I_K]
+        hl = hist.shape[1]
+        for c in range(10):  # the true state of this tick joins the latency history
+            hist[i, k % hl, c] = s[i, c]
         for c in range(10):
-            nav[i, c] = s[i, c] + navp[i, NAV_BIAS, c] + markov[i, c] + navp[i, NAV_NOISE, c] * draws[i, j, c]
+            old = hist[i, max(0, k - int(navp[i, NAV_DELAY, c])) % hl, c]
+            value = old + navp[i, NAV_BIAS, c] + markov[i, c] + navp[i, NAV_NOISE, c] * draws[i, j, c]
+            q = navp[i, NAV_QUANTUM, c]
+            if q > 0:
+                value = q * round(value / q)
+            nav[i, c] = value
         for c in range(10):
             markov[i, c] = navp[i, NAV_A, c] * markov[i, c] + navp[i, NAV_B, c] * draws[i, j, 10 + c]
     else:
@@ -132,8 +143,8 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22
 
 @njit(cache=True)
 def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, hi, gamma, nom22,
-            truth, K, Brows, alo, ahi, navp, markov, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen,
-            rec, rec_on):
+            truth, K, Brows, alo, ahi, navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied,
+            frozen, rec, rec_on):
     """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
     finishes its step with the ``applied`` / ``frozen`` Python wrote. Returns the pending count."""
     wk = np.empty((5, 10))
@@ -146,7 +157,7 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, h
                     Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
         while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
             st = phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
-                         navp, markov, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen)
+                         navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen)
             if st != RUNNING:
                 ints[i, I_STATUS] = st
                 pending += st == PENDING

@@ -23,7 +23,6 @@ UNCOVERED = (
     "plant other than 'python' (the FMU)", "thruster dynamics", "derivative_mode 'central'",
     "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)", "time-varying current",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
-    "navigation errors with a delay or a quantum",
     "a controller gain the kernels do not know, set to other than its default",
 )
 
@@ -137,10 +136,6 @@ def _world_reason(sc: Scenario, ctrl: AdaptiveController, reference, layout: Act
         return "reference torque law"
     if allocates and layout._linear is None:
         return "actuator layout with fins"
-    if nav_errors is not None:
-        sig = nav_errors.model.signals
-        if any(int(round(s.delay_s / dt)) != 0 or s.quantum > 0 for s in sig):
-            return "navigation errors with a delay or a quantum"
     return ""
 
 

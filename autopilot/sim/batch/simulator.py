@@ -88,7 +88,7 @@ class Batch:
 
     def _navigation(self, setups: list[RunSetup]) -> None:
         n = len(setups)
-        self.navp = np.zeros((n, 5, 10))
+        self.navp = np.zeros((n, cl.N_NAV, 10))
         self.markov = np.zeros((n, 10))
         self.has_nav = [su.nav_errors is not None for su in setups]
         for i, su in enumerate(setups):
@@ -102,7 +102,11 @@ class Batch:
             self.navp[i, cl.NAV_A] = ne._a
             self.navp[i, cl.NAV_B] = ne._b
             self.navp[i, cl.NAV_STD] = [s.markov_std for s in sig]
+            self.navp[i, cl.NAV_QUANTUM] = [s.quantum for s in sig]
+            self.navp[i, cl.NAV_DELAY] = ne._delay
         self.draws = np.zeros((n if any(self.has_nav) else 1, self.block, 20))
+        # the last true states, as many as the longest latency needs (tick k in slot k % length)
+        self.hist = np.zeros((n if any(self.has_nav) else 1, int(self.navp[:, cl.NAV_DELAY].max(initial=0)) + 1, 10))
 
     def _references(self, setups: list[RunSetup]) -> None:
         """One virtual vehicle per distinct reference (parameters, start, law, step): ``gid`` per run."""
@@ -146,7 +150,7 @@ class Batch:
     def _advance(self, k_stop: int, k0: int) -> int:
         return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant,
                           self.gains, self.world, self.est, self.lo, self.hi, self.gamma, self.nom22,
-                          self.truth, self.K, self.Brows, self.alo, self.ahi, self.navp, self.markov, self.draws, k0,
+                          self.truth, self.K, self.Brows, self.alo, self.ahi, self.navp, self.markov, self.hist, self.draws, k0,
                           self.gid, self.bsd, self.bsdd, self.Y, self.sig, self.tau, self.ach, self.applied, self.frozen,
                           self.rec, self.record_first)
 
