@@ -69,6 +69,9 @@ class GuidanceSettings:
                               f"{APPROACH_RANGE_M[1]:g}] m, got {self.approach_distance_m!r}")
 
 
+#: Within this many loiter radii of the centre, the reference slows to its entry speed until it is on the circle.
+SLOW_APPROACH_RADII = 3.0
+
 #: A hold entered while turning left faster than this [rad/s] circles counter-clockwise.
 HOLD_TURN_DEADBAND_RADPS = 0.01
 
@@ -313,12 +316,16 @@ class WaypointGuidance:
     def _fly_loiter(self) -> None:
         s, lo = self.settings, self._loiter
         xd, yd, zd, _, _, ud, vd = self.vehicle.sd[:7]
-        # no faster than the circle allows (a default radius may be tighter than the speed command's)
-        # until it has joined the circle, the reference flies at the speed of the entry circle
-        radius = lo.radius_m if lo.joined or lo.entry_radius_m is None else lo.entry_radius_m
+        # no faster than the circle allows (a default radius may be tighter than the speed command's);
+        # until it has joined the circle near it, at the speed of the entry circle (a turn of half the
+        # radius gets onto the circle from anywhere inside it)
+        radius = lo.radius_m
+        if not lo.joined and hypot(xd - lo.centre[0], yd - lo.centre[1]) < SLOW_APPROACH_RADII * lo.radius_m:
+            radius = min(lo.entry_radius_m or radius, 0.5 * radius)
         cap = circle.max_loiter_speed_mps(self.vehicle.params, radius, s.r_max_radps)
         self.law.speed_mps = max(s.min_speed_mps, min(self._speed, cap))
-        chi_d, rate = lo.course(xd, yd, self._course(), hypot(ud, vd), s.lookahead_m)
+        min_turn = circle.min_loiter_radius_m(self.vehicle.params, max(ud, 1e-3), s.r_max_radps)
+        chi_d, rate = lo.course(xd, yd, self._course(), hypot(ud, vd), s.lookahead_m, min_turn)
         self._set_course(chi_d, rate, -atan2(lo.centre[2] - zd, s.lookahead_m))
 
     def _course(self) -> float:

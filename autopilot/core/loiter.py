@@ -12,13 +12,19 @@ The law works on the reference's *course* (heading plus sideslip ``atan2(vd, ud)
 so the sideslip of the turn does not widen the circle:
 ``chi_d = gamma + lam (pi/2 + atan((d - R) / L))`` (``gamma`` the bearing from the centre, ``d`` the
 distance, ``lam = +1`` clockwise seen from above), a vector field whose curves meet the circle
-tangentially, with its own rate along the motion fed forward.
+tangentially, with its own rate along the motion fed forward. Until the reference has *joined* the
+circle (within 5 % of the radius, course within 0.1 rad of the tangent) it gets there another way:
+from inside by the entry circle (:meth:`Loiter.entry_circle_radius`), from outside along the tangent
+line (``chi_d = gamma + lam (pi - asin(R / d))``), turning round toward the centre when it heads
+away, and (the guidance's part) at the speed of a circle of half the radius once within three radii.
+A reference that starts on the circle heading straight out at cruise speed still swings out by
+about its stopping distance plus a turn radius at the entry speed (1.5 R from 1.5 m/s, measured).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import atan, atan2, cos, hypot, pi, sin, sqrt
+from math import asin, atan, atan2, cos, hypot, pi, sin, sqrt
 from typing import Sequence
 
 from .params import VehicleParams
@@ -33,9 +39,9 @@ AGILE_K_U = 0.5
 AGILE_K_R = 1.0
 #: Share of r_max a loiter may use for the circle's own turn rate; the rest is for the feedback.
 TURN_MARGIN = 0.75
-#: A reference inside this share of the radius enters by an entry circle (:meth:`Loiter.plan_entry`).
+#: A reference inside this share of the radius enters by an entry circle (:meth:`Loiter.entry_circle_radius`).
 ENTRY_FRACTION = 0.95
-#: The reference has joined the circle within this share of the radius and 0.1 rad of the field's course.
+#: The reference has joined the circle within this share of the radius and 0.1 rad of its tangent.
 JOIN_FRACTION = 0.05
 #: The vehicle counts as on the circle within this share of the radius (issue 12: radius + 20 %).
 ON_CIRCLE_FRACTION = 0.2
@@ -66,17 +72,14 @@ class Loiter:
     clockwise: bool = True
     swept_rad: float = 0.0  #: angle the vehicle swept about the centre since it first came onto the circle
     settled: bool = False  #: the vehicle is on the circle now
-    entry: bool = False  #: the reference is still on its way onto the circle from inside (entry circle)
-    entry_radius_m: float | None = None  #: radius of the planned entry circle (kept after the entry)
+    entry_radius_m: float | None = None  #: radius of the entry circle when the loiter started (None: outside)
     joined: bool = False  #: the reference has come onto the loiter circle (latched)
     _bearing: float | None = None
 
     def plan_entry(self, north_m: float, east_m: float, chi: float) -> None:
         """Plan the way onto the circle from a reference at course ``chi`` [rad] (nothing to plan
         outside ``ENTRY_FRACTION`` of the radius: the vector field brings it in tangentially)."""
-        rho = self.entry_circle_radius(north_m, east_m, chi)
-        self.entry = rho is not None
-        self.entry_radius_m = rho
+        self.entry_radius_m = self.entry_circle_radius(north_m, east_m, chi)
 
     def entry_circle_radius(self, north_m: float, east_m: float, chi: float) -> float | None:
         """Radius [m] of the entry circle from a point at course ``chi`` [rad]; None outside the entry zone.
@@ -113,25 +116,50 @@ class Loiter:
         self._bearing = bearing
 
     def course(self, north_m: float, east_m: float, chi: float, ground_speed_mps: float,
-               lookahead_m: float) -> tuple[float, float]:
-        """Course command ``chi_d`` [rad] at a point, and its rate [rad/s] along a motion at course ``chi``."""
-        if self.entry:
-            rho = self.entry_circle_radius(north_m, east_m, chi)
-            if rho is not None:
-                return chi, self.direction * ground_speed_mps / max(rho, 1e-3)
-            self.entry = False
-        cn, ce, radius = self.centre[0], self.centre[1], self.radius_m
+               lookahead_m: float, min_turn_m: float) -> tuple[float, float]:
+        """Course command ``chi_d`` [rad] at a point, and its rate [rad/s] along a motion at course ``chi``.
+
+        ``min_turn_m`` is the tightest turn the reference can fly now (its steady-turn radius at its
+        speed and the loiter's share of r_max). Until the reference has joined the circle: from inside
+        it flies the entry circle while that circle is feasible, else it turns the way that widens it;
+        from outside it heads for the tangent point (the straight line of the shortest way onto the
+        circle). On the circle, the vector field.
+        """
         lam = self.direction
-        dn, de = north_m - cn, east_m - ce
+        dn, de = north_m - self.centre[0], east_m - self.centre[1]
         d = max(hypot(dn, de), 1e-6)
         gamma = atan2(de, dn)
+        radius = self.radius_m
+        if not self.joined and d < ENTRY_FRACTION * radius:
+            rho = self.entry_circle_radius(north_m, east_m, chi)
+            if rho >= min_turn_m:
+                return chi, lam * ground_speed_mps / rho
+            # too tight: turn so the entry circle widens (outward: the loiter's way, inward: the other)
+            outward = dn * cos(chi) + de * sin(chi) > 0.0
+            return chi + (lam if outward else -lam) * 0.5 * pi, 0.0
         x = (d - radius) / lookahead_m
-        chi_d = gamma + lam * (0.5 * pi + atan(x))
-        if abs(d - radius) < JOIN_FRACTION * radius and abs(wrap_angle(chi_d - chi)) < 0.1:
+        if not self.joined and d > radius:
+            chi_d, rate = self._tangent_course(d, gamma, chi, ground_speed_mps)
+        else:
+            chi_d = gamma + lam * (0.5 * pi + atan(x))
+            # d gamma / dt and d d / dt of the motion along the field
+            gamma_dot = ground_speed_mps * sin(chi - gamma) / max(d, radius * 0.5)
+            rate = gamma_dot + lam * ground_speed_mps * cos(chi - gamma) / (lookahead_m * (1.0 + x * x))
+        if abs(d - radius) < JOIN_FRACTION * radius and abs(wrap_angle(gamma + lam * 0.5 * pi - chi)) < 0.1:
             self.joined = True
-        # d gamma / dt and d d / dt of the motion; near the centre the bearing rate is unbounded and
-        # is capped at the circle's own rate (the field there only says "go out").
-        gamma_dot = ground_speed_mps * sin(chi - gamma) / max(d, radius * 0.5)
-        d_dot = ground_speed_mps * cos(chi - gamma)
-        rate = gamma_dot + lam * d_dot / (lookahead_m * (1.0 + x * x))
+        toward_centre = sin(gamma + pi - chi)  # > 0: the centre is on the right
+        if not self.joined and abs(wrap_angle(chi_d - chi)) > 0.5 * pi and abs(toward_centre) > 0.2:
+            # turning round: toward the centre, so the turn's diameter lies over the circle, not outside it
+            return chi + (0.5 * pi if toward_centre > 0.0 else -0.5 * pi), 0.0
+        return chi_d, rate
+
+    def _tangent_course(self, d: float, gamma: float, chi: float, speed: float) -> tuple[float, float]:
+        """From outside: the course to the tangent point ``gamma + lam (pi - asin(R / d))`` and its rate
+        (zero along the tangent line itself; bounded near the circle, where the line meets it)."""
+        lam, radius = self.direction, self.radius_m
+        ratio = min(1.0, radius / d)
+        chi_d = gamma + lam * (pi - asin(ratio))
+        gamma_dot = speed * sin(chi - gamma) / d
+        d_dot = speed * cos(chi - gamma)
+        rate = gamma_dot + lam * radius * d_dot / (d * d * max(sqrt(1.0 - ratio * ratio), 0.3))
         return chi_d, rate
