@@ -9,11 +9,13 @@ import math
 
 import pytest
 
-from autopilot.core.controller import ControllerGains
+from autopilot.core.controller import AdaptiveController, ControllerGains
+from autopilot.core.params import VehicleParams
 from autopilot.sim.harness import run_scenario
 from autopilot.sim.ocean import Current
 
-DAEMON = ControllerGains(nav_filter_bw=4.0, current_gain=0.0)
+P = VehicleParams()
+DAEMON = ControllerGains(nav_filter_bw=4.0, current_gain_filtered=0.0)
 
 
 def test_without_a_current_the_paper_settles_as_with_compensation_off():
@@ -42,9 +44,20 @@ def test_the_kinematic_estimate_learns_the_current_at_once(cross_runs):
     assert t_dae < 5.0 < 4.0 * t_dae < t_int
 
 
+def test_the_integral_part_keeps_its_own_gain_with_the_filter():
+    on = AdaptiveController(P, ControllerGains(nav_filter_bw=4.0, current_gain=0.05), current_compensation=True)
+    off = AdaptiveController(P, ControllerGains(current_gain=0.05), current_compensation=True)
+    assert on._current_gain() == 0.0 and off._current_gain() == 0.05
+    from autopilot.daemon.config import load_config
+
+    g = load_config().gains  # what the daemon ships
+    assert g.nav_filter_bw > 0.0 and g.current_gain_filtered == 0.0 and g.current_gain == ControllerGains().current_gain
+
+
 def test_the_estimate_is_the_filters_beta_plus_the_integral_part():
     res = run_scenario("line", duration=30.0, current=Current(0.2, 0.0), current_compensation=True,
-                       record_estimates=False, gains=ControllerGains(nav_filter_bw=4.0, current_max_mps=0.15))
+                       record_estimates=False, gains=ControllerGains(nav_filter_bw=4.0, current_gain_filtered=0.05,
+                                                             current_max_mps=0.15))
     norms = [math.hypot(*c) for c in res.current_estimates]
     assert max(norms) <= 0.15 + 1e-12  # the sum is projected to the ball
     assert max(norms) > 0.149

@@ -45,11 +45,12 @@ from autopilot.sim.ocean import Current
 from .machine import machine_info, machine_line
 
 SECTIONS = ("current", "settle", "limits", "noise")
-#: The navigation pre-filter bandwidth the noise table flies with (and compares against none).
-FILTER = {"nav_filter_bw": 4.0}
+#: The navigation pre-filter bandwidth the noise table flies with (and compares against none), with
+#: the integral part of the current estimate at the gain of the unfiltered law.
+FILTER = {"nav_filter_bw": 4.0, "current_gain_filtered": 0.05}
 #: What the daemon ships (autopilot/daemon/default_config.yaml): the pre-filter's kinematic current
-#: estimate, no integral part.
-DAEMON = {"nav_filter_bw": 4.0, "current_gain": 0.0}
+#: estimate, no integral part (current_gain_filtered 0).
+DAEMON = {"nav_filter_bw": 4.0, "current_gain_filtered": 0.0}
 #: The latency of ``--nav-noise default`` (10 ms), told to the controller.
 LATENCY = {"nav_latency_s": 0.01}
 #: The robust modification the long noise run compares against none.
@@ -120,7 +121,8 @@ def current_cases(full: bool) -> list[Case]:
 
 
 def settle_cases() -> list[Case]:
-    variants = COMPENSATION + (("integral + filter", True, FILTER), ("filter, gain 0.01", True, FILTER | {"current_gain": 0.01}))
+    variants = COMPENSATION + (("integral + filter", True, FILTER),
+                              ("filter, gain 0.01", True, FILTER | {"current_gain_filtered": 0.01}))
     return [Case("settle", tag, "paper", compensation=comp, actuator_limits=True, gains=dict(g))
             for tag, comp, g in variants]
 

@@ -69,6 +69,9 @@ class ControllerGains:
     fd_step_s: float = 1e-4  #: central-difference step along the known vector field [s], > 0
     #: adaptation gain of the current estimate, Vh' = current_gain (p - pd) / W^2 [m^2/s^2], >= 0
     current_gain: float = 0.05
+    #: the same gain while the navigation pre-filter runs, whose kinematic current is then the estimate's
+    #: other part (docs/controller-current.md 3.6) [m^2/s^2], >= 0; 0: that kinematic estimate alone
+    current_gain_filtered: float = 0.0
     current_max_mps: float = 1.0  #: projection radius of the current estimate [m/s], > 0
     #: dead zone on the adaptation error signal (same unit as the velocity errors), >= 0; 0 = off
     adapt_deadzone: float = 0.0
@@ -96,7 +99,7 @@ class ControllerGains:
         for name in ("d1", "d2"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name}: must be in (0, 1), got {getattr(self, name)!r}")
-        for name in ("gamma_a", "current_gain", "adapt_deadzone", "adapt_leakage", "nav_filter_bw", "nav_latency_s"):
+        for name in ("gamma_a", "current_gain", "current_gain_filtered", "adapt_deadzone", "adapt_leakage", "nav_filter_bw", "nav_latency_s"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         for name in ("feedback_share", "steering_share"):
@@ -413,7 +416,11 @@ class AdaptiveController:
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
         dp = (state[0] - ref.sd[0], state[1] - ref.sd[1], state[2] - ref.sd[2])
-        return current_estimate_rate(self.current_ned, dp, self.gains.current_gain, self.gains.current_max_mps)
+        return current_estimate_rate(self.current_ned, dp, self._current_gain(), self.gains.current_max_mps)
+
+    def _current_gain(self) -> float:
+        """The integral part's gain: ``current_gain``, or ``current_gain_filtered`` with the pre-filter."""
+        return self.gains.current_gain if self.nav_filter is None else self.gains.current_gain_filtered
 
     def evaluate(self, state: Sequence[float], ref: ReferenceSample):
         """Torques and regressors ``(Y_u, Y_q, Y_r)`` without adapting (pure in the estimates)."""
@@ -446,7 +453,7 @@ class AdaptiveController:
 
         K_u, K_r, K_q, pvr, pwr, pvq, pwq = virtual_control_derivatives(
             state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode, cur,
-            (self.gains.current_gain, self.gains.current_max_mps),
+            (self._current_gain(), self.gains.current_max_mps),
         )
         ue_t = (u - ud) - e.ude
         qe_t = (q - qd) - e.qde

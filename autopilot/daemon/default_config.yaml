@@ -35,9 +35,10 @@ controller:
     rho_q: 5.0
     rho_r: 5.0
     gamma_a: 0.001
-    current_gain: 0.0      # integral part of the current estimate, Vh' = current_gain (p - pd) / (1 + |p - pd|^2)
-                           # [m^2/s^2]; 0: the pre-filter's kinematic current alone (the paper's settle times
-                           # unchanged; 0.05 also takes up model errors, but settles the paper 3.6 s sooner)
+    current_gain: 0.05     # current estimate without the pre-filter: Vh' = current_gain (p - pd) / (1 + |p - pd|^2)
+                           # [m^2/s^2]
+    current_gain_filtered: 0.0  # the same with the pre-filter on; 0: its kinematic current alone (the paper's
+                           # settle times unchanged; 0.05 also takes up model errors but settles it 3.6 s sooner)
     current_max_mps: 1.0   # projection radius of the current estimate [m/s]
     nav_filter_bw: 4.0     # navigation pre-filter [1/s]; 0 = off (commands then jitter 20x with DVL/INS noise)
     nav_latency_s: 0.0     # latency of the navigation solution, compensated [s]: set it to your INS's
