@@ -193,6 +193,19 @@ def test_loiter_angle_counts_turns_in_the_loiter_direction(clockwise):
     assert ((b1 - b0 + math.pi) % (2 * math.pi) - math.pi > 0) == clockwise
 
 
+@pytest.mark.parametrize("heading_deg, centre_east_m", [(0.0, 60.0), (90.0, 150.0), (180.0, 25.0), (90.0, 5.0)])
+def test_loiter_item_is_entered_without_swinging_out(heading_deg, centre_east_m):
+    """A mission loiter starts wherever the vehicle is: far off, on the circle going the wrong way
+    (heading south on the west side of a clockwise circle), or just beside the centre."""
+    g = WaypointGuidance(VehicleParams(), (0.0, 0.0, 5.0, 0.0, math.radians(heading_deg), 1.5, 0.0, 0.0, 0.0, 0.0),
+                         max_step=0.02)
+    g.loiter_at(0.0, centre_east_m, 5.0, radius_m=25.0)
+    dists = [math.dist(q, (0.0, centre_east_m)) for q in fly_reference(g, 300.0)]
+    first_on = next(i for i, d in enumerate(dists) if abs(d - 25.0) <= 0.2 * 25.0)
+    assert max(dists[first_on + 1:]) <= 1.2 * 25.0 + 0.05
+    assert abs(dists[-1] - 25.0) < 0.5 and g.loiter_settled
+
+
 def test_loiter_angle_is_zero_when_not_loitering():
     g = loitering_reference()
     g.set_waypoints([Waypoint(100.0, 0.0, 5.0)])
