@@ -297,7 +297,14 @@ def _survey(args) -> int:
         if formats.detect_format(args.output) != "plan":
             raise _Fail("--fence-margin needs a .plan output (only a .plan holds a fence)")
         fence = survey.fence_around(plan, args.fence_margin)
-    _save(plan.mission, fence, mm.Mission((), mm.MISSION_TYPE_RALLY), args.output, None)
+    if formats.detect_format(args.output) == "yaml":  # say what it is, for whoever reads the file
+        legs = " ".join(f"{a}-{b}" for a, b in plan.survey_legs)
+        comment = (f"auv-mission survey: {len(plan.lines)} lines {args.spacing:g} m apart at {args.depth:g} m, "
+                   f"turn radius {plan.turn_radius_m:.1f} m\nsurvey legs (items, polygon edge to edge): {legs}")
+        with open(args.output, "w", encoding="utf-8") as fh:
+            fh.write(formats.format_yaml(plan.mission, comment=comment))
+    else:
+        _save(plan.mission, fence, mm.Mission((), mm.MISSION_TYPE_RALLY), args.output, None)
     print(f"{args.output}: {len(plan.lines)} lines x {args.repeat}, {len(plan.mission)} items, "
           f"turn radius {plan.turn_radius_m:.1f} m, lead-in {plan.lead_in_m:.0f} m, "
           f"path {plan.length_m:.0f} m")
