@@ -149,3 +149,16 @@ def test_validate_warns_about_a_leg_it_cannot_turn_into(tmp_path):
                                       for n, e in [(0, 0), (200, 0), (200, 25), (0, 25)]))
     r = tool("validate", f)
     assert r.returncode == 0 and "warning: item 2: leg of 25 m after a 90 degree turn" in r.stderr, r.stderr
+
+
+def test_convert_keeps_the_sections_between_plans_and_says_when_it_cannot(tmp_path):
+    src = tmp_path / "site.plan"
+    src.write_text(json.dumps(qgc_plan()))
+    r = tool("convert", src, tmp_path / "copy.plan")
+    assert r.returncode == 0 and "warning" not in r.stderr, r.stderr
+    f0, r0 = plan_fence.parse_sections(src.read_text())
+    f1, r1 = plan_fence.parse_sections((tmp_path / "copy.plan").read_text())
+    assert f1.same(f0) and r1.same(r0)
+    assert json.loads((tmp_path / "copy.plan").read_text())["mission"]["plannedHomePosition"] == [43.0, 5.0, 0.0]
+    r = tool("convert", src, tmp_path / "m.yaml")
+    assert r.returncode == 0 and "fence (6 items) and rally (2 points) not kept" in r.stderr, r.stderr
