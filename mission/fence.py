@@ -311,6 +311,9 @@ def _orient(a: Point, b: Point, c: Point) -> float:
 def _segments_cross(a: Point, b: Point, c: Point, d: Point) -> bool:
     """Proper crossing (each segment's ends strictly on both sides of the other): touching a vertex
     or running along an edge is not leaving."""
+    if (max(a[0], b[0]) < min(c[0], d[0]) or max(c[0], d[0]) < min(a[0], b[0])
+            or max(a[1], b[1]) < min(c[1], d[1]) or max(c[1], d[1]) < min(a[1], b[1])):
+        return False  # boxes apart: most edges of a large fence, cheaply
     d1, d2 = _orient(c, d, a), _orient(c, d, b)
     d3, d4 = _orient(a, b, c), _orient(a, b, d)
     return d1 * d2 < -_EPS and d3 * d4 < -_EPS
