@@ -14,7 +14,7 @@ from autopilot.core.params import ConfigError
 from autopilot.sim import batch
 from autopilot.sim.harness import run_scenario
 from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors, from_choice
-from autopilot.sim.ocean import Current
+from autopilot.sim.ocean import Current, CurrentVariation
 from autopilot.sim.scenarios import get_scenario
 
 SERIES = ("t", "states", "refs", "taus", "ratios", "navs", "applied", "saturated_steps", "current_estimates",
@@ -38,6 +38,8 @@ CASES = {
     "helix, no estimates recorded": lambda: dict(scenario="helix", duration=10.0, record_estimates=False),
     "the default navigation errors: latency, quantum": lambda: dict(scenario="paper", duration=10.0,
                                                                     nav_errors=from_choice("default", 3)),
+    "a varying current": lambda: dict(scenario="line", duration=10.0,
+                                      current=Current(0.2, 30.0, CurrentVariation(4.0, 0.1, 25.0))),
     "auv-sim run's defaults: limits, aware": lambda: dict(scenario="paper", duration=12.0, actuator_limits=True,
                                                           actuator_aware=True, estimate_factor=1.8),
 }

@@ -20,8 +20,8 @@ import numpy as np
 from numba import njit
 
 from .kernels import (
-    FAILED, G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_CD, W_CE, W_CN, W_DT, W_LIMITS, W_NAV, W_NP,
-    adapt, controller_eval, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
+    FAILED, G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP,
+    adapt, controller_eval, current_ned, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
 )
 
 # integer per-run columns: step, status, last step with error >= 1 m / >= 0.1 m (-1: none), first
@@ -136,8 +136,8 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22
         for c in range(3):
             rec[k, REC_TAU + c] = tau[i, c]
             rec[k, REC_APPLIED + c] = applied[i, c]
-    plant_step(s[i], applied[i, 0], applied[i, 1], applied[i, 2], plant[i], w[W_CN], w[W_CE], w[W_CD], dt,
-               int(w[W_NP]), wk)
+    cn, ce, cd = current_ned(w, k * dt)  # the harness's t = k dt
+    plant_step(s[i], applied[i, 0], applied[i, 1], applied[i, 2], plant[i], cn, ce, cd, dt, int(w[W_NP]), wk)
     ints[i, I_K] = k + 1
 
 

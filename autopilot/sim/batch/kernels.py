@@ -43,7 +43,9 @@ N_REF = 11
 N_GAINS = 18
 # world columns: current (NED), control period, plant and reference RK4 sub-step counts
 W_CN, W_CE, W_CD, W_DT, W_NP, W_NR, W_LIMITS, W_AWARE, W_NAV = range(9)
-N_WORLD = 9
+# ... and the current's variation (ocean.CurrentVariation): on, mean speed, direction, period, amplitudes
+W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP = range(9, 15)
+N_WORLD = 15
 
 RUNNING, PENDING, FAILED = 0, 1, 2
 PITCH_GUARD = 1.40
@@ -275,6 +277,18 @@ def fast_allocate(t0, t1, t2, K, Brows, alo, ahi, out):
     if abs(t2 - out[2]) > 1e-6 * (1.0 + abs(t2)):
         return False
     return True
+
+
+@njit(cache=True)
+def current_ned(w, t):
+    """``ocean.Current.ned(t)`` from a world row: (north, east, down) [m/s]."""
+    if w[W_VAR] == 0.0:
+        return w[W_CN], w[W_CE], w[W_CD]
+    phase = sin(2.0 * pi * t / w[W_PERIOD])
+    speed = w[W_SPEED] + w[W_SPEED_AMP] * phase
+    direction = w[W_DIR] + w[W_DIR_AMP] * phase
+    a = direction * (pi / 180.0)  # math.radians: x * (pi / 180)
+    return speed * cos(a), speed * sin(a), 0.0
 
 
 @njit(cache=True)

@@ -21,7 +21,7 @@ from autopilot.sim.scenarios import Scenario, get_scenario, with_overrides
 #: What the batched simulator does not fly (those runs go through the scalar harness).
 UNCOVERED = (
     "plant other than 'python' (the FMU)", "thruster dynamics", "derivative_mode 'central'",
-    "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)", "time-varying current",
+    "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
     "a controller gain the kernels do not know, set to other than its default",
 )
@@ -125,8 +125,6 @@ def _world_reason(sc: Scenario, ctrl: AdaptiveController, reference, layout: Act
         return "a run of no step"
     if ctrl.nav_filter is not None:
         return "navigation pre-filter"
-    if sc.current.variation is not None:
-        return "time-varying current"
     if not isinstance(reference, VirtualVehicle):
         return "waypoint guidance"
     law = reference.torques
@@ -158,6 +156,10 @@ def gains_row(ctrl: AdaptiveController) -> list[float]:
 
 def world_row(s: RunSetup) -> list[float]:
     """The world columns of :mod:`.kernels` (W_CN ... W_NAV)."""
-    cn, ce, cd = s.scenario.current.ned(0.0)  # constant: a varying current is not covered
+    cur = s.scenario.current
+    cn, ce, cd = cur.ned(0.0)
+    var = cur.variation
+    varied = [0.0] * 6 if var is None else [1.0, cur.speed_mps, cur.direction_deg, var.period_s,
+                                            var.speed_amplitude_mps, var.direction_amplitude_deg]
     return [cn, ce, cd, s.dt, float(substeps(s.dt, s.plant.max_step)), float(substeps(s.dt, s.reference.max_step)),
-            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None)]
+            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None), *varied]
