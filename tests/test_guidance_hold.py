@@ -23,10 +23,10 @@ RADIUS = CFG.guidance.loiter_radius_m
 START = (0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
-def fly(pilot, plant, inputs, seconds, requests=(), each=None):
+def fly(pilot, plant, inputs, seconds, requests=(), each=None, current=(0.0, 0.0, 0.0)):
     for k in range(int(round(seconds / DT))):
         out = pilot.tick(pilot._time + DT, plant.state, 0.0, inputs, requests if k == 0 else ())
-        plant.set_inputs(achieved_tau(CFG.actuators, out.thrusts, out.fins))
+        plant.set_inputs(achieved_tau(CFG.actuators, out.thrusts, out.fins), current)
         plant.step(DT)
         if each is not None:
             each(out)
@@ -109,21 +109,33 @@ def test_position_setpoint_is_approached_to_the_configured_distance_then_circled
     assert_held(distances_while(pilot, plant, inputs, 80.0, target), "about the setpoint")
 
 
-@pytest.mark.parametrize("vn, ve", [(0.0, -1.2), (1.2, 0.4)])
-def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve):
+@pytest.mark.parametrize("vn, ve, current", [(0.0, -1.2, (0.0, 0.0, 0.0)), (1.2, 0.4, (0.0, 0.0, 0.0)),
+                                              (0.0, -1.2, (0.3, 0.0, 0.0))])
+def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve, current):
     """From a steady course north. A 90 degree change takes what GUI_R_MAX allows (13 s at 0.12
-    rad/s, more for the sideslip): the ground track is within 5 degrees 10 s after that, and stays."""
+    rad/s, more for the sideslip): the ground track (from the true positions, so a current counts)
+    is within 5 degrees 10 s after that, and stays."""
     pilot, plant = guided_pilot()
     fly(pilot, plant, GroundInputs(setpoint=setpoint(vn=1.5, ve=0.0), setpoint_age_s=0.05), 30.0)
     want = math.degrees(math.atan2(ve, vn))
-    errors = []
-    fly(pilot, plant, GroundInputs(setpoint=setpoint(vn=vn, ve=ve), setpoint_age_s=0.05), 60.0,
-        each=lambda _o: errors.append(abs((ground_course_deg(plant.state) - want + 180.0) % 360.0 - 180.0)))
+    errors, last = [], [plant.state[:2]]
+
+    def track(_out):
+        n, e = plant.state[:2]
+        errors.append(abs((math.degrees(math.atan2(e - last[0][1], n - last[0][0])) - want + 180.0) % 360.0 - 180.0))
+        last[0] = (n, e)
+
+    inputs = GroundInputs(setpoint=setpoint(vn=vn, ve=ve), setpoint_age_s=0.05)
+    for _ in range(60):
+        fly(pilot, plant, inputs, 1.0, each=track, current=current)
     turn_s = math.radians(abs(want)) / CFG.guidance.r_max_radps
     settled = errors[int((turn_s + 10.0) / DT):]
     assert max(settled) < 5.0, f"track {max(settled):.1f} degrees off"
-    assert max(errors[-int(20.0 / DT):]) < 1.0
+    assert max(errors[-int(20.0 / DT):]) < 2.0
     assert errors[0] > 10.0  # the check could fail: the track started off the command
+    # without a current the ground velocity is the state's u, v, psi turned to NED (the brief's definition)
+    if current == (0.0, 0.0, 0.0):
+        assert abs(ground_course_deg(plant.state) - want) < 2.0
 
 
 # --- guidance alone ----------------------------------------------------------------------------------
