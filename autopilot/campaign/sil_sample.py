@@ -84,8 +84,7 @@ def sil_arguments(spec: CampaignSpec, args: dict[str, Any]) -> dict[str, Any]:
     if args["gains"] is not None:
         from dataclasses import asdict
 
-        # the SIL turns the daemon's nav filter off, as in-process; the campaign's gains on top
-        overrides["controller.gains"] = {"nav_filter_bw": 0.0} | asdict(args["gains"])
+        overrides["controller.gains"] = asdict(args["gains"])  # all of them, as in-process
     where = ({"mission": spec.mission, "stop_at_mission_end": False} if spec.mission is not None
              else {"scenario": spec.scenario or "paper"})  # a mission flies the whole duration, as in-process
     return {**where, "controller": args["controller"], "rate_hz": args["rate_hz"],

@@ -28,6 +28,7 @@ limits on (the daemon always allocates) sees the same errors; the faults act on 
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import os
@@ -44,6 +45,7 @@ from pathlib import Path
 import yaml
 
 from autopilot.core.allocation import achieved_tau, default_layout
+from autopilot.core.controller import ControllerGains
 from autopilot.core.params import STATE_NAMES, ConfigError
 from autopilot.daemon.lockstep_wait import AdaptiveSpin
 
@@ -179,9 +181,10 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     cfg = {
         "vehicle": nominal.to_dict(),
         # the simulation flies the paper's controller unless asked (--current-compensation, --set), as
-        # in-process does; the daemon's own defaults are the vehicle's (docs/controller-current.md)
+        # in-process does: all of the in-process gains, since the daemon's own defaults are the
+        # vehicle's (pre-filter, current gains: docs/controller-current.md) and change with it
         "controller": {"kind": controller, "estimate_factor": ef, "current_compensation": False,
-                       "gains": {"nav_filter_bw": 0.0}},
+                       "gains": dataclasses.asdict(ControllerGains())},
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep",
                  # two processes in lock step: each may poll its CPU, where there are two
                  "lockstep_spin_s": spin_s},
