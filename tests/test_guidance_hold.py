@@ -32,9 +32,9 @@ def fly(pilot, plant, inputs, seconds, requests=(), each=None, current=(0.0, 0.0
             each(out)
 
 
-def setpoint(north=None, east=None, depth=None, vn=None, ve=None):
-    return SimpleNamespace(north_m=north, east_m=east, depth_m=depth, vn_mps=vn, ve_mps=ve, vd_mps=0.0 if vn is not None else None,
-                           yaw_rad=None)
+def setpoint(north=None, east=None, depth=None, vn=None, ve=None, yaw=None):
+    return SimpleNamespace(north_m=north, east_m=east, depth_m=depth, vn_mps=vn, ve_mps=ve,
+                           vd_mps=0.0 if vn is not None else None, yaw_rad=yaw)
 
 
 def distances_while(pilot, plant, inputs, seconds, centre):
@@ -109,12 +109,13 @@ def test_position_setpoint_is_approached_to_the_configured_distance_then_circled
     assert_held(distances_while(pilot, plant, inputs, 80.0, target), "about the setpoint")
 
 
-@pytest.mark.parametrize("vn, ve, current", [(0.0, -1.2, (0.0, 0.0, 0.0)), (1.2, 0.4, (0.0, 0.0, 0.0)),
-                                              (0.0, -1.2, (0.3, 0.0, 0.0))])
-def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve, current):
+@pytest.mark.parametrize("vn, ve, current, yaw", [(0.0, -1.2, (0.0, 0.0, 0.0), None), (1.2, 0.4, (0.0, 0.0, 0.0), None),
+                                                   (0.0, -1.2, (0.3, 0.0, 0.0), None), (0.0, -1.2, (0.0, 0.0, 0.0), 0.0)])
+def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve, current, yaw):
     """From a steady course north. A 90 degree change takes what GUI_R_MAX allows (13 s at 0.12
     rad/s, more for the sideslip): the ground track (from the true positions, so a current counts)
-    is within 5 degrees 10 s after that, and stays."""
+    is within 5 degrees 10 s after that, and stays. A yaw beside the velocity (MAVSDK's
+    VelocityNedYaw always sends one) does not bend it."""
     pilot, plant = guided_pilot()
     fly(pilot, plant, GroundInputs(setpoint=setpoint(vn=1.5, ve=0.0), setpoint_age_s=0.05), 30.0)
     want = math.degrees(math.atan2(ve, vn))
@@ -125,7 +126,7 @@ def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve, current):
         errors.append(abs((math.degrees(math.atan2(e - last[0][1], n - last[0][0])) - want + 180.0) % 360.0 - 180.0))
         last[0] = (n, e)
 
-    inputs = GroundInputs(setpoint=setpoint(vn=vn, ve=ve), setpoint_age_s=0.05)
+    inputs = GroundInputs(setpoint=setpoint(vn=vn, ve=ve, yaw=yaw), setpoint_age_s=0.05)
     for _ in range(60):
         fly(pilot, plant, inputs, 1.0, each=track, current=current)
     turn_s = math.radians(abs(want)) / CFG.guidance.r_max_radps

@@ -72,6 +72,9 @@ class GuidanceSettings:
 #: Within this many loiter radii of the centre, the reference slows to its entry speed until it is on the circle.
 SLOW_APPROACH_RADII = 3.0
 
+#: A velocity setpoint slower than this [m/s] horizontally has no direction: its yaw gives the course.
+DIRECTIONLESS_MPS = 0.05
+
 #: A hold entered while turning left faster than this [rad/s] circles counter-clockwise.
 HOLD_TURN_DEADBAND_RADPS = 0.01
 
@@ -145,8 +148,11 @@ class WaypointGuidance:
         self._approach_m = approach
 
     def set_velocity_target(self, vn: float, ve: float, vd: float, yaw: float | None = None) -> None:
-        """Follow a NED velocity [m/s] as a course over ground (speed clamped to >= min speed);
-        ``yaw`` [rad] overrides the course with a heading."""
+        """Follow a NED velocity [m/s] as a course over ground (speed clamped to >= min speed).
+
+        ``yaw`` [rad] is the course only when the horizontal velocity has no direction (below
+        ``DIRECTIONLESS_MPS``): the heading of this underactuated vehicle follows its path (it has
+        no sway force), and MAVSDK's ``VelocityNedYaw`` always sends a yaw, 0 unless the user sets it."""
         self.waypoints, self._loiter = [], None
         self._velocity_target = (vn, ve, vd, yaw)
 
@@ -291,10 +297,11 @@ class WaypointGuidance:
         speed = max(s.min_speed_mps, hypot(vn, ve))
         theta_c = -atan2(vdown, speed)
         self.law.speed_mps = speed
-        if yaw is not None:
-            self._set(yaw, psd, theta_c)
+        if hypot(vn, ve) < DIRECTIONLESS_MPS:
+            course = yaw if yaw is not None else self._course()
         else:
-            self._set_course(atan2(ve, vn), 0.0, theta_c)
+            course = atan2(ve, vn)
+        self._set_course(course, 0.0, theta_c)
 
     def _advance_leg(self, xd: float, yd: float, zd: float) -> None:
         while self.active < len(self.waypoints):
