@@ -102,15 +102,17 @@ def test_position_setpoint_is_approached_to_the_configured_distance_then_circled
     fly(pilot, plant, GroundInputs(), DT, requests=[Request("arm"), Request("mode", Mode.GUIDED)])
     target = (60.0, -30.0, 6.0)
     inputs = GroundInputs(setpoint=setpoint(*target), setpoint_age_s=0.05)
-    closest = [math.inf]
-    fly(pilot, plant, inputs, 90.0, each=lambda _o: closest.__setitem__(0, min(closest[0], math.dist(plant.state[:3], target))))
-    assert closest[0] <= 0.5
+    dists = distances_while(pilot, plant, inputs, 90.0, target)  # horizontal; the depth is reached first
+    assert min(dists) <= 0.5
     assert pilot.guidance.finished  # the reference has switched to the circle
     assert_held(distances_while(pilot, plant, inputs, 80.0, target), "about the setpoint")
 
 
-@pytest.mark.parametrize("vn, ve, current, yaw", [(0.0, -1.2, (0.0, 0.0, 0.0), None), (1.2, 0.4, (0.0, 0.0, 0.0), None),
-                                                   (0.0, -1.2, (0.3, 0.0, 0.0), None), (0.0, -1.2, (0.0, 0.0, 0.0), 0.0)])
+NO_CURRENT = (0.0, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("vn, ve, current, yaw", [(0.0, -1.2, NO_CURRENT, None), (1.2, 0.4, NO_CURRENT, None),
+                                                   (0.0, -1.2, (0.3, 0.0, 0.0), None), (0.0, -1.2, NO_CURRENT, 0.0)])
 def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve, current, yaw):
     """From a steady course north. A 90 degree change takes what GUI_R_MAX allows (13 s at 0.12
     rad/s, more for the sideslip): the ground track (from the true positions, so a current counts)
@@ -135,7 +137,7 @@ def test_velocity_setpoint_is_flown_as_a_course_over_ground(vn, ve, current, yaw
     assert max(errors[-int(20.0 / DT):]) < 2.0
     assert errors[0] > 10.0  # the check could fail: the track started off the command
     # without a current the ground velocity is the state's u, v, psi turned to NED (the brief's definition)
-    if current == (0.0, 0.0, 0.0):
+    if current == NO_CURRENT:
         assert abs(ground_course_deg(plant.state) - want) < 2.0
 
 
