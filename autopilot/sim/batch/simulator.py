@@ -78,7 +78,10 @@ class Batch:
 
     def _allocation(self, setups: list[RunSetup]) -> None:
         """The fin-less layout's linear fast path; every run must share it (the campaign's default layout)."""
-        lin = setups[0].layout._linear if setups else None
+        allocating = [su.layout._linear for su in setups if su.actuator_limits or su.actuator_aware]
+        lin = allocating[0] if allocating else None
+        if any((o.K, o.B, o.lo, o.hi) != (lin.K, lin.B, lin.lo, lin.hi) for o in allocating):
+            raise ValueError("batch: every run that allocates must have the same actuator layout")
         if lin is None:
             self.K, self.Brows, self.alo, self.ahi = np.zeros((1, 3)), np.zeros((3, 1)), np.zeros(1), np.zeros(1)
             return
