@@ -141,7 +141,8 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22
     ints[i, I_K] = k + 1
 
 
-@njit(cache=True)
+# nogil: a Dask worker started with several threads (dask worker --nthreads N) flies its chunks side by side
+@njit(cache=True, nogil=True)
 def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, hi, gamma, nom22,
             truth, K, Brows, alo, ahi, navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied,
             frozen, rec, rec_on):
@@ -167,7 +168,7 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, h
     return pending
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def reference_block(m, gsd, gtref, gnominal, grefc, gdt, gnr, bsd, bsdd):
     """The next ``m`` reference samples (state, exact rate) of each distinct reference ``g``: the
     virtual vehicle does not depend on the run, so the runs that share one step it once."""
