@@ -173,8 +173,10 @@ class WaypointGuidance:
 
     def loiter_at(self, north_m: float, east_m: float, depth_m: float, radius_m: float | None = None,
                   clockwise: bool = True) -> None:
-        """Circle the point at ``radius_m`` [m] (None: ``loiter_radius_m``), clockwise seen from above
-        when ``clockwise``; a radius below :meth:`min_loiter_radius_m` is refused (ConfigError)."""
+        """Circle the point at ``radius_m`` [m], clockwise seen from above when ``clockwise``.
+
+        A radius below :meth:`min_loiter_radius_m` at the speed command is refused (ConfigError);
+        None is the configured ``loiter_radius_m``, flown no faster than it allows (15 m: 1.09 m/s)."""
         if radius_m is not None:
             _check_positive(radius_m, "radius_m")
             r_min = self.min_loiter_radius_m()
