@@ -197,3 +197,8 @@ def test_uncovered_options_are_named_and_left_to_the_harness():
     assert batch.prepare("box_mission") == "waypoint guidance"
     spec = spec_from_dict({**CAMPAIGN, "controller": {"current_compensation": True}, "runs": 2})
     assert [r["simulator"] for r in fly_chunk(spec, [0, 1])] == ["scalar", "scalar"]
+
+
+def test_a_gain_the_kernels_do_not_know_sends_the_run_to_the_harness():
+    assert "nav_latency_s" in batch.prepare("paper", gains=ControllerGains(nav_latency_s=0.05))
+    assert isinstance(batch.prepare("paper", gains=ControllerGains(steering_share=0.5)), batch.RunSetup)

@@ -26,10 +26,11 @@ UNCOVERED = (
     "a controller gain the kernels do not know, set to other than its default",
 )
 
-#: The ControllerGains fields the kernels transcribe; any other one must keep its default.
+#: The ControllerGains fields the kernels transcribe, or that act only in the steps the scalar
+#: controller takes (steering_share: beyond an axis' capacity); any other one must keep its default.
 KNOWN_GAINS = frozenset(("d0", "d1", "d2", "c1", "c2", "rho_u", "rho_q", "rho_r", "gamma_a", "box_lo", "box_hi",
                          "fd_step_s", "current_gain", "current_max_mps", "adapt_deadzone", "adapt_leakage",
-                         "feedback_share", "nav_filter_bw"))
+                         "feedback_share", "nav_filter_bw", "steering_share"))
 
 #: ``run_scenario``'s parameters, with its defaults.
 DEFAULTS: dict[str, Any] = dict(
