@@ -47,7 +47,7 @@ def test_survey_repeated_twice_flown_to_the_end_on_its_lines(tmp_path):
     on_lines = {p for leg in survey_legs(mission, mm.Origin()) for p in leg}
     if short and all(mm.item_ne(mission.items[i], mm.Origin()) not in on_lines for i in short):
         # Known (report to the survey planner): the turns' shaping points carry the default 4 m
-        # acceptance radius and the reference cuts inside the half circles by 4.1-4.4 m, so they are
+        # acceptance radius and the vehicle swings 4.1-4.4 m wide of them on the half circles, so they are
         # passed, not reached; with R / 2 on them every item is reached (reference-only check).
         pytest.xfail(f"turn points passed outside their 4 m acceptance radius: {short}")
     assert reached == nav + nav, short  # every navigation item, in order, on both passes
