@@ -174,3 +174,15 @@ def test_partial_list_update_refused_with_the_reason(server):
         assert any("partial" in m.text and "send all" in m.text for m in got if m.get_type() == "STATUSTEXT")
     finally:
         g_.close()
+
+
+def test_rally_points_reach_the_plan_the_vehicle_flies(server):
+    rally = mm.Mission((mm.MissionItem(mm.CMD_NAV_RALLY_POINT, 1, 0, 0, 0, 0, 80, 0, 3),
+                        mm.MissionItem(mm.CMD_NAV_RALLY_POINT, 1, 0, 0, 0, 0, 0, 90, 0)), mm.MISSION_TYPE_RALLY)
+    m = mm.Mission((mm.waypoint(10, 0, 5), mm.return_to_launch()))
+    with MissionClient(f"udpout:127.0.0.1:{server.local_port}") as c:
+        c.upload(m)
+        c.upload(rally)  # after the mission: the plan is rebuilt with them (RTL: the nearest one)
+        assert server.mission_plan().rally == ((80.0, 0.0, 0.0), (0.0, 90.0, 0.0))  # at the surface
+        c.clear(mm.MISSION_TYPE_RALLY)
+        assert server.mission_plan().rally == ()
