@@ -21,24 +21,19 @@ from dataclasses import dataclass, field
 from math import sqrt
 from typing import Any
 
-from autopilot.core.allocation import ActuatorLayout, achieved_tau, allocate, default_layout
+from autopilot.core.allocation import ActuatorLayout, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import STATE_NAMES, ConfigError
 from autopilot.core.virtual_controls import wrap_angle
 
+from .loop_shared import REFERENCE_MAX_STEP_S, STEADY_FRACTION, through_actuators
 from .ocean import Current
 from .scenarios import Scenario, get_scenario, with_overrides
 
 PLANTS = ("python", "fmu")
 #: ``run_scenario(simulator=...)``: the compiled loop where it covers the run, or always the Python loop.
 SIMULATORS = ("auto", "scalar")
-
-#: RK4 step of the reference generator [s]. The reference is a smooth trajectory with time constants
-#: of seconds and its derivative is exact at every sample whatever the step, so one RK4 step per
-#: 100 Hz control period moves it by < 1e-9 m from the 400 Hz integration of spec F (measured in
-#: tests/test_core_scenarios.py) at a quarter of the cost.
-REFERENCE_MAX_STEP_S = 0.01
 
 
 @dataclass
@@ -228,14 +223,6 @@ def controller_summary(ctrl: AdaptiveController, res: SimResult) -> dict[str, An
     return out
 
 
-def through_actuators(layout: ActuatorLayout, tau, u_nav: float, u_true: float, allocation=None):
-    """``((tau_u, tau_q, tau_r) produced, saturated)``: the daemon's allocation of the demand (at the
-    surge speed it is told, ``u_nav``) and the forces those commands make at the true speed, as the
-    SIL bridge applies them. ``allocation``: that allocation if the controller already made it."""
-    res = allocation if allocation is not None else allocate(layout, tau, u_nav)
-    return achieved_tau(layout, res.thrust, res.fin_angle, u=u_true), res.saturated
-
-
 def world_summary(current: Current, actuator_limits: bool, nav_errors, res: SimResult) -> dict[str, Any]:
     n = len(res.t)
     return {
@@ -305,10 +292,6 @@ def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: f
         "steady_error_m": steady_error(err),
         "command_rms_change": command_rms_change(res.taus),
     }
-
-
-#: Fraction of a run, at its end, over which ``steady_error_m`` is averaged.
-STEADY_FRACTION = 0.2
 
 
 def steady_error(err: list[float]) -> float:

@@ -91,7 +91,7 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
 
 
 def _reference_max_step() -> float:
-    from autopilot.sim.harness import REFERENCE_MAX_STEP_S
+    from autopilot.sim.loop_shared import REFERENCE_MAX_STEP_S
 
     return REFERENCE_MAX_STEP_S
 

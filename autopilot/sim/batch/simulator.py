@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from autopilot.core.controller import ReferenceSample
-from autopilot.sim.harness import STEADY_FRACTION, through_actuators
+from autopilot.sim.loop_shared import STEADY_FRACTION, through_actuators
 
 from . import closed_loop as cl
 from .kernels import FAILED, N_GAINS, N_REF, N_WORLD, PENDING, W_NR
