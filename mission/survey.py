@@ -22,6 +22,8 @@ Each line is flown in alternate directions as four waypoints:
 4. the *run-out* point, ``R`` beyond the edge: guidance switches legs inside the acceptance radius,
    so the line is held past the edge before the turn begins.
 
+The points shaping each turn carry their own acceptance radius (param2, :func:`turn_point_acceptance_m`).
+
 From one line's run-out to the next line's turn-in is a gentle diagonal transit (about 20 degrees
 off the line), then the large turn onto the next line inside its lead-in. ``repeat = N`` appends a
 ``DO_JUMP`` back to the first turn-in with repeat count N - 1 (the pattern is flown N times). A
@@ -100,9 +102,9 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
     first = len(items)
     legs, flown = [], []
 
-    def add(a: float, c: float) -> None:
+    def add(a: float, c: float, acceptance_m: float = 0.0) -> None:
         n, e = u[0] * a + v[0] * c, u[1] * a + v[1] * c
-        items.append(mm.waypoint(round(n, 2), round(e, 2), depth_m))  # cm: readable files
+        items.append(mm.waypoint(round(n, 2), round(e, 2), depth_m, acceptance_m))  # cm: readable files
 
     for k, (c, a0, a1, d) in enumerate(flights):
         if k == 0:
@@ -116,7 +118,7 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
             outer = d * max(d * (a1 + d * ext), d * (na0 + d * ext))  # both extensions reach it
             add(outer, c)
             for a, cc in _arc((outer, c), (outer, nc), d, arc_radius):
-                add(a, cc)
+                add(a, cc, turn_point_acceptance_m(radius))
             add(outer, nc)
         else:
             add(a1 + d * radius, c)  # hold the last line past the edge
@@ -125,6 +127,15 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
     mission = mm.Mission(tuple(items))
     return SurveyPlan(mission, tuple(flown), tuple(legs), radius, ext, approach, order,
                       _path_length(mission, first, repeat))
+
+
+def turn_point_acceptance_m(turn_radius_m: float) -> float:
+    """Acceptance radius [m] of the points that shape a turn between lines (their param2): half the
+    turn radius. In SIL (issue 12's survey) the vehicle passes 4.1-4.4 m outside them on the half
+    circles (measured), so with the default 4 m they were passed, not reached (no
+    MISSION_ITEM_REACHED); with R / 2 (6.25 m at 1.5 m/s) every one is reached. The survey legs' own
+    points keep the default: that is where the track must be tight."""
+    return turn_radius_m / 2.0
 
 
 def turn_circle_radius_m(speed_mps: float, turn_radius_m: float) -> float:

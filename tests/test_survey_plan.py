@@ -131,3 +131,16 @@ def test_turns_are_no_tighter_than_the_guidance_can_loiter():
     plan = survey.plan_survey(RECT, 25.0, 5.0, turn_radius_m=5.0)
     assert plan.order == (0, 2, 4, 1, 3, 5)   # 25 m apart < 2 x 20.6 m: interleaved still
     assert survey.turn_circle_radius_m(1.5, 5.0) == floor
+
+
+def test_turn_points_carry_half_the_turn_radius_as_acceptance_and_line_points_the_default():
+    plan = survey.plan_survey(RECT, 25.0, 5.0, repeat=2)
+    items, r = plan.mission.items, plan.turn_radius_m
+    on_line = set()
+    for k, (s0, s1) in enumerate(plan.survey_legs):   # turn-in, start, end, run-out of each line
+        on_line |= {s0 - 1, s0, s1, s1 + 1}
+    turn = [seq for seq, *_ in nav(plan) if seq not in on_line]
+    assert len(turn) == 5 * 5   # five half circles, five shaping points each
+    assert all(items[s].param2 == pytest.approx(r / 2) for s in turn)
+    assert all(items[s].param2 == 0.0 for s in on_line)   # the configured default (4 m)
+    assert not mm.mission_problems(plan.mission, mm.MissionLimits())
