@@ -11,7 +11,8 @@ socketcand hub (:func:`autopilot.sim.sil.run_sil`), in lock step, in these setup
   runs side by side on a busy worker: the figures are the first run's, ``runs`` the mean factor
   of the pair. Both sides poll only while that pays and block otherwise
   (:class:`~autopilot.daemon.lockstep_wait.AdaptiveSpin`); with the fixed 2 ms spin of before, two
-  runs at once each flew at about half the speed they fly now (docs/guides/sil.md, measured).
+  runs at once on this busy 2-CPU machine each flew at 0.99x real time, now 7.7x (medians,
+  docs/guides/sil.md).
 
 Runs of the setups are interleaved (so a burst of load on this shared machine hits them alike)
 and each figure is the median over ``--repeat`` runs: the real-time factor (simulated time /
