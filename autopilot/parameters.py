@@ -102,9 +102,12 @@ PARAMETERS: tuple[ParamDef, ...] = (
     _p("FS_NAV_TMO", 0.5, 0.01, 60.0, "s", "Navigation data timeout before failsafe"),
     _p("FS_GCS_TMO", 5.0, 0.1, 3600.0, "s", "Ground station heartbeat timeout"),
     _p("FS_SP_TMO", 1.0, 0.05, 60.0, "s", "Setpoint stream timeout (offboard)"),
-    _p("FS_SP_ACTION", 0, 0, 2, "", "On setpoint timeout: 0 hold position, 1 surface, 2 return to origin",
+    _p("FS_SP_ACTION", 0, 0, 2, "", "On setpoint timeout: 0 hold position, 1 surface, 2 return (rally point or "
+       "origin)", integer=True),
+    _p("FS_GCS_ACTION", 0, 0, 2, "", "On GCS loss: 0 continue, 1 surface, 2 return (rally point or origin)",
        integer=True),
-    _p("FS_GCS_ACTION", 0, 0, 2, "", "On GCS loss: 0 continue, 1 surface, 2 return to origin", integer=True),
+    _p("FS_FENCE_ACT", 2, 0, 3, "", "On a geofence breach: 0 hold, 1 surface, 2 return (nearest rally point, "
+       "else origin), 3 actuators off", integer=True),
 )
 
 _BY_NAME: dict[str, ParamDef] = {p.name: p for p in PARAMETERS}

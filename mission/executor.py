@@ -397,13 +397,18 @@ class MissionExecutor:
     def _rtl(self, step: Step, pos: Sequence[float], out: Update) -> bool:
         if self._phase == "":
             self._phase = "leg"
-            home = (0.0, 0.0, 0.0)
-            if self.plan.rally:
-                home = min(self.plan.rally, key=lambda p: math.hypot(p[0] - pos[0], p[1] - pos[1]))
-            self._aim = home
+            home = self._aim = return_point(self.plan.rally, pos)
             out.command = Leg(((home[0], home[1], home[2], step.acceptance_m),), self.previous, self.speed)
             out.events.append(f"item {step.seq}: return to {home[0]:.0f} N {home[1]:.0f} E")
         return self._done_if(_dist(pos, self._aim) <= step.acceptance_m, step, out, self._aim)
+
+
+def return_point(rally: Sequence[Point], pos: Sequence[float]) -> Point:
+    """Where a return goes from ``pos`` (north, east [m]): the rally point nearest horizontally, else
+    the origin (at the surface). The mission's RTL item and the pilot's RETURN mode both use it."""
+    if not rally:
+        return (0.0, 0.0, 0.0)
+    return min(rally, key=lambda p: math.hypot(p[0] - pos[0], p[1] - pos[1]))
 
 
 class _AngleCounter:

@@ -13,7 +13,7 @@ from autopilot.core.params import ConfigError
 from autopilot.parameters import PARAMETERS, ParamError
 
 from .config import DaemonConfig
-from .pilot import GCS_ACTIONS, SP_ACTIONS
+from .pilot import FENCE_ACTIONS, GCS_ACTIONS, SP_ACTIONS
 
 
 
@@ -43,6 +43,8 @@ def config_parameter_values(c: DaemonConfig) -> dict[str, tuple[str, float]]:
         out["FS_SP_ACTION"] = ("failsafe.setpoint_lost", SP_ACTIONS[c.failsafe.setpoint_lost])
     if c.failsafe.gcs_lost in GCS_ACTIONS:
         out["FS_GCS_ACTION"] = ("failsafe.gcs_lost", GCS_ACTIONS[c.failsafe.gcs_lost])
+    # every configurable fence action has a code: the parameter always holds it
+    out["FS_FENCE_ACT"] = ("failsafe.fence_action", FENCE_ACTIONS[c.failsafe.fence_action])
     return out
 
 

@@ -13,7 +13,7 @@ HOLD                  armed; the reference loiters around where it is (entered o
 MISSION               flies the active mission item by item (mission.executor: waypoints,
                       holds, loiters, delays, jumps, RTL), or the configured reference scenario.
 GUIDED                follows the streamed setpoints (MAVLink OFFBOARD).
-RETURN / SURFACE      to the origin at the surface / straight up where it is.
+RETURN / SURFACE      to the nearest rally point (else the origin) at the surface / straight up.
 FAILSAFE              actuators at zero, armed, until the operator disarms or changes mode
                       once the cause has cleared.
 ====================  ========================================================================
@@ -146,6 +146,7 @@ class Pilot:
         self._fence_list = None  #: the fence list last given to set_fence (rebuilt only when it changes)
         self._fence: geofence.Geofence | None = None
         self._fence_tripped = False  #: the fence failsafe ran and the vehicle has not been back inside since
+        self._rally: tuple = ()  #: the stored rally points (north, east, 0) a RETURN picks from
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
     def apply(self, req: Request, state: Sequence[float] | None, inputs: GroundInputs, events: list[str]) -> None:
@@ -180,6 +181,7 @@ class Pilot:
         """One control period at ``time_s`` [s] with the latest valid nav ``state`` (or None)."""
         events: list[str] = []
         self._time = time_s
+        self._rally = inputs.plan.rally if inputs.plan is not None else ()  # before a request enters RETURN
         nav_ok = state is not None and nav_age_s <= self._param("FS_NAV_TMO", self.config.failsafe.nav_timeout_s)
         for req in requests:
             self.apply(req, state if nav_ok else None, inputs, events)
@@ -284,7 +286,8 @@ class Pilot:
             return 0
         if not self._fence_tripped and self.failsafe is None:
             events.append(f"fence breach: {why}")
-            self._trigger("fence", self.config.failsafe.fence_action, state, events)
+            self._trigger("fence", self._action("FS_FENCE_ACT", FENCE_ACTIONS, self.config.failsafe.fence_action),
+                          state, events)
             self._fence_tripped = self.failsafe == "fence"
         return FAULT_LIMIT  # the CAN status has no fence bit: the fence is a limit
 
@@ -344,8 +347,10 @@ class Pilot:
         g = self.guidance
         if mode == Mode.HOLD:
             g.hold()
-        elif mode == Mode.RETURN:
-            g.set_waypoints([Waypoint(0.0, 0.0, 0.0, self.config.acceptance_radius_m)])
+        elif mode == Mode.RETURN:  # where the mission's RTL item goes too
+            home = mex.return_point(self._rally, state)
+            events.append(f"return to {home[0]:.0f} N {home[1]:.0f} E")
+            g.set_waypoints([Waypoint(home[0], home[1], home[2], self.config.acceptance_radius_m)])
         elif mode == Mode.SURFACE:
             g.set_waypoints([Waypoint(state[0], state[1], 0.0, self.config.acceptance_radius_m)])
         elif mode == Mode.GUIDED:
@@ -479,9 +484,10 @@ class Pilot:
         )
 
 
-#: Encodings of the FS_SP_ACTION / FS_GCS_ACTION parameters (autopilot/parameters.py).
+#: Encodings of the FS_SP_ACTION / FS_GCS_ACTION / FS_FENCE_ACT parameters (autopilot/parameters.py).
 SP_ACTIONS = {"hold": 0, "surface": 1, "return": 2}
 GCS_ACTIONS = {"continue": 0, "surface": 1, "return": 2}
+FENCE_ACTIONS = {"hold": 0, "surface": 1, "return": 2, "zero": 3}
 
 GAIN_PARAMS = {"d0": "CTL_D0", "d1": "CTL_D1", "d2": "CTL_D2", "c1": "CTL_C1", "c2": "CTL_C2",
                "rho_u": "CTL_RHO_U", "rho_q": "CTL_RHO_Q", "rho_r": "CTL_RHO_R", "gamma_a": "CTL_GAMMA_A"}
