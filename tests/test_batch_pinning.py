@@ -17,6 +17,7 @@ import pytest
 
 from autopilot.campaign.fly import METRICS, fly_chunk, fly_run
 from autopilot.campaign.spec import spec_from_dict
+from autopilot.core.allocation import ActuatorLayout, Thruster, _saturated_allocate, allocate, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains, ReferenceSample
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import VehicleParams
@@ -29,6 +30,15 @@ from autopilot.sim.ocean import Current
 from autopilot.sim.scenarios import get_scenario
 
 NOMINAL = VehicleParams()
+
+
+def coupled_layout() -> ActuatorLayout:
+    """The default layout with a weaker bow lateral thruster: no closed form, the active-set solver."""
+    thr = list(default_layout().thrusters)
+    thr[3] = Thruster("bow_lateral", thr[3].position, thr[3].direction, -3000.0, 3000.0)
+    layout = ActuatorLayout(thrusters=tuple(thr))
+    assert layout._linear.axis is None
+    return layout
 
 
 def random_state(rng: random.Random, pitch: float = 0.6) -> tuple[float, ...]:
@@ -126,6 +136,25 @@ def test_heading_wrap_equals_math_remainder():
     assert [K.wrap_angle(v) for v in values] == [wrap_angle(v) for v in values]
 
 
+def test_saturated_allocation_equals_the_scalar_closed_form_at_random_demands():
+    lin = default_layout()._linear
+    Kmat, Brows = np.array(lin.K), np.array([lin.B[0], lin.B[4], lin.B[5]])
+    alo, ahi, axis = np.array(lin.lo), np.array(lin.hi), np.array(lin.axis, dtype=np.int64)
+    rng = random.Random(11)
+    out = np.zeros(3)
+    solved_count = 0
+    for _ in range(5000):
+        tau = [rng.choice([0.0, 0.5, 0.99, 1.0, 1.01, 2.0, 50.0]) * rng.uniform(-1, 1) * c for c in (12e3, 9.2e3, 16e3)]
+        want = _saturated_allocate(lin, tau)
+        solved, sat = K.saturated_allocate(tau[0], tau[1], tau[2], Kmat, Brows, alo, ahi, axis, out)
+        assert solved == (want is not None)
+        if want is not None:
+            solved_count += 1
+            assert tuple(out) == want.achieved and sat == want.saturated
+            assert want == allocate(default_layout(), tau)  # what the daemon's allocate returns
+    assert solved_count > 1000
+
+
 SUMMARY_KEYS = ("duration_s", "steps", *METRICS)
 
 WHOLE_RUNS = {
@@ -137,6 +166,9 @@ WHOLE_RUNS = {
         duration=30.0, current=Current(0.3, 120.0), estimate_factor=1.8),
     "actuator limits, saturating": dict(scenario="paper", duration=15.0, actuator_limits=True, actuator_aware=False,
                                         estimate_factor=2.0),
+    "actuator limits, saturating, coupled layout": dict(scenario="paper", duration=15.0, actuator_limits=True,
+                                                        actuator_aware=False, estimate_factor=2.0,
+                                                        layout=coupled_layout()),
     "actuator-aware, saturating": dict(
         scenario=replace(get_scenario("paper"), vehicle_initial_state=(20.0, 60.0, 0.0, 0.0, 2.5, 0.0, 0.0, 0.0, 0.0, 0.0)),
         duration=15.0, actuator_limits=True, estimate_factor=2.0),
@@ -154,10 +186,13 @@ def test_whole_runs_give_the_harness_summary_bit_for_bit(case):
     assert {k: outcome.summary[k] for k in SUMMARY_KEYS} == {k: scalar[k] for k in SUMMARY_KEYS}
 
 
-@pytest.mark.parametrize("case", ["actuator limits, saturating", "actuator-aware, saturating"])
-def test_the_saturating_runs_go_through_the_scalar_steps(case):
+@pytest.mark.parametrize("case", ["actuator limits, saturating", "actuator limits, saturating, coupled layout",
+                                  "actuator-aware, saturating"])
+def test_the_saturating_runs_saturate(case):
+    """So the kernels' closed form (default layout) and the PENDING path (Python's active-set
+    solver: coupled layout, or actuator-aware) are what the whole-run pinning compares."""
     res = run_scenario(**WHOLE_RUNS[case], simulator="scalar")
-    assert res.saturated_steps > 0  # so the batch's PENDING path (Python's active-set solver) was taken
+    assert res.saturated_steps > 0
     if case.startswith("actuator-aware"):
         assert res.summary["adaptation_frozen_steps"] > 0  # and the scalar controller's freeze
 

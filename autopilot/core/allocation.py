@@ -29,7 +29,9 @@ weighted norm: the default weights (sway, heave, roll 10; surge, pitch, yaw 1) k
 unactuated axes at zero first. For the default layout, whose three axes use disjoint actuator
 sets (the main thruster for surge, the vertical pair for pitch, the lateral pair for yaw), every
 axis saturates independently at its capacity, ``achieved = clip(demand, -capacity, +capacity)``,
-and the other axes are unaffected. The result reports the achieved forces, the loss
+and the other axes are unaffected. Such a *decoupled* layout (detected once per layout,
+:func:`_decoupled_groups`) is solved in closed form in plain floats, saturated or not; any other
+layout's saturated demands go to the active-set solver. The result reports the achieved forces, the loss
 ``demanded - achieved`` and which actuators sit at a limit.
 
 :func:`achieved_wrench` is the inverse (commands -> body forces/moments) used by the
@@ -317,7 +319,7 @@ class _Linear:
     is linear in tau, ``cmd = K @ tau``, and the wrench is ``B @ cmd``; both in plain floats, which
     beat numpy on these 3 x 5 products. Built by :class:`ActuatorLayout` itself."""
 
-    __slots__ = ("K", "B", "lo", "hi", "names")
+    __slots__ = ("K", "B", "lo", "hi", "names", "axis")
 
     def __init__(self, layout: ActuatorLayout):
         B = layout.effectiveness(0.0)
@@ -335,6 +337,90 @@ class _Linear:
         self.B = [tuple(float(v) for v in row) for row in B]
         self.lo, self.hi = [float(v) for v in lo], [float(v) for v in hi]
         self.names = [a.name for a in layout.thrusters]
+        #: per actuator, the index (0 surge, 1 pitch, 2 yaw) of the one axis it serves, when the
+        #: layout is decoupled (closed-form saturation); None otherwise
+        self.axis = _decoupled_groups(B, W, lo, hi, K)
+
+
+def _decoupled_groups(B: np.ndarray, W: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                      K: np.ndarray) -> list[int] | None:
+    """Per actuator the commanded axis its group serves, if the saturated optimum has a closed form.
+
+    It has one when the weighted problem splits into independent groups of actuators (no weighted
+    row of the wrench is touched by two groups), each serving exactly one commanded axis, and every
+    group's unconstrained command ``K[:, axis] t`` meets its limits at one demand ``t`` per sign,
+    with each actuator pushing the way its axis' row of B does. Then, beyond that demand, the
+    optimum puts every actuator of the group at that limit (the KKT gradient there is
+    ``B[row, a] (capacity - t)``, the multipliers' signs are right) and the axis achieves its
+    capacity, ``clip(demand, -capacity, +capacity)``, whatever the other axes do."""
+    n = B.shape[1]
+    rows = [{r for r in range(6) if W[r] > 0 and B[r, a] != 0.0} for a in range(n)]
+    group = list(range(n))  # union-find over actuators that share a weighted row
+
+    def root(a: int) -> int:
+        while group[a] != a:
+            a = group[a]
+        return a
+
+    for a in range(n):
+        for b in range(a):
+            if rows[a] & rows[b]:
+                group[root(a)] = root(b)
+    axis = [-1] * n
+    for g in {root(a) for a in range(n)}:
+        members = [a for a in range(n) if root(a) == g]
+        served = {i for i, row in enumerate(TAU_ROWS) for a in members if row in rows[a]}
+        if len(served) != 1:
+            return None
+        (i,) = served
+        if not _meets_limits_together(B[TAU_ROWS[i], members], K[members, i], lo[members], hi[members]):
+            return None
+        for a in members:
+            axis[a] = i
+    return axis
+
+
+def _meets_limits_together(b_row: np.ndarray, k: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
+    """The group's commands ``k t`` reach their limits at the same ``t`` (to 1e-9), for t > 0 and
+    t < 0, and each actuator's command has the sign of its contribution to the axis."""
+    if np.any(lo > 0) or np.any(hi < 0) or np.any(np.sign(k) != np.sign(b_row)) or np.any(k == 0):
+        return False
+    for up in (hi, lo):
+        reach = np.where(k > 0, up, hi + lo - up) / k  # t at which each actuator is at its limit
+        top = float(np.max(np.abs(reach)))
+        if float(np.max(reach) - np.min(reach)) > 1e-9 * top:
+            return False
+    return True
+
+
+def _saturated_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
+    """A decoupled layout's optimum when a group leaves its limits: that group's actuators at the
+    limit in the direction of its axis' demand, the other groups as unconstrained (see
+    :func:`_decoupled_groups`). None if no limit is left (the general solver decides)."""
+    t0, t1, t2 = t
+    cmd = [k0 * t0 + k1 * t1 + k2 * t2 for k0, k1, k2 in lin.K]
+    axis = lin.axis
+    out = [False, False, False]
+    for c, lo, hi, i in zip(cmd, lin.lo, lin.hi, axis):
+        if c < lo or c > hi:
+            out[i] = True
+    if not (out[0] or out[1] or out[2]):
+        return None
+    for a, i in enumerate(axis):
+        if out[i]:
+            cmd[a] = lin.hi[a] if (lin.K[a][i] > 0.0) == (t[i] > 0.0) else lin.lo[a]
+    wrench = tuple(sum(b * c for b, c in zip(row, cmd)) for row in lin.B)
+    achieved = (wrench[0], wrench[4], wrench[5])
+    loss = (t0 - achieved[0], t1 - achieved[1], t2 - achieved[2])
+    saturated = any(abs(l_) > 1e-6 * (1.0 + abs(d)) for l_, d in zip(loss, t))
+    return AllocationResult(thrust=tuple(cmd), fin_angle=(), demanded=(t0, t1, t2), achieved=achieved,
+                            achieved_wrench=wrench, loss=loss, saturated=saturated, at_limit=_at_limit(lin, cmd))
+
+
+def _at_limit(lin: _Linear, cmd: list[float]) -> tuple[str, ...]:
+    return tuple(nm for nm, c, lo, hi in zip(lin.names, cmd, lin.lo, lin.hi)
+                 if hi > lo and c != 0.0 and (lo != 0 or hi != 0)
+                 and (c <= lo + 1e-9 * (hi - lo) or c >= hi - 1e-9 * (hi - lo)))
 
 
 def _fast_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
@@ -349,11 +435,8 @@ def _fast_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
     loss = (t0 - achieved[0], t1 - achieved[1], t2 - achieved[2])
     if any(abs(l_) > 1e-6 * (1.0 + abs(d)) for l_, d in zip(loss, t)):
         return None
-    at_limit = tuple(nm for nm, c, lo, hi in zip(lin.names, cmd, lin.lo, lin.hi)
-                     if hi > lo and c != 0.0 and (lo != 0 or hi != 0)
-                     and (c <= lo + 1e-9 * (hi - lo) or c >= hi - 1e-9 * (hi - lo)))
     return AllocationResult(thrust=tuple(cmd), fin_angle=(), demanded=(t0, t1, t2), achieved=achieved,
-                            achieved_wrench=wrench, loss=loss, saturated=False, at_limit=at_limit)
+                            achieved_wrench=wrench, loss=loss, saturated=False, at_limit=_at_limit(lin, cmd))
 
 
 def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> AllocationResult:
@@ -368,6 +451,15 @@ def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> Al
         fast = _fast_allocate(lin, t)
         if fast is not None:
             return fast
+        if lin.axis is not None:
+            closed = _saturated_allocate(lin, t)
+            if closed is not None:
+                return closed
+    return _active_set_allocate(layout, t, u)
+
+
+def _active_set_allocate(layout: ActuatorLayout, t: list[float], u: float) -> AllocationResult:
+    """The general solution: the box-constrained least squares by the active-set method."""
     B = layout.effectiveness(u)
     lo, hi = layout.lower(), layout.upper()
     scale = np.maximum(np.maximum(np.abs(lo), np.abs(hi)), 1e-12)

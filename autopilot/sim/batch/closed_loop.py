@@ -22,12 +22,15 @@ from numba import njit
 from .kernels import (
     FAILED, G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP,
     adapt, controller_eval, current_ned, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
+    saturated_allocate,
 )
 
 # integer per-run columns: step, status, last step with error >= 1 m / >= 0.1 m (-1: none), first
 # step of the steady-error window, steps of the run, Gauss-Markov errors started
 I_K, I_STATUS, I_LAST1, I_LAST01, I_STEADY0, I_STEPS, I_MINIT = range(7)
-N_INT = 7
+# ... and the steps whose allocation (solved here) could not reproduce the demand
+I_SAT = 7
+N_INT = 8
 # float per-run columns: (unused), steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
 # estimate ratio min / max, last position error [m]
 F_SPARE, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
@@ -45,7 +48,7 @@ REC_COLS = 58
 
 
 @njit(cache=True)
-def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
+def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
             navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen):
     """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
     w = world[i]
@@ -85,7 +88,12 @@ def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
         return PENDING  # beyond an axis' capacity: the scalar controller steps (its steering priority, freeze)
     if w[W_LIMITS] != 0.0 or w[W_AWARE] != 0.0:
         if not fast_allocate(tu, tq, tr, K, Brows, alo, ahi, ach[i]):
-            return PENDING  # the active-set solver's case: Python allocates
+            if w[W_AWARE] != 0.0 or axis[0] < 0:
+                return PENDING  # the active-set solver's case: Python allocates
+            solved, sat = saturated_allocate(tu, tq, tr, K, Brows, alo, ahi, axis, ach[i])
+            if not solved:
+                return PENDING
+            ints[i, I_SAT] += sat
         if w[W_LIMITS] != 0.0:  # the plant gets what the actuators produce
             applied[i, 0], applied[i, 1], applied[i, 2] = ach[i, 0], ach[i, 1], ach[i, 2]
     return RUNNING
@@ -144,7 +152,7 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22
 # nogil: a Dask worker started with several threads (dask worker --nthreads N) flies its chunks side by side
 @njit(cache=True, nogil=True)
 def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, hi, gamma, nom22,
-            truth, K, Brows, alo, ahi, navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied,
+            truth, K, Brows, alo, ahi, axis, navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied,
             frozen, rec, rec_on):
     """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
     finishes its step with the ``applied`` / ``frozen`` Python wrote. Returns the pending count."""
@@ -157,7 +165,7 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, h
             phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
                     Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
         while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
-            st = phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi,
+            st = phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
                          navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen)
             if st != RUNNING:
                 ints[i, I_STATUS] = st

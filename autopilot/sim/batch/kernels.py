@@ -4,15 +4,16 @@ A transcription of the scalar code, expression by expression and in the same ope
 that the compiled loop gives the same floats (IEEE-754 without fast-math: no reassociation, no
 fused multiply-add): ``autopilot/core/virtual_controls.py`` (:func:`vc`), ``controller.py``
 (:func:`controller_eval`, :func:`adapt`), ``reference.py`` (:func:`ref_rate`), ``dynamics.py``
-(:func:`plant_rate`, the RK4 steps) and the fast path of ``allocation.allocate``
-(:func:`fast_allocate`). tests/test_batch_pinning.py pins every one of them to the scalar code,
-bit for bit at random states and over whole runs; a change of the scalar equations must be made
-here too (that test fails otherwise).
+(:func:`plant_rate`, the RK4 steps) and the float paths of ``allocation.allocate``
+(:func:`fast_allocate`, :func:`saturated_allocate`). tests/test_batch_pinning.py pins every one of
+them to the scalar code, bit for bit at random states and over whole runs; a change of the scalar
+equations must be made here too (that test fails otherwise).
 
 Per-run data are rows of 2-D float arrays (column indices below); ``advance`` flies every run of
 the batch up to a step limit and stops a run early at a step whose allocation needs the scalar
-active-set solver (status ``PENDING``: Python solves it and the run resumes) or whose controller
-would raise (status ``FAILED``: the run is re-flown by the scalar harness for its exact error).
+active-set solver (a saturated demand on a coupled layout, or of an actuator-aware run; status
+``PENDING``: Python solves it and the run resumes) or whose controller would raise (status
+``FAILED``: the run is re-flown by the scalar harness for its exact error).
 """
 
 from __future__ import annotations
@@ -277,6 +278,41 @@ def fast_allocate(t0, t1, t2, K, Brows, alo, ahi, out):
     if abs(t2 - out[2]) > 1e-6 * (1.0 + abs(t2)):
         return False
     return True
+
+
+@njit(cache=True)
+def saturated_allocate(t0, t1, t2, K, Brows, alo, ahi, axis, out):
+    """``allocation._saturated_allocate`` of a decoupled layout (``axis[a]``: the axis actuator
+    ``a`` serves): ``out`` = achieved (X, M, N); returns (solved, saturated), solved False where
+    no limit is left (the active-set solver's case)."""
+    n = K.shape[0]
+    cmd = np.empty(n)
+    out_u = out_q = out_r = False
+    for a in range(n):
+        c = K[a, 0] * t0 + K[a, 1] * t1 + K[a, 2] * t2
+        cmd[a] = c
+        if c < alo[a] or c > ahi[a]:
+            if axis[a] == 0:
+                out_u = True
+            elif axis[a] == 1:
+                out_q = True
+            else:
+                out_r = True
+    if not (out_u or out_q or out_r):
+        return False, False
+    for a in range(n):
+        i = axis[a]
+        if (out_u and i == 0) or (out_q and i == 1) or (out_r and i == 2):
+            ti = t0 if i == 0 else (t1 if i == 1 else t2)
+            cmd[a] = ahi[a] if (K[a, i] > 0.0) == (ti > 0.0) else alo[a]
+    for row in range(3):
+        acc = 0.0
+        for a in range(n):
+            acc = acc + Brows[row, a] * cmd[a]
+        out[row] = acc
+    sat = (abs(t0 - out[0]) > 1e-6 * (1.0 + abs(t0)) or abs(t1 - out[1]) > 1e-6 * (1.0 + abs(t1))
+           or abs(t2 - out[2]) > 1e-6 * (1.0 + abs(t2)))
+    return True, sat
 
 
 @njit(cache=True)

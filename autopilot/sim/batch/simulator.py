@@ -84,10 +84,13 @@ class Batch:
             raise ValueError("batch: every run that allocates must have the same actuator layout")
         if lin is None:
             self.K, self.Brows, self.alo, self.ahi = np.zeros((1, 3)), np.zeros((3, 1)), np.zeros(1), np.zeros(1)
+            self.axis = np.full(1, -1, dtype=np.int64)
             return
         self.K = np.array(lin.K, dtype=float)
         self.Brows = np.array([lin.B[0], lin.B[4], lin.B[5]], dtype=float)
         self.alo, self.ahi = np.array(lin.lo, dtype=float), np.array(lin.hi, dtype=float)
+        # a decoupled layout's saturated steps stay in the kernels (closed form); -1: Python solves them
+        self.axis = np.array(lin.axis if lin.axis is not None else [-1] * len(lin.lo), dtype=np.int64)
 
     def _navigation(self, setups: list[RunSetup]) -> None:
         n = len(setups)
@@ -153,7 +156,7 @@ class Batch:
     def _advance(self, k_stop: int, k0: int) -> int:
         return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant,
                           self.gains, self.world, self.est, self.lo, self.hi, self.gamma, self.nom22,
-                          self.truth, self.K, self.Brows, self.alo, self.ahi, self.navp, self.markov, self.hist, self.draws, k0,
+                          self.truth, self.K, self.Brows, self.alo, self.ahi, self.axis, self.navp, self.markov, self.hist, self.draws, k0,
                           self.gid, self.bsd, self.bsdd, self.Y, self.sig, self.tau, self.ach, self.applied, self.frozen,
                           self.rec, self.record_first)
 
@@ -196,7 +199,7 @@ class Batch:
                 continue
             rec = self.rec if (i == 0 and self.record_first) else None
             out.append(BatchOutcome(False, summary=self._summary(i, su), record=rec,
-                                    saturated_steps=int(self.saturated[i])))
+                                    saturated_steps=int(self.saturated[i] + self.ints[i, cl.I_SAT])))
         return out
 
     def _error(self, i: int, su: RunSetup) -> BaseException | None:
