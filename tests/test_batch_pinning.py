@@ -126,7 +126,8 @@ def test_reference_steps_equal_the_virtual_vehicle_across_the_paper_switch(name)
         K.ref_rate(t, sd, p, rc, t, sdd)
         assert sdd.tolist() == list(sample.sd_dot), k
         ref.advance(0.01)
-        t = K.ref_step(sd, t, p, rc, 0.01, 1, wk)
+        wk[0] = sdd  # every other step, the first sub-step reuses the sample's rate (as the batch does)
+        t = K.ref_step(sd, t, p, rc, 0.01, 1, wk, k % 2 == 0)
         assert (sd.tolist(), t) == (list(ref.sd), ref.time), k
 
 

@@ -47,7 +47,7 @@ REC_STATE, REC_REF, REC_NAV, REC_TAU, REC_APPLIED, REC_RATIO = 0, 10, 20, 30, 33
 REC_COLS = 58
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
             navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen):
     """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
@@ -99,7 +99,7 @@ def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axi
     return RUNNING
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
             Y, sig, tau, applied, frozen, nav, rec, rec_on, wk):
     """Adaptation, metrics, recording and plant step of run ``i``'s step."""
@@ -186,5 +186,7 @@ def reference_block(m, gsd, gtref, gnominal, grefc, gdt, gnr, bsd, bsdd):
             t = gtref[g]
             for c in range(10):
                 bsd[g, j, c] = gsd[g, c]
-            ref_rate(t, gsd[g], gnominal[g], grefc[g], t, bsdd[g, j])
-            gtref[g] = ref_step(gsd[g], t, gnominal[g], grefc[g], gdt[g], gnr[g], wk)
+            ref_rate(t, gsd[g], gnominal[g], grefc[g], t, wk[0])
+            for c in range(10):
+                bsdd[g, j, c] = wk[0, c]
+            gtref[g] = ref_step(gsd[g], t, gnominal[g], grefc[g], gdt[g], gnr[g], wk, True)

@@ -401,14 +401,17 @@ def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
 
 
 @njit(cache=True)
-def ref_step(sd, time, p, rc, dt, n, wk):
-    """``VirtualVehicle.advance``; returns the new reference time (accumulated like ``self.time``)."""
+def ref_step(sd, time, p, rc, dt, n, wk, k1_given=False):
+    """``VirtualVehicle.advance``; returns the new reference time (accumulated like ``self.time``).
+    ``k1_given``: ``wk[0]`` already holds the rate at (``time``, ``sd``), the sample's exact rate
+    (the same call on the same inputs, so the same floats): the first sub-step reuses it."""
     h = dt / n
     h2 = 0.5 * h
     k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
     for i in range(n):
         t0 = time + i * h
-        ref_rate(t0, sd, p, rc, t0, k1)
+        if i > 0 or not k1_given:
+            ref_rate(t0, sd, p, rc, t0, k1)
         for j in range(10):
             tmp[j] = sd[j] + h2 * k1[j]
         ref_rate(t0 + h2, tmp, p, rc, t0, k2)
