@@ -339,11 +339,10 @@ class _Linear:
         self.names = [a.name for a in layout.thrusters]
         #: per actuator, the index (0 surge, 1 pitch, 2 yaw) of the one axis it serves, when the
         #: layout is decoupled (closed-form saturation); None otherwise
-        self.axis = _decoupled_groups(B, W, lo, hi, K)
+        self.axis = _decoupled_groups(self, layout.weights)
 
 
-def _decoupled_groups(B: np.ndarray, W: np.ndarray, lo: np.ndarray, hi: np.ndarray,
-                      K: np.ndarray) -> list[int] | None:
+def _decoupled_groups(lin: _Linear, weights: Sequence[float]) -> list[int] | None:
     """Per actuator the commanded axis its group serves, if the saturated optimum has a closed form.
 
     It has one when the weighted problem splits into independent groups of actuators (no weighted
@@ -352,9 +351,10 @@ def _decoupled_groups(B: np.ndarray, W: np.ndarray, lo: np.ndarray, hi: np.ndarr
     with each actuator pushing the way its axis' row of B does. Then, beyond that demand, the
     optimum puts every actuator of the group at that limit (the KKT gradient there is
     ``B[row, a] (capacity - t)``, the multipliers' signs are right) and the axis achieves its
-    capacity, ``clip(demand, -capacity, +capacity)``, whatever the other axes do."""
-    n = B.shape[1]
-    rows = [{r for r in range(6) if W[r] > 0 and B[r, a] != 0.0} for a in range(n)]
+    capacity, ``clip(demand, -capacity, +capacity)``, whatever the other axes do. Plain Python on
+    the few numbers (a layout is made per run: numpy's call overhead would dominate)."""
+    n = len(lin.lo)
+    rows = [{r for r in range(6) if weights[r] > 0 and lin.B[r][a] != 0.0} for a in range(n)]
     group = list(range(n))  # union-find over actuators that share a weighted row
 
     def root(a: int) -> int:
@@ -373,22 +373,24 @@ def _decoupled_groups(B: np.ndarray, W: np.ndarray, lo: np.ndarray, hi: np.ndarr
         if len(served) != 1:
             return None
         (i,) = served
-        if not _meets_limits_together(B[TAU_ROWS[i], members], K[members, i], lo[members], hi[members]):
+        if not _meets_limits_together(lin, members, i):
             return None
         for a in members:
             axis[a] = i
     return axis
 
 
-def _meets_limits_together(b_row: np.ndarray, k: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> bool:
-    """The group's commands ``k t`` reach their limits at the same ``t`` (to 1e-9), for t > 0 and
-    t < 0, and each actuator's command has the sign of its contribution to the axis."""
-    if np.any(lo > 0) or np.any(hi < 0) or np.any(np.sign(k) != np.sign(b_row)) or np.any(k == 0):
-        return False
-    for up in (hi, lo):
-        reach = np.where(k > 0, up, hi + lo - up) / k  # t at which each actuator is at its limit
-        top = float(np.max(np.abs(reach)))
-        if float(np.max(reach) - np.min(reach)) > 1e-9 * top:
+def _meets_limits_together(lin: _Linear, members: list[int], i: int) -> bool:
+    """The group's commands ``K[a][i] t`` reach their limits at the same ``t`` (to 1e-9), for t > 0
+    and t < 0, and each actuator's command has the sign of its contribution to axis ``i``."""
+    row = lin.B[TAU_ROWS[i]]
+    for a in members:
+        k, lo, hi = lin.K[a][i], lin.lo[a], lin.hi[a]
+        if lo > 0 or hi < 0 or k == 0.0 or (k > 0) != (row[a] > 0) or row[a] == 0.0:
+            return False
+    for up in (True, False):  # t at which each actuator is at its limit, pushing up / down
+        reach = [(lin.hi[a] if (lin.K[a][i] > 0) == up else lin.lo[a]) / lin.K[a][i] for a in members]
+        if max(reach) - min(reach) > 1e-9 * max(abs(r) for r in reach):
             return False
     return True
 

@@ -8,6 +8,7 @@ then reads off the numbers the kernels need. A run the kernels do not cover gets
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, fields
 from typing import Any
@@ -77,7 +78,7 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
     steps = int(round(sc.duration_s * a["rate_hz"]))
     limits = bool(a["actuator_limits"])
     aware = limits if a["actuator_aware"] is None else bool(a["actuator_aware"])
-    layout = a["layout"] or default_layout()
+    layout = a["layout"] or _default_layout()
     ctrl = AdaptiveController(sc.nominal, a["gains"], a["controller"], sc.estimate_factor,
                               derivative_mode=a["derivative_mode"], current_compensation=a["current_compensation"],
                               initial_estimates=a["initial_estimates"], actuators=layout if aware else None)
@@ -88,6 +89,13 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
     plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025)
     return RunSetup(sc, float(a["rate_hz"]), dt, steps, ctrl, reference, plant, layout, limits, aware,
                     a["nav_errors"], a["controller"], bool(a["record_estimates"]))
+
+
+@functools.cache
+def _default_layout() -> ActuatorLayout:
+    """One default layout for every run of this process that names none: it is immutable, and
+    making one (its allocation's fast path and decoupling) costs about half of a run's setup."""
+    return default_layout()
 
 
 def _reference_max_step() -> float:

@@ -23,8 +23,17 @@ from . import closed_loop as cl
 from .kernels import FAILED, N_GAINS, N_REF, N_WORLD, PENDING, W_NR
 from .setup import RunSetup, gains_row, reference_row, world_row
 
-#: Steps per block: the navigation draws of a block take N x BLOCK x 20 doubles (20 MB at N = 1024).
+#: Steps per block: the navigation draws of a block take N x BLOCK x 20 doubles, at most
+#: BLOCK_RUN_STEPS x 20 (20 MB); small batches take longer blocks (up to MAX_BLOCK_STEPS), since each
+#: block costs a kernel call from Python (tens of us: at N = 1, 128-step blocks added 0.5 us a step).
 BLOCK_STEPS = 128
+BLOCK_RUN_STEPS = 128 * 1024
+MAX_BLOCK_STEPS = 4096
+
+
+def block_steps(n: int) -> int:
+    """Steps per block for a batch of ``n`` runs."""
+    return max(BLOCK_STEPS, min(MAX_BLOCK_STEPS, BLOCK_RUN_STEPS // max(1, n)))
 
 
 @dataclass
@@ -264,6 +273,6 @@ def fly(setups: list[RunSetup], record_first: bool = False, progress=None) -> tu
     wall0 = time.perf_counter()
     if not setups:
         return [], 0.0
-    batch = Batch(setups, record_first, BLOCK_STEPS if progress is None else 100)
+    batch = Batch(setups, record_first, block_steps(len(setups)) if progress is None else 100)
     batch.run(progress)
     return batch.outcomes(), time.perf_counter() - wall0
