@@ -137,7 +137,7 @@ def test_turn_points_carry_half_the_turn_radius_as_acceptance_and_line_points_th
     plan = survey.plan_survey(RECT, 25.0, 5.0, repeat=2)
     items, r = plan.mission.items, plan.turn_radius_m
     on_line = set()
-    for k, (s0, s1) in enumerate(plan.survey_legs):   # turn-in, start, end, run-out of each line
+    for s0, s1 in plan.survey_legs:   # turn-in, start, end, run-out of each line
         on_line |= {s0 - 1, s0, s1, s1 + 1}
     turn = [seq for seq, *_ in nav(plan) if seq not in on_line]
     assert len(turn) == 5 * 5   # five half circles, five shaping points each
