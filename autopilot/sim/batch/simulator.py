@@ -10,6 +10,7 @@ returns per run a :class:`BatchOutcome`: the summary figures ``run_scenario`` wo
 
 from __future__ import annotations
 
+import gc
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -249,18 +250,36 @@ class Batch:
 
 def fill_result(res, su: RunSetup, out: BatchOutcome) -> None:
     """The time series of a recorded run into ``res`` (a :class:`autopilot.sim.harness.SimResult`),
-    as the harness's loop appends them, step by step."""
+    as the harness's loop appends them, step by step. The cyclic garbage collector pauses meanwhile:
+    these hundreds of thousands of new lists and tuples hold only floats, yet they would set it off
+    again and again over the whole heap (about 40 % of a recorded 250 s run's time, measured)."""
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        _fill(res, su, out)
+    finally:
+        if enabled:
+            gc.enable()
+
+
+def _fill(res, su: RunSetup, out: BatchOutcome) -> None:
     rec = out.record
     res.t = [k * su.dt for k in range(su.steps)]
-    res.states = [tuple(r) for r in rec[:, cl.REC_STATE:cl.REC_STATE + 10].tolist()]
-    res.refs = [tuple(r) for r in rec[:, cl.REC_REF:cl.REC_REF + 10].tolist()]
-    res.taus = [tuple(r) for r in rec[:, cl.REC_TAU:cl.REC_TAU + 3].tolist()]
-    res.applied = [tuple(r) for r in rec[:, cl.REC_APPLIED:cl.REC_APPLIED + 3].tolist()]
+    res.states = _rows(rec, cl.REC_STATE, 10)
+    res.refs = _rows(rec, cl.REC_REF, 10)
+    res.taus = _rows(rec, cl.REC_TAU, 3)
+    res.applied = _rows(rec, cl.REC_APPLIED, 3)
     if su.nav_errors is not None:
-        res.navs = [tuple(r) for r in rec[:, cl.REC_NAV:cl.REC_NAV + 10].tolist()]
+        res.navs = _rows(rec, cl.REC_NAV, 10)
     if su.record_estimates:
         res.ratios = rec[:, cl.REC_RATIO:cl.REC_RATIO + 22].tolist()
     res.saturated_steps = out.saturated_steps
+
+
+def _rows(rec: np.ndarray, first: int, width: int) -> list[tuple[float, ...]]:
+    """Columns ``first ... first + width - 1`` of ``rec`` as one tuple per step: zipped from the
+    columns' lists (contiguous copies), which is several times faster than a tuple per row list."""
+    return list(zip(*np.ascontiguousarray(rec[:, first:first + width].T).tolist()))
 
 
 def _params(p) -> list[float]:
