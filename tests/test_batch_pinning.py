@@ -198,6 +198,19 @@ def test_the_saturating_runs_saturate(case):
         assert res.summary["adaptation_frozen_steps"] > 0  # and the scalar controller's freeze
 
 
+def test_a_decoupled_layout_keeps_its_saturated_steps_in_the_kernels_and_a_coupled_one_does_not():
+    from autopilot.sim.batch import closed_loop as cl
+    from autopilot.sim.batch.simulator import Batch
+
+    for case, in_kernels in (("actuator limits, saturating", True),
+                             ("actuator limits, saturating, coupled layout", False)):
+        b = Batch([batch.prepare(**WHOLE_RUNS[case])])
+        b.run()
+        kernel_steps, python_steps = int(b.ints[0, cl.I_SAT]), int(b.saturated[0])
+        assert (kernel_steps > 0, python_steps > 0) == (in_kernels, not in_kernels), case
+        assert kernel_steps + python_steps == run_scenario(**WHOLE_RUNS[case], simulator="scalar").saturated_steps
+
+
 CAMPAIGN = {"runs": 6, "seed": 4, "scenario": "paper", "duration_s": 8.0, "name": "batch-pin",
             "controller": {"actuator_aware": "off"},
             "inputs": {"estimate_factor": {"uniform": [0.4, 2.0]}, "current_speed_mps": {"uniform": [0.0, 0.3]},
