@@ -1,21 +1,26 @@
 """The SIL survey of issue 12: ``auv-mission survey`` over a 200 m x 150 m polygon, 25 m spacing, flown
 twice (DO_JUMP), by the real daemon against the plant FMU in lock step, no current: every navigation
-item reached, and the cross-track error along the survey legs in summary.json (rms <= 0.2 m,
-max <= 1 m). Long: about 3000 s of simulation (10-15 min of wall time on two cores)."""
+item reached on both passes, every survey leg flown over its length, no failsafe, and the cross-track
+error along the survey legs in summary.json (rms <= 0.2 m, max <= 1 m). The suite's one SIL survey
+(3390 s of simulation: 4.8 min of wall time on the shared two cores without the MCAP log, 6.4 min with it)."""
 
 import os
 import subprocess
+import time
 
 import pytest
 
 from autopilot.sim.sil import mission_command, run_sil
-from autopilot.sim.survey_metrics import survey_legs
 from mission import formats
 from mission import model as mm
 
+#: Survey lines and their length along the polygon [m]; the cruise speed [m/s]; the SIL rate [Hz].
+LINES, LINE_M, SPEED_MPS, RATE_HZ = 6, 200.0, 1.5, 100.0
+
 
 def reached_in_tlog(path) -> list[int]:
-    """MISSION_ITEM_REACHED seqs in the order the SIL's ground station received them (its .tlog)."""
+    """MISSION_ITEM_REACHED seqs in the order the SIL's ground station received them (its .tlog;
+    summary.json lists each seq once, so a repeat is seen only here)."""
     os.environ.setdefault("MAVLINK20", "1")
     from pymavlink import mavutil
 
@@ -33,21 +38,22 @@ def test_survey_repeated_twice_flown_to_the_end_on_its_lines(tmp_path):
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     mission = formats.load(path)
-    res = run_sil(mission=path, out=tmp_path / "run", duration=3600.0, plot=False)
+    t0 = time.monotonic()
+    # no plots and no live MCAP log (the daemon's default, ``auto``): this is the suite's longest test
+    res = run_sil(mission=path, out=tmp_path / "run", duration=3600.0, rate_hz=RATE_HZ, plot=False,
+                  overrides={"logging.mcap": None})
     s = res.summary
-    assert s["mission_complete"], s
     print(f"survey: rms {s['survey_cross_track_rms_m']:.3f} m, max {s['survey_cross_track_max_m']:.3f} m, "
-          f"{s['survey_samples']} samples, wall {s['wall_time_s']:.0f} s")
-    assert s["survey_legs"] == 6
-    assert s["survey_cross_track_rms_m"] <= 0.2, s
-    assert s["survey_cross_track_max_m"] <= 1.0, s
+          f"{s['survey_samples']} samples, {res.rows[-1][1]:.0f} s simulated, "
+          f"wall {time.monotonic() - t0:.0f} s (run_sil)")
+    assert s["mission_complete"], s
     nav = [i for i, it in enumerate(mission.items) if it.command in mm.NAV_COMMANDS]
     reached = reached_in_tlog(tmp_path / "run" / "mavlink.tlog")
-    short = [i for i in nav if reached.count(i) != 2]
-    on_lines = {p for leg in survey_legs(mission, mm.Origin()) for p in leg}
-    if short and all(mm.item_ne(mission.items[i], mm.Origin()) not in on_lines for i in short):
-        # Known (report to the survey planner): the turns' shaping points carry the default 4 m
-        # acceptance radius and the vehicle swings 4.1-4.4 m wide of them on the half circles, so they are
-        # passed, not reached; with R / 2 on them every item is reached (reference-only check).
-        pytest.xfail(f"turn points passed outside their 4 m acceptance radius: {short}")
-    assert reached == nav + nav, short  # every navigation item, in order, on both passes
+    assert reached == nav + nav, [i for i in nav if reached.count(i) != 2]  # every nav item, in order, twice
+    assert s["survey_legs"] == LINES
+    # every leg over (nearly) its whole length on both passes: a leg cut short has fewer samples
+    full = 2 * LINES * LINE_M / SPEED_MPS * RATE_HZ
+    assert s["survey_samples"] > 0.85 * full, (s["survey_samples"], full)
+    assert s["survey_cross_track_rms_m"] <= 0.2, s
+    assert s["survey_cross_track_max_m"] <= 1.0, s
+    assert s["failsafe_first_t_s"] is None, s  # flown without a failsafe
