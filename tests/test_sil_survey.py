@@ -1,8 +1,9 @@
 """The SIL survey of issue 12: ``auv-mission survey`` over a 200 m x 150 m polygon, 25 m spacing, flown
 twice (DO_JUMP), by the real daemon against the plant FMU in lock step, no current: every navigation
 item reached on both passes, every survey leg flown over its length, no failsafe, and the cross-track
-error along the survey legs in summary.json (rms <= 0.2 m, max <= 1 m). The suite's one SIL survey
-(3390 s of simulation: 4.8 min of wall time on the shared two cores without the MCAP log, 6.4 min with it)."""
+error along the survey legs in summary.json (rms <= 0.2 m, max <= 1 m). The suite's one SIL survey:
+3390 s of simulation, 4.8 min of wall time on the shared two cores without the MCAP log (6.4 min
+with it)."""
 
 import os
 import subprocess
