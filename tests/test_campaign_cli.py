@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import io
 import json
+import re
 
 import pytest
 
@@ -97,3 +98,19 @@ def test_progress_line_shows_runs_rate_and_time_left():
     assert "6/10 runs" in line and "runs/s" in line and "s left" in line
     rate = float(line.split("runs ")[1].split("runs/s")[0])
     assert 0.5 < rate <= 1.0  # 2 runs in just over 2 s, not counting the 4 done before
+
+
+def test_the_report_counts_failures_of_one_kind_in_one_row_whatever_their_numbers():
+    from autopilot.campaign.report import convergence_section
+
+    base = {"converged": False, "steady_error_m": None, "settle_time_0p1m_s": None}
+    base.update({m: None for m in ("settle_time_1m_s", "final_position_error_m", "peak_tau_u_N", "peak_tau_q_Nm",
+                                   "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max")})
+    rows = [dict(base, failure=f"ControllerInputError: pitch {p:.3f} rad is beyond the singularity guard +-1.4 rad")
+            for p in (-1.401, -1.402, 1.405)]
+    rows.append(dict(base, failure="non-finite steady_error_m"))
+    text = convergence_section(rows)
+    cells = [re.sub(r"<[^>]+>", "", c) for c in re.findall(r"<td[^>]*>.*?</td>", text)]
+    kinds = dict(zip(cells[0:4:2], cells[1:4:2]))
+    assert kinds == {"ControllerInputError: pitch # rad is beyond the singularity guard +-# rad": "3",
+                     "non-finite steady_error_m": "1"}

@@ -13,6 +13,7 @@ import base64
 import html
 import io
 import math
+import re
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -22,6 +23,8 @@ import numpy as np
 from .fly import METRICS
 from .results import load_dir_spec, read_results
 from .spec import CampaignSpec
+
+_NUMBER = re.compile(r"(?:(?<![^\s(=:,])[-+])?(?<![\w.])\d+(?:\.\d+)?(?:[eE][-+]?\d+)?")
 
 WORST_COUNT = 10
 #: z of a two-sided 95 % interval
@@ -252,15 +255,21 @@ def inputs_section(spec: CampaignSpec) -> str:
             + _table(["input", "distribution", "parameters"], dists, left=3))
 
 
+def failure_kind(failure: str) -> str:
+    """A failure's text with its numbers replaced by ``#``: 3,500 pitch-guard failures at 1,000
+    different pitch angles are one kind of failure, and the table says how many runs had it."""
+    return _NUMBER.sub("#", failure)
+
+
 def convergence_section(rows: list[dict[str, Any]]) -> str:
     c = convergence(rows)
     lo, hi = c["ci95"]
     text = (f"<h2>Convergence</h2><p><b>{c['converged']} of {c['runs']} runs converged ({100 * c['rate']:.1f} %, "
             f"95 % interval {100 * lo:.1f}-{100 * hi:.1f} %)</b>: below 0.1 m by the end and staying there. "
             f"{c['failed']} failed.</p>")
-    failures = Counter(r["failure"] for r in rows if r["failure"])
+    failures = Counter(failure_kind(r["failure"]) for r in rows if r["failure"])
     if failures:
-        text += _table(["failure", "runs"], [[f, n] for f, n in failures.most_common()], left=1)
+        text += _table(["failure (numbers as #)", "runs"], [[f, n] for f, n in failures.most_common()], left=1)
     quant = []
     for m in METRICS:
         vals = sorted(r[m] for r in rows if _finite(r[m]))
