@@ -25,7 +25,7 @@ from autopilot.links.can.hub import start_hub_process  # noqa: E402
 from autopilot.links.can.vehicle import CanNavPublisher  # noqa: E402
 from autopilot.sim.sil import daemon_command, free_udp_port, mission_command  # noqa: E402
 from mission import model as mm  # noqa: E402
-from mission.client import MissionClient  # noqa: E402
+from mission.client import MissionClient, MissionError  # noqa: E402
 
 M = mavutil.mavlink
 MISSION = mm.mission_of([mm.waypoint(30, 0, 5), mm.waypoint(30, 30, 5), mm.waypoint(0, 30, 5),
@@ -84,6 +84,19 @@ def ground(port, timeout=20.0):
     raise AssertionError("the daemon never sent a HEARTBEAT")
 
 
+def arm_once_nav_is_in(mc, timeout_s=20.0):
+    """Arm as an operator does: the vehicle refuses (TEMPORARILY_REJECTED) until its first valid nav
+    sample is in, which a loaded machine can delay past the first heartbeat."""
+    deadline = time.monotonic() + timeout_s
+    while True:
+        try:
+            return mc.arm(True)
+        except MissionError as exc:
+            if exc.result != M.MAV_RESULT_TEMPORARILY_REJECTED or time.monotonic() > deadline:
+                raise
+            time.sleep(0.2)
+
+
 def fly(c, nav, until, timeout_s=60.0):
     """Follow MISSION_CURRENT with the teleporting nav; returns (reached seqs, MISSION_CURRENTs) once
     ``until(reached, currents)`` holds."""
@@ -118,7 +131,7 @@ def test_kill_9_mid_mission_then_resume_flies_on_from_the_persisted_item(tmp_pat
         c = ground(port)
         with MissionClient(url, connect_timeout_s=20.0) as mc:
             mc.upload(MISSION)
-            mc.arm(True)
+            arm_once_nav_is_in(mc)
             mc.start(0)
         # first pass, the jump, and the second pass's first item: then kill -9
         reached, currents = fly(c, nav, lambda r, _c: r[-4:] == [0, 1, 2, 0])
@@ -136,6 +149,8 @@ def test_kill_9_mid_mission_then_resume_flies_on_from_the_persisted_item(tmp_pat
         c = ground(port)
         m = c.recv_match(type="MISSION_CURRENT", blocking=True, timeout=5)
         assert (m.seq, m.total, m.mission_state, m.mission_mode) == (1, 5, M.MISSION_STATE_PAUSED, 2)
+        with MissionClient(url, connect_timeout_s=20.0) as mc:
+            arm_once_nav_is_in(mc)  # so the CLI's own --arm below is not refused for want of nav
         out = subprocess.run(mission_command() + ["start", "--arm", "--resume", "--connect", url],
                              capture_output=True, text=True, timeout=60)
         assert out.returncode == 0, out.stdout + out.stderr

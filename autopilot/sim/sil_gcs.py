@@ -99,14 +99,15 @@ class GcsRelay:
             return
         if sock is self.vehicle:
             if self._gcs_address is not None:
-                self._send(lambda d: self.gcs.sendto(d, self._gcs_address), data)
+                # counted before it leaves: whoever receives it may look at the count at once
                 self.forwarded["to_gcs"] += 1
+                self._send(lambda d: self.gcs.sendto(d, self._gcs_address), data)
             return
         self._heard_gcs = time.monotonic()
         if self.mode == "udpin":  # reply where the ground station is now
             self._gcs_address = address
-        self._send(self.vehicle.send, data)
         self.forwarded["to_vehicle"] += 1
+        self._send(self.vehicle.send, data)
 
     @staticmethod
     def _send(fn, data: bytes) -> None:
