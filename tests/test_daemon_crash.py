@@ -21,6 +21,8 @@ from autopilot.sim.sil import daemon_command, free_udp_port
 from mission import model as mm
 from mission.client import MissionClient
 
+pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
+
 ROUNDS = 8
 PARAM = "GUI_LOOKAHEAD"
 

@@ -9,7 +9,11 @@ mission is flown as its last item instead: an unlimited loiter at the last waypo
 import csv
 import math
 
+import pytest
+
 from autopilot.sim.sil import Fault, run_sil
+
+pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
 
 MISSION = """format: auv-mission/1
 items:

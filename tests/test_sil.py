@@ -10,6 +10,8 @@ import pytest
 from autopilot.sim.harness import run_scenario
 from autopilot.sim.sil import Fault, run_sil
 
+pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
+
 EXAMPLE_MISSION = os.path.join(os.path.dirname(__file__), "..", "mission", "examples", "box.yaml")
 
 

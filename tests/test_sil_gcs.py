@@ -17,6 +17,8 @@ from autopilot.core.params import ConfigError
 from autopilot.sim.sil import free_udp_port
 from autopilot.sim.sil_gcs import connect_hint, parse_gcs_url
 
+pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
+
 MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
 BOX = Path(__file__).resolve().parents[1] / "mission" / "examples" / "box.yaml"
 

@@ -9,6 +9,8 @@ import pytest
 
 from autopilot.sim.sil import run_sil
 
+pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
+
 HOLD_POINT, HOLD_ACCEPTANCE_M, HOLD_S = (60.0, 60.0), 8.0, 20.0
 LOITER_CENTRE, LOITER_RADIUS_M, TURNS = (0.0, 60.0), 20.0, 2
 

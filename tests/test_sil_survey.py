@@ -15,6 +15,8 @@ from autopilot.sim.sil import mission_command, run_sil
 from mission import formats
 from mission import model as mm
 
+pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
+
 #: Survey lines and their length along the polygon [m]; the cruise speed [m/s]; the SIL rate [Hz].
 LINES, LINE_M, SPEED_MPS, RATE_HZ = 6, 200.0, 1.5, 100.0
 

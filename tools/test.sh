@@ -6,7 +6,9 @@ cd "$(dirname "$0")/.."
 PY="${PYTHON:-.venv/bin/python}"
 
 SITE="$(mktemp -d)"; "$PY" -m mkdocs build --strict --site-dir "$SITE"; rm -rf "$SITE"  # docs/: a broken link or page fails (no --quiet: it hides the warnings --strict counts)
-"$PY" -m pytest -m "not vcan" -p no:cacheprovider "$@"
+# On every core (pytest-xdist; AUV_TEST_WORKERS=0 runs in this process); a file stays on one worker,
+# so its module fixtures (SIL runs shared by several tests) are flown once.
+"$PY" -m pytest -m "not vcan" -p no:cacheprovider -n "${AUV_TEST_WORKERS:-auto}" --dist loadfile "$@"
 
 # The vcan tests run wherever a kernel vcan0 can be had: the host, User-Mode Linux or QEMU
 # (tools/kernel_can_run.py picks the first route that works and prints why the others did not).

@@ -6,7 +6,7 @@
     auv-campaign replay DIR RUN_ID --out RUNDIR [--no-plot] [--no-mcap]
     auv-campaign compare DIR_A DIR_B [--out FILE.html]
 
-The default campaign is ``autopilot/campaign/examples/default.yaml`` (a minute on 2 cores).
+The default campaign is ``autopilot/campaign/examples/default.yaml`` (about 15 s on 2 cores).
 ``run`` on a directory that holds part of the same campaign flies only the runs it lacks.
 """
 

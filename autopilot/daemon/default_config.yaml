@@ -102,7 +102,8 @@ limits:
 
 failsafe:                  # actions: zero (actuators off; the plant has no net buoyancy: it does
                            # not float up), surface (controlled ascent where it is), hold (loiter),
-                           # return (to the origin at the surface), continue (only for gcs_lost)
+                           # return (to the nearest rally point, else the origin, at the
+                           # surface), continue (only for gcs_lost)
   nav_timeout_s: 0.5
   nav_lost: ascend         # nav stale, invalid or corrupt: ascend = blind ascent (brake, hold a
                            # nose-up pitch by the restoring moment, surge slowly); zero = off
@@ -116,6 +117,9 @@ failsafe:                  # actions: zero (actuators off; the plant has no net 
   limit_exceeded: surface  # depth or pitch limit
   controller_error: zero   # the controller refused its input
   overrun: hold
+  fence_action: return     # the vehicle left the stored fence (MAVLink FS_FENCE_ACT): return heads
+                           # back inside and up; hold or surface would leave it drifting where a
+                           # current pushed it
 
 state_dir: null            # where the mission and parameters persist; null: $XDG_STATE_HOME/auv-autopilot
 

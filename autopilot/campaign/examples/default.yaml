@@ -3,7 +3,7 @@
 # 200 % of the nominal values, a true plant up to 20 % off the nominal model in mass and damping,
 # an ocean current up to 0.3 m/s in any direction, a start up to 10 m off and 45 deg off heading,
 # white navigation noise (the heading's sigma drawn over two decades), actuator limits on in
-# about half of the runs. About a minute on 2 cores; results.parquet and report.html in --out.
+# about half of the runs. About 15 s on 2 cores (the batched simulator); results.parquet and report.html in --out.
 name: default
 description: paper scenario, 80 s, estimates 0.4-2.0, plant +-20 %, currents to 0.3 m/s, offsets, nav noise
 runs: 32
