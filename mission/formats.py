@@ -300,29 +300,8 @@ def parse_yaml(text: str) -> mm.Mission:
                 raise FormatError(f"{where}: unknown waypoint keys {sorted(set(w) - allowed)}")
             radius, hold = _f(w, "radius", 0.0, where), _f(w, "hold", 0.0, where)
             yaw = _f(w, "yaw", math.nan, where)
-            if "north" in w or "east" in w:
-                if "lat" in w or "lon" in w or "alt" in w or "frame" in w:
-                    raise FormatError(f"{where}: mix of north/east and lat/lon")
-                it = mm.waypoint(_f(w, "north", where=where), _f(w, "east", where=where),
-                                 _f(w, "depth", where=where), radius)
-            else:
-                fname = w.get("frame", "global_relative_int")
-                if fname not in FRAME_BY_NAME or FRAME_BY_NAME[fname] not in mm.GLOBAL_FRAMES:
-                    raise FormatError(f"{where}: frame must be one of "
-                                      f"{sorted(n for n, f in FRAME_BY_NAME.items() if f in mm.GLOBAL_FRAMES)}")
-                frame = FRAME_BY_NAME[fname]
-                if frame in mm.AMSL_FRAMES:
-                    if "depth" in w:
-                        raise FormatError(f"{where}: frame {fname} takes 'alt' (AMSL), not 'depth'")
-                    z = _f(w, "alt", where=where)
-                else:
-                    if "alt" in w:
-                        raise FormatError(f"{where}: frame {fname} takes 'depth'")
-                    z = -_f(w, "depth", where=where)
-                it = mm.MissionItem(mm.CMD_NAV_WAYPOINT, frame, 0.0, radius, 0.0, math.nan,
-                                    _f(w, "lat", where=where), _f(w, "lon", where=where), z)
-            from dataclasses import replace
-            it = replace(it, param1=hold, param3=_f(w, "pass", 0.0, where), param4=yaw)
+            frame, x, y, z = _parse_position(w, where)
+            it = mm.MissionItem(mm.CMD_NAV_WAYPOINT, frame, hold, radius, _f(w, "pass", 0.0, where), yaw, x, y, z)
         else:
             r = d["raw"]
             if not isinstance(r, dict):
