@@ -117,9 +117,11 @@ def main(argv: list[str]) -> int:
     p.add_argument("--json", action="store_true")
     p.add_argument("--durations", type=float, nargs=3, default=DEFAULT_DURATIONS, metavar=("S1", "S64", "S1024"),
                    help="run duration [s] at batch sizes 1, 64, 1024 (default: 250 50 10)")
-    p.add_argument("--dask-runs", type=int, default=256, help="runs per Dask case")
+    # enough work that a worker's start (its numba cache load, ~0.5 s) is small beside its chunks:
+    # 256 runs of 20 s measured 1.4-1.7x from 1 to 2 workers (VM under load), 1024 of 50 s 1.88x (idle)
+    p.add_argument("--dask-runs", type=int, default=1024, help="runs per Dask case")
     p.add_argument("--dask-chunk", type=int, default=32, help="runs per Dask task")
-    p.add_argument("--dask-duration", type=float, default=20.0, help="run duration [s] in the Dask cases")
+    p.add_argument("--dask-duration", type=float, default=50.0, help="run duration [s] in the Dask cases")
     args = p.parse_args(argv)
     result: dict = {"scenario": "paper", "plant": "python", "rate_hz": 100.0, "machine": machine_info()}
     result["compile"] = compile_times()
