@@ -8,18 +8,17 @@ ones (never a mix, never a half-written file), and a file damaged outside the da
 import json
 import random
 import signal
-import subprocess
 import threading
 import time
 
 import pytest
-import yaml
 
 from autopilot.links.can.hub import start_hub_process
 from autopilot.links.mavlink import storage
-from autopilot.sim.sil import daemon_command, free_udp_port
+from autopilot.sim.sil import free_udp_port
 from mission import model as mm
 from mission.client import MissionClient
+from tests.daemon_support import start_daemon
 
 pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
 
@@ -31,14 +30,6 @@ PARAM = "GUI_LOOKAHEAD"
 def hub():
     with start_hub_process() as h:
         yield h
-
-
-def start_daemon(tmp_path, hub, port):
-    cfg = {"mavlink": {"connect": f"udpin:127.0.0.1:{port}"}, "can": hub.bus_config() | {"log": None},
-           "state_dir": str(tmp_path / "state")}
-    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    return subprocess.Popen(daemon_command() + ["--config", str(tmp_path / "c.yaml")], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
 
 
 def mission_of_round(r: int, n: int) -> mm.Mission:

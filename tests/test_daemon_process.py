@@ -7,43 +7,27 @@ import sys
 import time
 
 import pytest
-import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from autopilot.links.can.hub import start_hub_process  # noqa: E402
 from autopilot.links.can.vehicle import CanNavPublisher  # noqa: E402
-from autopilot.sim.sil import daemon_command, free_udp_port, mission_command  # noqa: E402
+from autopilot.sim.sil import free_udp_port, mission_command  # noqa: E402
+from tests.daemon_support import ground_station as gcs  # noqa: E402
+from tests.daemon_support import start_daemon as _start_daemon  # noqa: E402
 
 EXAMPLE = os.path.join(os.path.dirname(__file__), "..", "mission", "examples", "box.yaml")
+
+
+def start_daemon(tmp_path, hub, port, extra=None):
+    return _start_daemon(tmp_path, hub, port, extra, bus_log=True)
 
 
 @pytest.fixture
 def hub():
     with start_hub_process() as h:
         yield h
-
-
-def start_daemon(tmp_path, hub, port, extra=None):
-    cfg = {"mavlink": {"connect": f"udpin:127.0.0.1:{port}"}, "can": hub.bus_config(),
-           "state_dir": str(tmp_path / "state")} | (extra or {})
-    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    return subprocess.Popen(daemon_command() + ["--config", str(tmp_path / "c.yaml")], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-
-
-def gcs(port, timeout=20.0):
-    """A ground station that has heard the daemon's HEARTBEAT (it keeps announcing itself until then)."""
-    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        c.mav.heartbeat_send(mavutil.mavlink.MAV_TYPE_GCS, mavutil.mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        hb = c.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5)
-        if hb is not None:
-            c.first_heartbeat = hb
-            return c
-    raise AssertionError("the daemon never sent a HEARTBEAT")
 
 
 def command(c, cmd, *params):

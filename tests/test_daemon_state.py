@@ -3,11 +3,9 @@
 import json
 import os
 import signal
-import subprocess
 import time
 
 import pytest
-import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
@@ -15,7 +13,8 @@ from pymavlink import mavutil  # noqa: E402
 from autopilot.links.can.hub import start_hub_process  # noqa: E402
 from autopilot.links.mavlink import storage  # noqa: E402
 from autopilot.parameters import ParameterStore  # noqa: E402
-from autopilot.sim.sil import daemon_command, free_udp_port  # noqa: E402
+from autopilot.sim.sil import free_udp_port  # noqa: E402
+from tests.daemon_support import start_daemon as _daemon  # noqa: E402
 from mission import model as mm  # noqa: E402
 
 
@@ -23,14 +22,6 @@ from mission import model as mm  # noqa: E402
 def hub():
     with start_hub_process() as h:
         yield h
-
-
-def _daemon(tmp_path, hub, port):
-    cfg = {"mavlink": {"connect": f"udpin:127.0.0.1:{port}"}, "can": hub.bus_config() | {"log": None},
-           "state_dir": str(tmp_path / "state")}
-    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    return subprocess.Popen(daemon_command() + ["--config", str(tmp_path / "c.yaml")], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
 
 
 def _statustexts_after_connect(port, seconds=4.0):

@@ -16,16 +16,17 @@ import threading
 import time
 
 import pytest
-import yaml
 
 os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from autopilot.links.can.hub import start_hub_process  # noqa: E402
 from autopilot.links.can.vehicle import CanNavPublisher  # noqa: E402
-from autopilot.sim.sil import daemon_command, free_udp_port, mission_command  # noqa: E402
+from autopilot.sim.sil import free_udp_port, mission_command  # noqa: E402
 from mission import model as mm  # noqa: E402
 from mission.client import MissionClient, MissionError  # noqa: E402
+from tests.daemon_support import ground_station as ground  # noqa: E402
+from tests.daemon_support import start_daemon  # noqa: E402
 
 M = mavutil.mavlink
 MISSION = mm.mission_of([mm.waypoint(30, 0, 5), mm.waypoint(30, 30, 5), mm.waypoint(0, 30, 5),
@@ -64,24 +65,6 @@ class TeleportNav:
         self._stop.set()
         self._thread.join(2)
         self.pub.close()
-
-
-def start_daemon(tmp_path, hub, port):
-    cfg = {"mavlink": {"connect": f"udpin:127.0.0.1:{port}"}, "can": hub.bus_config() | {"log": None},
-           "state_dir": str(tmp_path / "state")}
-    (tmp_path / "c.yaml").write_text(yaml.safe_dump(cfg))
-    return subprocess.Popen(daemon_command() + ["--config", str(tmp_path / "c.yaml")], stdout=subprocess.PIPE,
-                            stderr=subprocess.STDOUT, text=True)
-
-
-def ground(port, timeout=20.0):
-    c = mavutil.mavlink_connection(f"udpout:127.0.0.1:{port}", source_system=255, source_component=190)
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        c.mav.heartbeat_send(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0)
-        if c.recv_match(type="HEARTBEAT", blocking=True, timeout=0.5) is not None:
-            return c
-    raise AssertionError("the daemon never sent a HEARTBEAT")
 
 
 def arm_once_nav_is_in(mc, timeout_s=20.0):
