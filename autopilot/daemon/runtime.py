@@ -49,6 +49,7 @@ class Daemon:
         self._status_every = max(1, int(round(config.loop.rate_hz / config.loop.telemetry_rate_hz)))
         self._iterations = 0
         self._last_seq: int | None = None
+        self._last_progress = None  #: the executor progress last handed to the ground link
         self._last_tick: int | None = None
         self._last_cmd = None
         self.last_output = None
@@ -107,7 +108,7 @@ class Daemon:
             if out.current_seq is not None and out.current_seq != self._last_seq:
                 self.server.set_current(out.current_seq)
             self._last_seq = out.current_seq
-            if out.progress is not None and out.progress != getattr(self, "_last_progress", None):
+            if out.progress is not None and out.progress != self._last_progress:
                 self.server.set_progress(out.progress)  # persisted with the mission: a restart resumes
             self._last_progress = out.progress
         self.vehicle.publish(nav.state if nav is not None else None, out.mode, out.armed, out.nav_ok,
