@@ -6,6 +6,7 @@ connections (one per source port), a stranger is one that never says it is a gro
 
 from __future__ import annotations
 
+import statistics
 import time
 
 import pytest
@@ -46,7 +47,9 @@ def test_heartbeat_interval_cannot_be_stretched_and_streams_are_clamped(server):
     ack = g.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, HEARTBEAT, 5e5)
     assert ack.result == mavlink.MAV_RESULT_ACCEPTED
     gaps = _heartbeat_gaps(g, 2.0)
-    assert 3 <= len(gaps) <= 8 and max(gaps) <= 0.8, gaps
+    # the median, not the largest gap: on a loaded machine one heartbeat can leave late and the next
+    # on time (gaps 1.0 s and 2 us, seen in CI with the suite on two workers); 1 Hz would give 1.0 s
+    assert 3 <= len(gaps) <= 8 and statistics.median(gaps) <= 0.8, gaps
     # any other stream: an absurd interval is clamped to at most MAX_INTERVAL_S, not taken as asked
     att = mavlink.MAVLINK_MSG_ID_ATTITUDE
     assert g.command(mavlink.MAV_CMD_SET_MESSAGE_INTERVAL, att, 1e12).result == mavlink.MAV_RESULT_ACCEPTED
