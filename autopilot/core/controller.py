@@ -19,27 +19,19 @@ Pure: no I/O, no clock. Same inputs, same outputs, bit for bit.
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass, fields
-from math import isfinite, sin, tanh
-from operator import mul
+from math import inf, isfinite
 from typing import Any, Mapping, NamedTuple, Sequence
 
+import numpy as np
+
 from .allocation import ActuatorLayout, allocate
-from .current import CurrentTerms, current_estimate_rate, project_to_ball, virtual_controls_current
+from .law import torque as law
+from .law.numerics import PITCH_SINGULARITY_GUARD_RAD
 from .navfilter import NavFilter, extrapolate
 from .params import STATE_NAMES, ConfigError, VehicleParams
-from .virtual_controls import (
-    ErrorTerms,
-    VirtualControlGains,
-    body_to_ned_rates,
-    virtual_controls,
-    virtual_controls_vw_partials,
-    wrap_angle,
-)
+from .virtual_controls import ErrorTerms, VirtualControlGains
 
 CONTROLLER_KINDS = ("saturated", "unsaturated")
-
-#: Pitch beyond which the model's psi' = r / cos(theta) makes the controller meaningless [rad].
-PITCH_SINGULARITY_GUARD_RAD = 1.40
 
 # Names of the 22 estimates, per channel, in regressor order (spec D.3).
 SURGE_PARAMS = ("m11", "m22", "m33", "d11", "m66")
@@ -163,51 +155,33 @@ class ControlOutput(NamedTuple):
     re_tilde: float  #: yaw rate error minus its virtual control [rad/s]
 
 
-def _g(e: float) -> float:
-    """g(e) = e / tanh(e), smooth, g(0) = 1 (series below 1e-4 where the ratio loses digits)."""
-    if abs(e) < 1e-4:
-        return 1.0 + e * e / 3.0
-    return e / tanh(e)
-
-
 class _Channel:
-    """Estimates, projection box and adaptation gains of one torque channel (spec D.4)."""
+    """One torque channel's estimates (a view of the controller's 22), projection box and
+    adaptation gains (spec D.4); ``lo``, ``hi``, ``gamma`` and ``nominal`` are fixed at start."""
 
-    __slots__ = ("names", "theta_hat", "lo", "hi", "gamma", "nominal", "leak")
+    __slots__ = ("names", "_est", "_j0", "_j1", "lo", "hi", "gamma", "nominal")
 
-    def __init__(self, names, true_values, initial, gains: ControllerGains):
-        self.names = names
-        self.theta_hat = list(initial)
-        self.nominal = tuple(true_values)
-        self.leak = gains.adapt_leakage
-        self.lo, self.hi = [], []
-        for t in true_values:
-            a, b = gains.box_lo * abs(t), gains.box_hi * abs(t)
-            self.lo.append(a if t > 0 else -b)
-            self.hi.append(b if t > 0 else -a)
-        for name, th, lo, hi in zip(names, self.theta_hat, self.lo, self.hi):
-            if not lo <= th <= hi:
-                raise ConfigError(f"initial estimate {name}={th!r} outside its projection box [{lo}, {hi}]")
-        self.gamma = [gains.gamma_a * th * th for th in self.theta_hat]
+    def __init__(self, names, est, j0: int, j1: int, lo, hi, gamma, nominal):
+        self.names, self._est, self._j0, self._j1 = names, est, j0, j1
+        self.lo, self.hi, self.gamma, self.nominal = list(lo), list(hi), list(gamma), tuple(nominal)
 
-    def torque(self, Y: Sequence[float]) -> float:
-        return sum(map(mul, self.theta_hat, Y))
+    @property
+    def theta_hat(self) -> list[float]:
+        return self._est[self._j0:self._j1].tolist()
 
-    def adapt(self, Y: Sequence[float], error: float, dt: float) -> bool:
-        """Euler step of ``theta_hat' = Proj(-Gamma Y error)``; returns True if projection acted.
+    @theta_hat.setter
+    def theta_hat(self, values: Sequence[float]) -> None:
+        self._est[self._j0:self._j1] = values
 
-        For a diagonal Gamma and a box, "zero the rate at a face it points out of" followed by
-        "clip to the box" is the same as clipping the Euler update, which is what this does.
-        """
-        k = -dt * error
-        if self.leak == 0.0:
-            raw = [t + k * g * y for t, g, y in zip(self.theta_hat, self.gamma, Y)]
-        else:  # sigma-modification: a pull towards the nominal values, beside the projection
-            kl = -dt * self.leak
-            raw = [t + k * g * y + kl * (t - t0) for t, g, y, t0 in zip(self.theta_hat, self.gamma, Y, self.nominal)]
-        new = [lo if v < lo else (hi if v > hi else v) for v, lo, hi in zip(raw, self.lo, self.hi)]
-        self.theta_hat = new
-        return new != raw
+
+def projection_box(true_values: Sequence[float], gains: "ControllerGains") -> tuple[list[float], list[float]]:
+    """The box ``[lo, hi]`` of each estimate: ``box_lo .. box_hi`` times ``|theta|``, sign kept."""
+    lo, hi = [], []
+    for t in true_values:
+        a, b = gains.box_lo * abs(t), gains.box_hi * abs(t)
+        lo.append(a if t > 0 else -b)
+        hi.append(b if t > 0 else -a)
+    return lo, hi
 
 
 class AdaptiveController:
@@ -264,9 +238,7 @@ class AdaptiveController:
             initial_estimates = [[estimate_factor * t for t in vec] for vec in truth]
         names = (SURGE_PARAMS, PITCH_PARAMS, YAW_PARAMS)
         self._true = truth
-        self.surge, self.pitch, self.yaw = (
-            _Channel(n, t, i, self.gains) for n, t, i in zip(names, truth, initial_estimates)
-        )
+        self._init_estimates(names, truth, initial_estimates)
         self.projection_active = False
         self.current_compensation = bool(current_compensation)
         self.current_ned = (0.0, 0.0, 0.0)  #: the current estimate the design uses [m/s], NED
@@ -282,6 +254,42 @@ class AdaptiveController:
         self.nav_filter = NavFilter(nominal, bw, 0.5 * bw, bw) if bw > 0.0 else None
         self._applied = (0.0, 0.0, 0.0)  #: the torques the actuators produce for the last demand
         self._last_allocation = None     # (demand, surge speed, AllocationResult) of the last step
+        self.gains_row = self._gains_row()  #: the compiled law's gains row (law.torque G_* columns)
+        # work arrays of the compiled step (one controller, one thread)
+        self._Y, self._sig, self._terms = np.empty(22), np.empty(3), np.empty(law.N_TERMS)
+        self._cur, self._cur_rate = np.zeros(3), np.zeros(3)
+        self._frozen = np.zeros(3)
+
+    def _init_estimates(self, names, truth, initial_estimates) -> None:
+        """The 22 estimates in one array (regressor order), their boxes, gains and nominal values."""
+        init = [float(v) for vec in initial_estimates for v in vec]
+        if len(init) != 22:
+            raise ConfigError(f"initial estimates: expected 5 + 9 + 8 values, got {len(init)}")
+        self._est = np.array(init)
+        boxes = [projection_box(t, self.gains) for t in truth]
+        for n, t, vec, (lo, hi) in zip(names, truth, initial_estimates, boxes):
+            for name, th, a, b in zip(n, vec, lo, hi):
+                if not a <= th <= b:
+                    raise ConfigError(f"initial estimate {name}={th!r} outside its projection box [{a}, {b}]")
+        gamma = [self.gains.gamma_a * th * th for th in init]
+        self._lo = np.array([v for lo, _ in boxes for v in lo])
+        self._hi = np.array([v for _, hi in boxes for v in hi])
+        self._gamma = np.array(gamma)
+        self._nominal = np.array([v for vec in truth for v in vec])
+        self.surge, self.pitch, self.yaw = (
+            _Channel(n, self._est, j0, j1, self._lo[j0:j1], self._hi[j0:j1], gamma[j0:j1], t)
+            for n, (j0, j1), t in zip(names, law.CHANNELS, truth)
+        )
+
+    def _gains_row(self) -> np.ndarray:
+        """The gains as the compiled law reads them (``law.torque.G_*`` columns)."""
+        g = self.gains
+        levels = tuple(self.feedback_levels)
+        cap = self.capacity if self.capacity is not None else (inf,) * 3
+        return np.array([g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone,
+                         g.adapt_leakage, 1.0 if self.saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0,
+                         *levels, cap[1], cap[2], 1.0 if self.derivative_mode == "central" else 0.0,
+                         1.0 if self.current_compensation else 0.0, self._current_gain(), g.current_max_mps])
 
     def _feedback_levels(self) -> tuple[float, float, float]:
         """Scale ``k`` of the part-2 feedback ``k tanh(e / k)`` per channel [m/s, rad/s, rad/s].
@@ -325,7 +333,7 @@ class AdaptiveController:
         if gn.nav_latency_s > 0.0:
             beta = self.nav_filter.beta if self.nav_filter is not None else (0.0, 0.0, 0.0)
             state = extrapolate(_checked(state, "state"), self._applied, self.nominal, gn.nav_latency_s, beta)
-        out, regressors, signals, current_rate = self._evaluate(state, ref)
+        out = self._evaluate(state, ref)
         braking = False
         if self.capacity is not None:
             out, braking = self._steering_priority(out, state)
@@ -334,22 +342,16 @@ class AdaptiveController:
             if braking:  # the surge law's torque was overridden: its gradient no longer describes tau_u
                 frozen = (True, frozen[1], frozen[2])
                 self.steering_priority_steps += 1
-            dz = self.gains.adapt_deadzone
-            flags = []
-            for ch, Y, sig, stop in zip((self.surge, self.pitch, self.yaw), regressors, signals, frozen):
-                if stop:
-                    continue
-                if dz > 0.0:
-                    sig = _dead_zone(sig, dz)
-                flags.append(ch.adapt(Y, sig, dt))
-            self.projection_active = any(flags)
+            self._frozen[:] = frozen
+            self.projection_active = law.adapt_channels(self._est, self._lo, self._hi, self._gamma, self._nominal,
+                                                        self._Y, self._sig, self._frozen, dt, gn.adapt_deadzone,
+                                                        gn.adapt_leakage)
             if any(frozen):
                 self.frozen_steps += 1
             elif self.current_compensation:
-                c = self._current_int
-                self._current_int = project_to_ball(
-                    tuple(a + dt * b for a, b in zip(c, current_rate)), self.gains.current_max_mps
-                )
+                c, r = self._current_int, self._cur_rate
+                self._current_int = law.project_to_ball(c[0] + dt * r[0], c[1] + dt * r[1], c[2] + dt * r[2],
+                                                        gn.current_max_mps)
                 self.current_ned = self._current_total()
         return out
 
@@ -411,12 +413,13 @@ class AdaptiveController:
         if self.nav_filter is None:
             return self._current_int
         b, c = self.nav_filter.beta, self._current_int
-        return project_to_ball((b[0] + c[0], b[1] + c[1], b[2] + c[2]), self.gains.current_max_mps)
+        return law.project_to_ball(b[0] + c[0], b[1] + c[1], b[2] + c[2], self.gains.current_max_mps)
 
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
-        dp = (state[0] - ref.sd[0], state[1] - ref.sd[1], state[2] - ref.sd[2])
-        return current_estimate_rate(self.current_ned, dp, self._current_gain(), self.gains.current_max_mps)
+        c = self.current_ned
+        return law.current_estimate_rate(c[0], c[1], c[2], state[0] - ref.sd[0], state[1] - ref.sd[1],
+                                         state[2] - ref.sd[2], self._current_gain(), self.gains.current_max_mps)
 
     def _current_gain(self) -> float:
         """The integral part's gain: ``current_gain``, or ``current_gain_filtered`` with the pre-filter."""
@@ -424,142 +427,48 @@ class AdaptiveController:
 
     def evaluate(self, state: Sequence[float], ref: ReferenceSample):
         """Torques and regressors ``(Y_u, Y_q, Y_r)`` without adapting (pure in the estimates)."""
-        out, regressors, _, _ = self._evaluate(state, ref)
-        return out, regressors
+        out = self._evaluate(state, ref)
+        Y = self._Y.tolist()
+        return out, (tuple(Y[0:5]), tuple(Y[5:14]), tuple(Y[14:22]))
 
-    def _evaluate(self, state: Sequence[float], ref: ReferenceSample):
-        """``(output, regressors, adaptation signals, current-estimate rate)``."""
-        x, y, z, th, ps, u, v, w, q, r = _checked(state, "state")
-        xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = _checked(ref.sd, "reference")
-        xdd, ydd, zdd, thdd, psdd, uddot, vddot, wddot, qddot, rddot = _checked(ref.sd_dot, "reference rate")
-        for name, val in (("pitch", th), ("reference pitch", thd)):
-            if abs(val) > PITCH_SINGULARITY_GUARD_RAD:
-                raise ControllerInputError(
-                    f"{name} {val:.3f} rad is beyond the singularity guard +-{PITCH_SINGULARITY_GUARD_RAD} rad"
-                )
-        g = self.gains.virtual
-        pse = wrap_angle(ps - psd)
-        cur = None
-        current_rate = (0.0, 0.0, 0.0)
+    def _evaluate(self, state: Sequence[float], ref: ReferenceSample) -> ControlOutput:
+        """The compiled law's torques; its regressors, adaptation signals and the current estimate's
+        rate are left in the work arrays for the adaptation step."""
+        s, sd, sdd = (_vector(v, what) for v, what in ((state, "state"), (ref.sd, "reference"),
+                                                        (ref.sd_dot, "reference rate")))
         if self.current_compensation:
             if self.nav_filter is not None:  # the filter has just moved its kinematic current
                 self.current_ned = self._current_total()
-            current_rate = self.current_rate(state, ref)
-            cur = CurrentTerms(*self.current_ned, *current_rate, thdd, uddot, wddot)
-            e = virtual_controls_current(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g,
-                                         cur, True)
-        else:
-            e = virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g, True)
-
-        K_u, K_r, K_q, pvr, pwr, pvq, pwq = virtual_control_derivatives(
-            state, ref, pse, e, g, self.gains.fd_step_s, self.derivative_mode, cur,
-            (self._current_gain(), self.gains.current_max_mps),
-        )
-        ue_t = (u - ud) - e.ude
-        qe_t = (q - qd) - e.qde
-        re_t = (r - rd) - e.rde
-        z1, z2 = e.z1, e.z2
-        if self.saturated and self.feedback_levels != (1.0, 1.0, 1.0):
-            # k tanh(e / k): the same law with its level set by the actuators (V3 with m k^2 lncosh(e / k)).
-            ku, kq, kr = self.feedback_levels
-            fb_u, fb_q, fb_r = ku * tanh(ue_t / ku), kq * tanh(qe_t / kq), kr * tanh(re_t / kr)
-            gu, gq, gr = _g(ue_t / ku), _g(qe_t / kq), _g(re_t / kr)
-            damp_u, damp_q, damp_r = u - fb_u, q - fb_q, r - fb_r
-        elif self.saturated:
-            tu, tq, tr = tanh(ue_t), tanh(qe_t), tanh(re_t)
-            gu, gq, gr = _g(ue_t), _g(qe_t), _g(re_t)
-            fb_u, fb_q, fb_r = tu, tq, tr
-            damp_u, damp_q, damp_r = u - tu, q - tq, r - tr
-        else:
-            gu = gq = gr = 1.0
-            fb_u, fb_q, fb_r = ue_t, qe_t, re_t
-            damp_u, damp_q, damp_r = ud + e.ude, qd + e.qde, rd + e.rde
-        gn = self.gains
-        Y_u = (-gn.rho_u * fb_u + uddot + K_u - e.B1 * z1 * gu, -v * r, w * q, damp_u, -e.B2 * z2 * gu)
-        Y_q = (
-            -gn.rho_q * fb_q + qddot + K_q, -u * w, damp_q, sin(th),
-            -pvq * u * r, -pvq * v, pwq * u * q, -pwq * w, -e.A2 * z2 * gq,
-        )
-        Y_r = (
-            -gn.rho_r * fb_r + rddot + K_r - e.C2 * z2 * gr, -u * v, damp_r,
-            -pvr * u * r, -pvr * v, pwr * u * q, -pwr * w, -e.A1 * z1 * gr,
-        )
-        tau_u, tau_q, tau_r = self.surge.torque(Y_u), self.pitch.torque(Y_q), self.yaw.torque(Y_r)
-        if not (isfinite(tau_u) and isfinite(tau_q) and isfinite(tau_r)):
-            raise ControllerInputError(f"non-finite torque ({tau_u}, {tau_q}, {tau_r}) from a finite input")
-        out = ControlOutput(tau_u, tau_q, tau_r, e, ue_t, qe_t, re_t)
-        return out, (Y_u, Y_q, Y_r), (fb_u, fb_q, fb_r), current_rate
+            self._cur[:] = self.current_ned
+        status, tau_u, tau_q, tau_r = law.controller_eval(s, sd, sdd, self.gains_row, self._est, self._cur, self._Y,
+                                                          self._sig, self._terms, self._cur_rate)
+        if status != law.OK:
+            raise _refusal(status, state, ref, (tau_u, tau_q, tau_r))
+        t = self._terms.tolist()
+        return ControlOutput(tau_u, tau_q, tau_r, ErrorTerms._make(t[:19]), t[19], t[20], t[21])
 
 
-def virtual_control_derivatives(state, ref: ReferenceSample, pse: float, e: ErrorTerms, g: VirtualControlGains,
-                                h: float = 1e-4, mode: str = "fast", cur: CurrentTerms | None = None,
-                                current_law: tuple[float, float] | None = None):
-    """``(K_u, K_r, K_q, P_v,r, P_w,r, P_v,q, P_w,q)`` of spec D.2 / E.
-
-    ``K`` is the derivative of ``(ude, rde, qde)`` along the known vector field (pose rates from the
-    measured velocities, exact reference rates, ``v' = w' = 0``), by a central difference of step
-    ``h`` [s]. ``P`` are the partials in v and w: closed form (``mode="fast"``) or central differences
-    with step 1e-4 (``mode="central"``, the spec's 7-evaluation scheme). With a current estimate
-    ``cur`` the virtual controls are those of :func:`virtual_controls_current`, and the estimate moves
-    along its adaptation rate as part of the known field; with ``current_law = (gain, radius)``
-    that rate is re-evaluated at the shifted pose, so the rate's own change is differentiated too.
-    """
-    x, y, z, th, ps, u, v, w, q, r = state
-    xd, yd, zd, thd, psd, ud, vd, wd, qd, rd = ref.sd
-    xdd, ydd, zdd, thdd, psdd, uddot, vddot, wddot, qddot, rddot = ref.sd_dot
-    xdot, ydot, zdot, thdot, psdot = body_to_ned_rates(th, ps, u, v, w, q, r)
-    if cur is not None:  # the known field moves the vehicle with the estimated water as well
-        xdot, ydot, zdot = xdot + cur.cn, ydot + cur.ce, zdot + cur.cd
-
-    def current_at(k: float) -> CurrentTerms:
-        c = cur.shifted(k)
-        if current_law is None:
-            return c
-        dp = (x + k * xdot - xd - k * xdd, y + k * ydot - yd - k * ydd, z + k * zdot - zd - k * zdd)
-        rate = current_estimate_rate((c.cn, c.ce, c.cd), dp, *current_law)
-        return c._replace(dcn=rate[0], dce=rate[1], dcd=rate[2])
-
-    def along(k: float):
-        if cur is not None:
-            return virtual_controls_current(
-                x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
-                xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
-                ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
-                pse + k * (psdot - psdd), g, current_at(k),
-            )
-        return virtual_controls(
-            x + k * xdot, y + k * ydot, z + k * zdot, th + k * thdot, ps + k * psdot, v, w,
-            xd + k * xdd, yd + k * ydd, zd + k * zdd, thd + k * thdd, psd + k * psdd,
-            ud + k * uddot, vd + k * vddot, wd + k * wddot, qd + k * qddot, rd + k * rddot,
-            pse + k * (psdot - psdd), g,
-        )
-
-    (up, rp, qp), (um, rm, qm) = along(h), along(-h)
-    inv2h = 0.5 / h
-    K = ((up - um) * inv2h, (rp - rm) * inv2h, (qp - qm) * inv2h)
-    if mode == "fast":
-        return K + virtual_controls_vw_partials(e)
-    hv = 1e-4
-    args = (xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, g)
-    vc = virtual_controls
-    if cur is not None:
-        args = (*args, cur)
-        vc = virtual_controls_current
-    _, rvp, qvp = vc(x, y, z, th, ps, v + hv, w, *args)
-    _, rvm, qvm = vc(x, y, z, th, ps, v - hv, w, *args)
-    _, rwp, qwp = vc(x, y, z, th, ps, v, w + hv, *args)
-    _, rwm, qwm = vc(x, y, z, th, ps, v, w - hv, *args)
-    k = 0.5 / hv
-    return K + ((rvp - rvm) * k, (rwp - rwm) * k, (qvp - qvm) * k, (qwp - qwm) * k)
+def _vector(values: Sequence[float], what: str) -> np.ndarray:
+    """``values`` as the float64 vector of 10 the compiled law reads."""
+    if len(values) != 10:
+        raise ControllerInputError(f"{what}: expected 10 values, got {len(values)}")
+    try:
+        return np.array(values, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise ControllerInputError(f"{what}: not 10 numbers ({exc})") from None
 
 
-def _dead_zone(signal: float, width: float) -> float:
-    """Continuous dead zone: zero inside ``+-width``, shifted by ``width`` outside (no jump)."""
-    if signal > width:
-        return signal - width
-    if signal < -width:
-        return signal + width
-    return 0.0
+def _refusal(status: int, state, ref: ReferenceSample, tau) -> ControllerInputError:
+    """The error for a status code of :func:`law.controller_eval`, worded for the operator."""
+    if status == law.BAD_INPUT:
+        for values, what in ((state, "state"), (ref.sd, "reference"), (ref.sd_dot, "reference rate")):
+            _checked(values, what)
+    if status == law.PITCH_GUARD:
+        for name, val in (("pitch", state[3]), ("reference pitch", ref.sd[3])):
+            if abs(val) > PITCH_SINGULARITY_GUARD_RAD:
+                return ControllerInputError(
+                    f"{name} {val:.3f} rad is beyond the singularity guard +-{PITCH_SINGULARITY_GUARD_RAD} rad")
+    return ControllerInputError(f"non-finite torque {tuple(tau)} from a finite input")
 
 
 def _checked(values: Sequence[float], what: str) -> tuple[float, ...]:

@@ -19,11 +19,13 @@ from math import sqrt
 import numpy as np
 from numba import njit
 
-from .kernels import (
-    FAILED, G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, PENDING, RUNNING, W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP,
-    adapt, controller_eval, current_ned, dead_zone, fast_allocate, plant_step, py_pow, ref_rate, ref_step,
-    saturated_allocate,
-)
+from autopilot.core.law.allocation import fast_allocate, saturated_allocate
+from autopilot.core.law.numerics import py_pow
+from autopilot.core.law.plant import W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP, current_ned, plant_step, ref_rate, ref_step
+from autopilot.core.law.torque import G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, N_TERMS, OK, adapt_channels, controller_eval
+
+#: run status of the batch
+RUNNING, PENDING, FAILED = 0, 1, 2
 
 # integer per-run columns: step, status, last step with error >= 1 m / >= 0.1 m (-1: none), first
 # step of the steady-error window, steps of the run, Gauss-Markov errors started
@@ -49,7 +51,7 @@ REC_COLS = 58
 
 @njit(cache=True, inline="always")
 def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
-            navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen):
+            navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen, cur, terms):
     """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
     w = world[i]
     j = ints[i, I_K] - draw_k0
@@ -78,8 +80,8 @@ def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axi
     for c in range(10):  # the reference sample of this step, shared by the runs of one reference
         sd[i, c] = bsd[g, j, c]
         sdd[i, c] = bsdd[g, j, c]
-    ok, tu, tq, tr = controller_eval(nav[i], sd[i], sdd[i], gains[i], est[i], Y[i], sig[i])
-    if not ok:
+    status, tu, tq, tr = controller_eval(nav[i], sd[i], sdd[i], gains[i], est[i], cur, Y[i], sig[i], terms, cur[3:])
+    if status != OK:
         return FAILED
     tau[i, 0], tau[i, 1], tau[i, 2] = tu, tq, tr
     frozen[i, 0] = frozen[i, 1] = frozen[i, 2] = 0.0
@@ -106,15 +108,7 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22
     w = world[i]
     dt = w[W_DT]
     g = gains[i]
-    dz = g[G_DZ]
-    for ch in range(3):
-        if frozen[i, ch] != 0.0:
-            continue
-        e = sig[i, ch]
-        if dz > 0.0:
-            e = dead_zone(e, dz)
-        j0, j1 = (0, 5) if ch == 0 else ((5, 14) if ch == 1 else (14, 22))
-        adapt(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], j0, j1, e, dt, g[G_LEAK])
+    adapt_channels(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], sig[i], frozen[i], dt, g[G_DZ], g[G_LEAK])
     k = ints[i, I_K]
     err = sqrt(py_pow(s[i, 0] - sd[i, 0], 2.0) + py_pow(s[i, 1] - sd[i, 1], 2.0) + py_pow(s[i, 2] - sd[i, 2], 2.0))
     if err >= 1.0:
@@ -157,6 +151,8 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, h
     """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
     finishes its step with the ``applied`` / ``frozen`` Python wrote. Returns the pending count."""
     wk = np.empty((5, 10))
+    cur = np.zeros(6)  # no current estimate in the batch (3), and its rate (3)
+    terms = np.empty(N_TERMS)
     pending = 0
     for i in range(ints.shape[0]):
         stop = min(k_stop, ints[i, I_STEPS])
@@ -166,7 +162,8 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, h
                     Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
         while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
             st = phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
-                         navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen)
+                         navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen,
+                         cur, terms)
             if st != RUNNING:
                 ints[i, I_STATUS] = st
                 pending += st == PENDING

@@ -155,12 +155,8 @@ def reference_row(reference: VirtualVehicle) -> list[float]:
 
 
 def gains_row(ctrl: AdaptiveController) -> list[float]:
-    """The gains columns of :mod:`.kernels` (G_D0 ... G_KR)."""
-    g = ctrl.gains
-    levels = tuple(ctrl.feedback_levels)
-    cap = ctrl.capacity if ctrl.capacity is not None else (math.inf,) * 3
-    return [g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone, g.adapt_leakage,
-            1.0 if ctrl.saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0, *levels, cap[1], cap[2]]
+    """The gains row of the compiled law (``autopilot.core.law.torque`` G_* columns)."""
+    return ctrl.gains_row.tolist()
 
 
 def world_row(s: RunSetup) -> list[float]:

@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from autopilot.core.controller import ReferenceSample
+from autopilot.core.law.plant import N_REF, N_WORLD, W_NR
+from autopilot.core.law.torque import N_GAINS
 from autopilot.sim.loop_shared import STEADY_FRACTION, through_actuators
 
 from . import closed_loop as cl
-from .kernels import FAILED, N_GAINS, N_REF, N_WORLD, PENDING, W_NR
+from .closed_loop import FAILED, PENDING
 from .setup import RunSetup, gains_row, reference_row, world_row
 
 #: Steps per block: the navigation draws of a block take N x BLOCK x 20 doubles, at most

@@ -1,0 +1,134 @@
+"""The vehicle model (spec A), its RK4 integration, the ocean current and the reference torques, compiled.
+
+Parameter rows ``p`` hold :class:`autopilot.core.params.VehicleParams` in field order (columns
+below); the reference-settings row ``rc`` the reference torque law's kind and settings; the world
+row ``w`` the ocean current (``W_*``). The state is ``(x, y, z, theta, psi, u, v, w, q, r)``.
+"""
+
+from __future__ import annotations
+
+from math import cos, pi, sin
+
+from numba import njit
+
+# plant / nominal parameter columns (VehicleParams field order)
+M11, M22, M33, M55, M66, D11, D22, D33, D55, D66, GG = range(11)
+# reference columns: kind (0 paper, 1 commanded), then the torque law's settings
+REF_KIND, SWITCH_T, CRUISE, CURVE_SIGN, SPEED, PITCH, YAW_RATE, K_U, WN, ZETA, K_R = range(11)
+N_REF = 11
+# world columns: current (NED), control period, plant and reference RK4 sub-step counts, limits,
+# awareness, navigation errors (flags) ...
+W_CN, W_CE, W_CD, W_DT, W_NP, W_NR, W_LIMITS, W_AWARE, W_NAV = range(9)
+# ... and the current's variation (ocean.CurrentVariation): on, mean speed, direction, period, amplitudes
+W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP = range(9, 15)
+N_WORLD = 15
+
+
+@njit(cache=True)
+def current_ned(w, t):
+    """``ocean.Current.ned(t)`` from a world row: (north, east, down) [m/s]."""
+    if w[W_VAR] == 0.0:
+        return w[W_CN], w[W_CE], w[W_CD]
+    phase = sin(2.0 * pi * t / w[W_PERIOD])
+    speed = w[W_SPEED] + w[W_SPEED_AMP] * phase
+    direction = w[W_DIR] + w[W_DIR_AMP] * phase
+    a = direction * (pi / 180.0)  # math.radians: x * (pi / 180)
+    return speed * cos(a), speed * sin(a), 0.0
+
+
+@njit(cache=True)
+def plant_rate(s, tu, tq, tr, p, cn, ce, cd, out):
+    """``dynamics.derivatives``."""
+    th, ps, u, v, w, q, r = s[3], s[4], s[5], s[6], s[7], s[8], s[9]
+    cth, sth, cps, sps = cos(th), sin(th), cos(ps), sin(ps)
+    out[0] = cps * cth * u - sps * v + sth * cps * w + cn
+    out[1] = sps * cth * u + cps * v + sth * sps * w + ce
+    out[2] = -sth * u + cth * w + cd
+    out[3] = q
+    out[4] = r / cth
+    out[5] = (p[M22] * v * r - p[M33] * w * q - p[D11] * u + tu) / p[M11]
+    out[6] = (-p[M11] * u * r - p[D22] * v) / p[M22]
+    out[7] = (p[M11] * u * q - p[D33] * w) / p[M33]
+    out[8] = ((p[M33] - p[M11]) * u * w - p[D55] * q - p[GG] * sth + tq) / p[M55]
+    out[9] = ((p[M11] - p[M22]) * u * v - p[D66] * r + tr) / p[M66]
+
+
+@njit(cache=True)
+def ref_torques(t, sd, p, rc, t_step):
+    """``PaperReferenceTorques`` / ``CommandedReferenceTorques`` (no depth schedule)."""
+    zd, thd, ud, vd, wd, qd, rd = sd[2], sd[3], sd[5], sd[6], sd[7], sd[8], sd[9]
+    if rc[REF_KIND] == 0.0:
+        tau_u = rc[CRUISE] * p[D11] - (p[M22] * vd * rd - p[M33] * wd * qd)
+        tau_q = -(p[M33] - p[M11]) * ud * wd + p[D55] * qd + p[GG] * sin(thd) - p[M55] * (thd + 0.2 * qd)
+        tau_r = -(p[M11] - p[M22]) * ud * vd
+        if t_step >= rc[SWITCH_T]:
+            tau_r += 5.0 * sin(0.0061 * t) + rc[CURVE_SIGN] * 5.0 * cos(0.0061 * t)
+        return tau_u, tau_q, tau_r
+    theta_c = rc[PITCH]
+    wn, zeta = rc[WN], rc[ZETA]
+    tau_u = -p[M22] * vd * rd + p[M33] * wd * qd + p[D11] * ud + p[M11] * rc[K_U] * (rc[SPEED] - ud)
+    tau_q = (
+        -(p[M33] - p[M11]) * ud * wd + p[D55] * qd + p[GG] * sin(thd)
+        + p[M55] * (-wn * wn * (thd - theta_c) - 2.0 * zeta * wn * qd)
+    )
+    tau_r = -(p[M11] - p[M22]) * ud * vd + p[D66] * rd + p[M66] * rc[K_R] * (rc[YAW_RATE] - rd)
+    return tau_u, tau_q, tau_r
+
+
+@njit(cache=True)
+def ref_rate(t, sd, p, rc, t_step, out):
+    """``VirtualVehicle.rate``: the nominal model under the reference torques, no current."""
+    tu, tq, tr = ref_torques(t, sd, p, rc, t_step)
+    plant_rate(sd, tu, tq, tr, p, 0.0, 0.0, 0.0, out)
+
+
+@njit(cache=True)
+def _rk4_combine(s, h, k1, k2, k3, k4):
+    h6 = h / 6.0
+    for j in range(10):
+        s[j] = s[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+
+
+@njit(cache=True)
+def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
+    """``PythonPlant.step``: ``n`` RK4 sub-steps of ``dt / n``; ``wk`` a (5, 10) work array."""
+    h = dt / n
+    h2 = 0.5 * h
+    k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
+    for _ in range(n):
+        plant_rate(s, tu, tq, tr, p, cn, ce, cd, k1)
+        for j in range(10):
+            tmp[j] = s[j] + h2 * k1[j]
+        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k2)
+        for j in range(10):
+            tmp[j] = s[j] + h2 * k2[j]
+        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k3)
+        for j in range(10):
+            tmp[j] = s[j] + h * k3[j]
+        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k4)
+        _rk4_combine(s, h, k1, k2, k3, k4)
+
+
+@njit(cache=True)
+def ref_step(sd, time, p, rc, dt, n, wk, k1_given=False):
+    """``VirtualVehicle.advance``; returns the new reference time (accumulated like ``self.time``).
+    ``k1_given``: ``wk[0]`` already holds the rate at (``time``, ``sd``), the sample's exact rate
+    (the same call on the same inputs, so the same floats): the first sub-step reuses it."""
+    h = dt / n
+    h2 = 0.5 * h
+    k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
+    for i in range(n):
+        t0 = time + i * h
+        if i > 0 or not k1_given:
+            ref_rate(t0, sd, p, rc, t0, k1)
+        for j in range(10):
+            tmp[j] = sd[j] + h2 * k1[j]
+        ref_rate(t0 + h2, tmp, p, rc, t0, k2)
+        for j in range(10):
+            tmp[j] = sd[j] + h2 * k2[j]
+        ref_rate(t0 + h2, tmp, p, rc, t0, k3)
+        for j in range(10):
+            tmp[j] = sd[j] + h * k3[j]
+        ref_rate(t0 + h, tmp, p, rc, t0, k4)
+        _rk4_combine(sd, h, k1, k2, k3, k4)
+    return time + dt
