@@ -11,7 +11,7 @@ from math import isclose
 import pytest
 import sympy as sp
 
-from autopilot.core.controller import ReferenceSample, virtual_control_derivatives
+from autopilot.core.controller import ControllerGains, ReferenceSample, virtual_control_derivatives
 from autopilot.core.dynamics import derivatives
 from autopilot.core.params import VehicleParams
 from autopilot.core.virtual_controls import VirtualControlGains, virtual_controls, wrap_angle
@@ -169,8 +169,7 @@ def test_virtual_control_derivatives_match_analytic(oracle, mode):
         s, sd, _, taud = _random_point(rng)
         sd[4] = s[4] - rng.uniform(-3, 3)
         sd_dot = derivatives(sd, *taud, P)
-        pse, e = _numeric(s, sd)
-        got = virtual_control_derivatives(s, ReferenceSample(tuple(sd), sd_dot), pse, e, G, 1e-4, mode)
+        got = virtual_control_derivatives(s, ReferenceSample(tuple(sd), sd_dot), ControllerGains(*G, fd_step_s=1e-4), mode)
         # K is along the known field: the oracle's flow uses the plant's own v', w', but K holds
         # v' = w' = 0 by construction (known[v] = known[w] = 0), and tau only enters u', q', r'.
         want = list(oracle["K"](*s, *sd, 0.0, 0.0, 0.0, *taud)) + list(oracle["P"](*s, *sd))

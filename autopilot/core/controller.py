@@ -156,22 +156,42 @@ class ControlOutput(NamedTuple):
 
 
 class _Channel:
-    """One torque channel's estimates (a view of the controller's 22), projection box and
-    adaptation gains (spec D.4); ``lo``, ``hi``, ``gamma`` and ``nominal`` are fixed at start."""
+    """One torque channel's estimates, projection box and adaptation gains (spec D.4): a view of
+    the controller's arrays of 22 (slice ``j0:j1``), which the compiled law reads and writes."""
 
-    __slots__ = ("names", "_est", "_j0", "_j1", "lo", "hi", "gamma", "nominal")
+    __slots__ = ("names", "nominal", "_ctrl", "_j0", "_j1")
 
-    def __init__(self, names, est, j0: int, j1: int, lo, hi, gamma, nominal):
-        self.names, self._est, self._j0, self._j1 = names, est, j0, j1
-        self.lo, self.hi, self.gamma, self.nominal = list(lo), list(hi), list(gamma), tuple(nominal)
+    def __init__(self, names, ctrl: "AdaptiveController", j0: int, j1: int):
+        self.names, self._ctrl, self._j0, self._j1 = names, ctrl, j0, j1
+        self.nominal = tuple(ctrl._nominal[j0:j1].tolist())
 
     @property
     def theta_hat(self) -> list[float]:
-        return self._est[self._j0:self._j1].tolist()
+        return self._ctrl._est[self._j0:self._j1].tolist()
 
     @theta_hat.setter
     def theta_hat(self, values: Sequence[float]) -> None:
-        self._est[self._j0:self._j1] = values
+        self._ctrl._est[self._j0:self._j1] = values
+
+    @property
+    def lo(self) -> list[float]:
+        return self._ctrl._lo[self._j0:self._j1].tolist()
+
+    @property
+    def hi(self) -> list[float]:
+        return self._ctrl._hi[self._j0:self._j1].tolist()
+
+    @property
+    def gamma(self) -> list[float]:
+        return self._ctrl._gamma[self._j0:self._j1].tolist()
+
+    def adapt(self, Y: Sequence[float], error: float, dt: float) -> bool:
+        """One Euler step of ``theta_hat' = Proj(-Gamma Y error)`` for the regressor ``Y`` of this
+        channel; True if the projection acted."""
+        c, j0, j1 = self._ctrl, self._j0, self._j1
+        full = np.zeros(22)
+        full[j0:j1] = Y
+        return law.adapt(c._est, c._lo, c._hi, c._gamma, c._nominal, full, j0, j1, error, dt, c.gains.adapt_leakage)
 
 
 def projection_box(true_values: Sequence[float], gains: "ControllerGains") -> tuple[list[float], list[float]]:
@@ -276,20 +296,12 @@ class AdaptiveController:
         self._hi = np.array([v for _, hi in boxes for v in hi])
         self._gamma = np.array(gamma)
         self._nominal = np.array([v for vec in truth for v in vec])
-        self.surge, self.pitch, self.yaw = (
-            _Channel(n, self._est, j0, j1, self._lo[j0:j1], self._hi[j0:j1], gamma[j0:j1], t)
-            for n, (j0, j1), t in zip(names, law.CHANNELS, truth)
-        )
+        self.surge, self.pitch, self.yaw = (_Channel(n, self, j0, j1) for n, (j0, j1) in zip(names, law.CHANNELS))
 
     def _gains_row(self) -> np.ndarray:
         """The gains as the compiled law reads them (``law.torque.G_*`` columns)."""
-        g = self.gains
-        levels = tuple(self.feedback_levels)
-        cap = self.capacity if self.capacity is not None else (inf,) * 3
-        return np.array([g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone,
-                         g.adapt_leakage, 1.0 if self.saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0,
-                         *levels, cap[1], cap[2], 1.0 if self.derivative_mode == "central" else 0.0,
-                         1.0 if self.current_compensation else 0.0, self._current_gain(), g.current_max_mps])
+        return gains_row(self.gains, self.saturated, self.feedback_levels, self.capacity,
+                         self.derivative_mode == "central", self.current_compensation, self._current_gain())
 
     def _feedback_levels(self) -> tuple[float, float, float]:
         """Scale ``k`` of the part-2 feedback ``k tanh(e / k)`` per channel [m/s, rad/s, rad/s].
@@ -446,6 +458,31 @@ class AdaptiveController:
             raise _refusal(status, state, ref, (tau_u, tau_q, tau_r))
         t = self._terms.tolist()
         return ControlOutput(tau_u, tau_q, tau_r, ErrorTerms._make(t[:19]), t[19], t[20], t[21])
+
+
+def gains_row(gains: ControllerGains, saturated: bool = True, levels=(1.0, 1.0, 1.0), capacity=None,
+              central: bool = False, current: bool = False, current_gain: float | None = None) -> np.ndarray:
+    """The gains row of the compiled law (``law.torque.G_*``): ``levels`` the part-2 feedback levels,
+    ``capacity`` the axes' capacity (N, N m, N m; None: unlimited), ``central`` the 7-evaluation
+    derivatives, ``current`` current compensation with the integral gain ``current_gain``."""
+    g = gains
+    cap = capacity if capacity is not None else (inf,) * 3
+    levels = tuple(levels)
+    return np.array([g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone,
+                     g.adapt_leakage, 1.0 if saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0,
+                     *levels, cap[1], cap[2], 1.0 if central else 0.0, 1.0 if current else 0.0,
+                     g.current_gain if current_gain is None else current_gain, g.current_max_mps])
+
+
+def virtual_control_derivatives(state: Sequence[float], ref: ReferenceSample, gains: ControllerGains | None = None,
+                                mode: str = "fast") -> tuple[float, ...]:
+    """``(K_u, K_r, K_q, P_v,r, P_w,r, P_v,q, P_w,q)`` of spec D.2 / E at ``state`` and ``ref``, as the
+    controller computes them (no current estimate): ``K`` along the known vector field by a central
+    difference of step ``gains.fd_step_s``; ``P`` closed form (``"fast"``) or central differences."""
+    row = gains_row(gains or ControllerGains(), central=mode == "central")
+    zeros = np.zeros(3)
+    return law.virtual_control_derivatives(_vector(state, "state"), _vector(ref.sd, "reference"),
+                                           _vector(ref.sd_dot, "reference rate"), row, zeros, zeros)
 
 
 def _vector(values: Sequence[float], what: str) -> np.ndarray:
