@@ -1,6 +1,7 @@
-"""The batched simulator's kernels are pinned to the scalar code they transcribe: bit for bit at
-random states (controller torques, regressors and estimates; plant and reference steps; the heading
-wrap) and over whole runs (every summary figure of ``run_scenario``, and campaign rows).
+"""The batched simulator's loop is pinned to the harness's: bit for bit at random states (plant
+and reference steps, the heading wrap, the saturated allocation) and over whole runs (every
+summary figure of ``run_scenario``, and campaign rows). The controller itself is one compiled
+implementation (``autopilot/core/law``) that both loops call, so it needs no pinning of its own.
 
 Equality is exact (``==`` on floats), stricter than the 1e-9 relative the issue asks for: the
 kernels keep the scalar operation order and call the same libm, so nothing is allowed to drift.
@@ -18,13 +19,15 @@ import pytest
 from autopilot.campaign.fly import METRICS, fly_chunk, fly_run
 from autopilot.campaign.spec import spec_from_dict
 from autopilot.core.allocation import ActuatorLayout, Thruster, _saturated_allocate, allocate, default_layout
-from autopilot.core.controller import AdaptiveController, ControllerGains, ReferenceSample
+from autopilot.core.controller import ControllerGains
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import VehicleParams
 from autopilot.core.virtual_controls import wrap_angle
+from autopilot.core.law import allocation as law_allocation
+from autopilot.core.law import numerics as law_numerics
+from autopilot.core.law import plant as law_plant
 from autopilot.sim import batch
-from autopilot.sim.batch import kernels as K
-from autopilot.sim.batch.setup import gains_row, reference_row
+from autopilot.sim.batch.setup import reference_row
 from autopilot.sim.harness import run_scenario
 from autopilot.sim.ocean import Current
 from autopilot.sim.scenarios import get_scenario
@@ -51,55 +54,6 @@ def params_row(p: VehicleParams) -> np.ndarray:
     return np.array([getattr(p, n) for n in p.names()], dtype=float)
 
 
-def flat_estimates(ctrl: AdaptiveController) -> list[float]:
-    return [*ctrl.surge.theta_hat, *ctrl.pitch.theta_hat, *ctrl.yaw.theta_hat]
-
-
-@pytest.mark.parametrize("kind,gains", [
-    ("saturated", ControllerGains()),
-    ("unsaturated", ControllerGains()),
-    ("saturated", ControllerGains(adapt_deadzone=0.05, adapt_leakage=0.01, gamma_a=0.05)),
-])
-def test_controller_torques_regressors_and_estimates_equal_the_scalar_controller_at_random_states(kind, gains):
-    rng = random.Random(f"{kind}{gains.adapt_leakage}")
-    for _ in range(300):
-        ctrl = AdaptiveController(NOMINAL, gains, kind, rng.uniform(0.3, 3.0))
-        state, sd = random_state(rng), random_state(rng)
-        sdd = tuple(rng.uniform(-1, 1) for _ in range(10))
-        ref = ReferenceSample(sd, sdd)
-        out_eval, regressors = ctrl.evaluate(state, ref)
-        est, Y, sig = np.array(flat_estimates(ctrl)), np.zeros(22), np.zeros(3)
-        ok, tu, tq, tr = K.controller_eval(np.array(state), np.array(sd), np.array(sdd), np.array(gains_row(ctrl)),
-                                           est, Y, sig)
-        assert ok
-        assert (tu, tq, tr) == (out_eval.tau_u, out_eval.tau_q, out_eval.tau_r)
-        assert Y.tolist() == [v for r in regressors for v in r]
-        ctrl.step(state, ref, 0.01)  # one adaptation step of the scalar controller, then the kernel's
-        sc = [(0, 5), (5, 14), (14, 22)]
-        lo = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.lo])
-        hi = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.hi])
-        gamma = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.gamma])
-        nom = np.array([v for ch in (ctrl.surge, ctrl.pitch, ctrl.yaw) for v in ch.nominal])
-        for ch, (j0, j1) in enumerate(sc):
-            e = sig[ch] if gains.adapt_deadzone == 0 else K.dead_zone(sig[ch], gains.adapt_deadzone)
-            K.adapt(est, lo, hi, gamma, nom, Y, j0, j1, e, 0.01, gains.adapt_leakage)
-        assert est.tolist() == flat_estimates(ctrl)
-
-
-def test_the_kernel_refuses_what_the_scalar_controller_raises_on():
-    rng = random.Random(3)
-    ctrl = AdaptiveController(NOMINAL)
-    gn, est = np.array(gains_row(ctrl)), np.array(flat_estimates(ctrl))
-    sd, sdd = np.array(random_state(rng)), np.zeros(10)
-    for bad in (1.41, -1.5):  # pitch beyond the singularity guard
-        s = np.array(random_state(rng))
-        s[3] = bad
-        assert not K.controller_eval(s, sd, sdd, gn, est, np.zeros(22), np.zeros(3))[0]
-    s = np.array(random_state(rng))
-    s[6] = math.nan
-    assert not K.controller_eval(s, sd, sdd, gn, est, np.zeros(22), np.zeros(3))[0]
-
-
 def test_plant_step_equals_the_python_plant_at_random_states_torques_and_currents():
     rng = random.Random(5)
     wk = np.zeros((5, 10))
@@ -110,7 +64,7 @@ def test_plant_step_equals_the_python_plant_at_random_states_torques_and_current
         plant = PythonPlant(p, state)
         plant.set_inputs(tau, cur)
         s = np.array(state)
-        K.plant_step(s, *tau, params_row(p), *cur, 0.01, 4, wk)
+        law_plant.plant_step(s, *tau, params_row(p), *cur, 0.01, 4, wk)
         assert s.tolist() == list(plant.step(0.01))
 
 
@@ -123,18 +77,18 @@ def test_reference_steps_equal_the_virtual_vehicle_across_the_paper_switch(name)
     wk, sdd = np.zeros((5, 10)), np.zeros(10)
     for k in range(16000):  # 160 s: past the paper law's switch at 150 s
         sample = ref.sample()
-        K.ref_rate(t, sd, p, rc, t, sdd)
+        law_plant.ref_rate(t, sd, p, rc, t, sdd)
         assert sdd.tolist() == list(sample.sd_dot), k
         ref.advance(0.01)
         wk[0] = sdd  # every other step, the first sub-step reuses the sample's rate (as the batch does)
-        t = K.ref_step(sd, t, p, rc, 0.01, 1, wk, k % 2 == 0)
+        t = law_plant.ref_step(sd, t, p, rc, 0.01, 1, wk, k % 2 == 0)
         assert (sd.tolist(), t) == (list(ref.sd), ref.time), k
 
 
 def test_heading_wrap_equals_math_remainder():
     rng = random.Random(7)
     values = [rng.uniform(-40, 40) for _ in range(20000)] + [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0]
-    assert [K.wrap_angle(v) for v in values] == [wrap_angle(v) for v in values]
+    assert [law_numerics.wrap_angle(v) for v in values] == [wrap_angle(v) for v in values]
 
 
 def test_saturated_allocation_equals_the_scalar_closed_form_at_random_demands():
@@ -147,7 +101,7 @@ def test_saturated_allocation_equals_the_scalar_closed_form_at_random_demands():
     for _ in range(5000):
         tau = [rng.choice([0.0, 0.5, 0.99, 1.0, 1.01, 2.0, 50.0]) * rng.uniform(-1, 1) * c for c in (12e3, 9.2e3, 16e3)]
         want = _saturated_allocate(lin, tau)
-        solved, sat = K.saturated_allocate(tau[0], tau[1], tau[2], Kmat, Brows, alo, ahi, axis, out)
+        solved, sat = law_allocation.saturated_allocate(tau[0], tau[1], tau[2], Kmat, Brows, alo, ahi, axis, out)
         assert solved == (want is not None)
         if want is not None:
             solved_count += 1
