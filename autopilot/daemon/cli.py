@@ -15,7 +15,8 @@ from pathlib import Path
 
 from autopilot.core.params import ConfigError
 
-from .config import load_config
+from .compiled_law import precompile_report, use_state_dir_cache, warm_up
+from .paths import default_state_dir
 
 log = logging.getLogger("autopilot")
 
@@ -41,6 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--flight-log", help="write a per-tick CSV of mode, reference and demanded forces")
     p.add_argument("--stats-out", help="write the loop statistics (JSON) here at shutdown")
     p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
+    p.add_argument("--precompile", action="store_true",
+                   help="compile the control law into numba's cache (or load it), say what it cost, and exit")
     p.add_argument("--log-level", default="INFO", type=str.upper, choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return p
 
@@ -49,6 +52,13 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=args.log_level.upper(), stream=sys.stderr,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    # before anything imports numba: a read-only install caches the compiled law in the state dir
+    use_state_dir_cache(args.state_dir or default_state_dir())
+    from .config import load_config
+
+    if args.precompile:
+        print(precompile_report())
+        return 0
     if args.print_config:
         from .config import default_config_text
 
@@ -64,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"auv-autopilot: cannot open a link: {exc}", file=sys.stderr)
         return 3
+
+    # compile (or load) the law now: the loop must never stall on a first call
+    log.info("control law compiled and loaded in %.2f s", warm_up())
 
     def on_signal(signum, _frame):
         log.info("signal %d: stopping", signum)

@@ -11,7 +11,6 @@ from __future__ import annotations
 import copy
 import logging
 import math
-import os
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
@@ -23,6 +22,7 @@ from autopilot.core.allocation import ActuatorLayout, default_layout
 from autopilot.core.controller import CONTROLLER_KINDS, ControllerGains
 from autopilot.core.guidance import GuidanceSettings
 from autopilot.core.params import ConfigError, VehicleParams
+from autopilot.daemon.paths import default_state_dir
 
 FAILSAFE_ACTIONS = ("zero", "surface", "hold", "return")
 #: nav_lost: ``ascend`` is the blind ascent (autopilot/daemon/navloss.py); the others, with no nav
@@ -325,8 +325,7 @@ def _failsafe(s: Mapping) -> FailsafeConfig:
 
 def _state_dir(value: Any) -> Path:
     if value is None:
-        base = os.environ.get("XDG_STATE_HOME") or os.path.join(os.path.expanduser("~"), ".local", "state")
-        return Path(base) / "auv-autopilot"
+        return default_state_dir()
     if not isinstance(value, str) or not value:
         raise ConfigError(f"state_dir: expected a path or null, got {value!r}")
     return Path(value).expanduser()
