@@ -2,7 +2,10 @@
 
 The states and references are recorded from a closed-loop paper run (transient included), then
 each step is timed on its own with ``perf_counter_ns``; the controller adapts as it would in flight.
-Also times the pieces: one virtual-control evaluation, and the ``central`` derivative mode.
+Also times the pieces: the controller as the daemon ships it (pre-filter, current compensation,
+actuator-aware levels, freeze, steering priority), the compiled law's call alone (``controller_eval``
+on arrays, what the Python facade wraps), one virtual-control evaluation through its Python face,
+and the ``central`` derivative mode.
 """
 
 from __future__ import annotations
@@ -11,7 +14,11 @@ import argparse
 import json
 import time
 
-from autopilot.core.controller import AdaptiveController
+import numpy as np
+
+from autopilot.core.allocation import default_layout
+from autopilot.core.controller import AdaptiveController, ControllerGains
+from autopilot.core.law import torque as law
 from autopilot.core.params import VehicleParams
 from autopilot.core.virtual_controls import VirtualControlGains, virtual_controls, wrap_angle
 from autopilot.sim.harness import run_scenario
@@ -31,16 +38,37 @@ def _recorded(duration: float):
     return samples
 
 
-def time_steps(samples, kind="saturated", mode="fast", repeats=3):
+def shipped_controller() -> AdaptiveController:
+    """The controller with the daemon's shipped options (autopilot/daemon/default_config.yaml)."""
+    return AdaptiveController(VehicleParams(), ControllerGains(nav_filter_bw=4.0), current_compensation=True,
+                              actuators=default_layout())
+
+
+def time_steps(samples, kind="saturated", mode="fast", repeats=3, make=None):
     per_step = []
     for _ in range(repeats):
-        ctrl = AdaptiveController(VehicleParams(), kind=kind, derivative_mode=mode)
+        ctrl = make() if make else AdaptiveController(VehicleParams(), kind=kind, derivative_mode=mode)
         clock = time.perf_counter_ns
         for s, ref in samples:
             t0 = clock()
             ctrl.step(s, ref, 0.01)
             per_step.append((clock() - t0) / 1000.0)
     return per_step
+
+
+def time_compiled_call(samples, repeats=3):
+    """The compiled ``controller_eval`` alone, on float64 arrays (no facade, no adaptation) [us]."""
+    ctrl = AdaptiveController(VehicleParams())
+    arrays = [(np.array(s), np.array(ref.sd), np.array(ref.sd_dot)) for s, ref in samples]
+    Y, sig, terms, cur, rate = np.empty(22), np.empty(3), np.empty(law.N_TERMS), np.zeros(3), np.zeros(3)
+    per_call = []
+    clock = time.perf_counter_ns
+    for _ in range(repeats):
+        for s, sd, sdd in arrays:
+            t0 = clock()
+            law.controller_eval(s, sd, sdd, ctrl.gains_row, ctrl._est, cur, Y, sig, terms, rate)
+            per_call.append((clock() - t0) / 1000.0)
+    return per_call
 
 
 def time_virtual(samples, n=20000):
@@ -66,11 +94,15 @@ def main(argv: list[str]) -> int:
     fast = time_steps(samples)
     central = time_steps(samples, mode="central", repeats=1)
     unsat = time_steps(samples, kind="unsaturated", repeats=1)
+    shipped = time_steps(samples, repeats=1, make=shipped_controller)
+    compiled = time_compiled_call(samples)
     virt = time_virtual(samples)
     result = {
         "median_us": percentile(fast, 50), "p99_us": percentile(fast, 99), "steps": len(fast),
         "central_mode_median_us": percentile(central, 50),
         "unsaturated_median_us": percentile(unsat, 50),
+        "shipped_median_us": percentile(shipped, 50), "shipped_p99_us": percentile(shipped, 99),
+        "compiled_call_median_us": percentile(compiled, 50),
         "virtual_controls_eval_us": virt,
         "machine": machine_info(),
     }
@@ -83,6 +115,10 @@ def main(argv: list[str]) -> int:
     print(f"{'saturated step, derivative_mode=central (7 evals)':<52} {result['central_mode_median_us']:>10.1f} "
           f"{percentile(central, 99):>10.1f}")
     print(f"{'unsaturated step':<52} {result['unsaturated_median_us']:>10.1f} {percentile(unsat, 99):>10.1f}")
-    print(f"{'one virtual_controls() evaluation (mean)':<52} {virt:>10.1f}")
+    print(f"{'shipped controller step (pre-filter, current, aware)':<52} {result['shipped_median_us']:>10.1f} "
+          f"{result['shipped_p99_us']:>10.1f}")
+    print(f"{'compiled controller_eval call alone (no facade)':<52} {result['compiled_call_median_us']:>10.1f} "
+          f"{percentile(compiled, 99):>10.1f}")
+    print(f"{'one virtual_controls() evaluation via its Python face':<52} {virt:>10.1f}")
     print(f"({len(fast)} timed steps of the paper run, transient included)")
     return 0
