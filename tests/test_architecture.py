@@ -110,6 +110,12 @@ NUMPY_FILE_FUNCTIONS = frozenset({"load", "save", "savez", "savez_compressed", "
                                   "genfromtxt", "fromfile", "memmap"})
 
 
+#: The one exception, by file and bound name: the compiled law links libm's ``pow`` under a name
+#: LLVM does not rewrite (``autopilot/core/law/numerics.py``), so that its ``x ** y`` is CPython's.
+#: That binding is linker state made once at import, not state of the law.
+CORE_LINKER_GLUE = {"autopilot/core/law/numerics.py": ("_LIBM", "llvmlite.binding.add_symbol", "py_pow")}
+
+
 def core_impurities(root: Path, package: str = "autopilot/core") -> list[str]:
     """``"file:line: what"`` for every breach of the core's rules in ``root/package``.
 
@@ -131,7 +137,9 @@ def core_impurities(root: Path, package: str = "autopilot/core") -> list[str]:
     for path in sorted((root / package).rglob("*.py")):
         tree = ast.parse(path.read_text(encoding="utf-8"))
         where = path.relative_to(root).as_posix()
-        found += [f"{where}:{line}: {what}" for line, what in _io_uses(tree) + _module_state(tree.body)]
+        glue = CORE_LINKER_GLUE.get(where, ())
+        found += [f"{where}:{line}: {what}" for line, what in _io_uses(tree) + _module_state(tree.body)
+                  if not any(f": {name}" in what or f"level: {name}(" in what for name in glue)]
     return found
 
 

@@ -77,11 +77,11 @@ def test_reference_steps_equal_the_virtual_vehicle_across_the_paper_switch(name)
     wk, sdd = np.zeros((5, 10)), np.zeros(10)
     for k in range(16000):  # 160 s: past the paper law's switch at 150 s
         sample = ref.sample()
-        law_plant.ref_rate(t, sd, p, rc, t, sdd)
+        law_plant.ref_rate(t, sd, p, rc, np.zeros((0, 2)), t, sdd)
         assert sdd.tolist() == list(sample.sd_dot), k
         ref.advance(0.01)
         wk[0] = sdd  # every other step, the first sub-step reuses the sample's rate (as the batch does)
-        t = law_plant.ref_step(sd, t, p, rc, 0.01, 1, wk, k % 2 == 0)
+        t = law_plant.ref_step(sd, t, p, rc, np.zeros((0, 2)), 0.01, 1, wk, k % 2 == 0)
         assert (sd.tolist(), t) == (list(ref.sd), ref.time), k
 
 

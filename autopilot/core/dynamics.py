@@ -7,18 +7,27 @@ terms see the relative velocity (the state). With zero current this is exactly t
 The current is treated as constant over a step (irrotational, slowly varying), the usual
 assumption for this form.
 
-Plain floats and ``math`` keep one evaluation around 2 us; the C model in ``plant_fmu/`` implements
-the same equations term for term.
+The equations are compiled once (``autopilot/core/law/plant.py``); this module is their Python
+face. The C model in ``plant_fmu/`` implements the same equations term for term (the FMU must be
+C), and tests hold the two equal.
 """
 
 from __future__ import annotations
 
-from math import ceil, cos, expm1, isfinite, sin
+from math import ceil, expm1, isfinite
 from typing import Callable, Sequence
 
+import numpy as np
+
+from .law import plant as law
 from .params import VehicleParams
 
 State = tuple[float, ...]
+
+
+def params_row(p: VehicleParams) -> np.ndarray:
+    """The parameters as the compiled model reads them (``law.plant`` M11 ... GG columns)."""
+    return np.array([getattr(p, n) for n in p.names()], dtype=np.float64)
 
 
 def derivatives(
@@ -30,21 +39,9 @@ def derivatives(
     current_ned: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> State:
     """Time derivative of the 10-state vector for body forces ``tau_u`` [N], ``tau_q``, ``tau_r`` [N m]."""
-    _, _, _, th, ps, u, v, w, q, r = s
-    cth, sth, cps, sps = cos(th), sin(th), cos(ps), sin(ps)
-    cn, ce, cd = current_ned
-    return (
-        cps * cth * u - sps * v + sth * cps * w + cn,
-        sps * cth * u + cps * v + sth * sps * w + ce,
-        -sth * u + cth * w + cd,
-        q,
-        r / cth,
-        (p.m22 * v * r - p.m33 * w * q - p.d11 * u + tau_u) / p.m11,
-        (-p.m11 * u * r - p.d22 * v) / p.m22,
-        (p.m11 * u * q - p.d33 * w) / p.m33,
-        ((p.m33 - p.m11) * u * w - p.d55 * q - p.G * sth + tau_q) / p.m55,
-        ((p.m11 - p.m22) * u * v - p.d66 * r + tau_r) / p.m66,
-    )
+    out = np.empty(10)
+    law.plant_rate(np.array(s, dtype=np.float64), tau_u, tau_q, tau_r, params_row(p), *current_ned, out)
+    return tuple(out.tolist())
 
 
 def rk4_step(f: Callable[[float, State], State], t: float, s: State, dt: float) -> State:
@@ -90,6 +87,8 @@ class PythonPlant:
         self.thruster_rate_limit = rates
         #: the forces the thrusters produce now [N, N m, N m]; they start at the (zero) command, as the FMU's
         self.forces = self.tau
+        self._p = params_row(params)
+        self._wk = np.empty((5, 10))
 
     @property
     def has_thruster_dynamics(self) -> bool:
@@ -100,60 +99,31 @@ class PythonPlant:
         self.current_ned = tuple(float(v) for v in current_ned)
 
     def step(self, dt: float) -> State:
+        """Advance by ``dt`` [s] with the inputs held; returns the new state."""
+        n = substeps(dt, self.max_step)
+        s = np.array(self.state, dtype=np.float64)
         if self.has_thruster_dynamics:
-            return self._step_with_thrusters(dt)
-        n = substeps(dt, self.max_step)
-        h = dt / n
-        tu, tq, tr = self.tau
-        p, c = self.params, self.current_ned
-
-        def f(_t: float, s: State) -> State:
-            return derivatives(s, tu, tq, tr, p, c)
-
-        s = self.state
-        for i in range(n):
-            s = rk4_step(f, self.time + i * h, s, h)
-        self.state = s
-        self.forces = self.tau
+            T = self.thruster_time_constant
+            # the exact response of the lag to a held command over one sub-step (the FMU's expm1 form)
+            gain = -expm1(-(dt / n) / T) if T > 0.0 else 1.0
+            forces = np.array(self.forces, dtype=np.float64)
+            law.plant_step_thrusters(s, forces, np.array(self.tau), np.array(self.thruster_rate_limit), gain,
+                                     self._p, *self.current_ned, dt, n, self._wk)
+            self.forces = tuple(forces.tolist())
+        else:
+            law.plant_step(s, *self.tau, self._p, *self.current_ned, dt, n, self._wk)
+            self.forces = self.tau
+        self.state = tuple(s.tolist())
         self.time += dt
-        return s
-
-    def _step_with_thrusters(self, dt: float) -> State:
-        n = substeps(dt, self.max_step)
-        h = dt / n
-        T = self.thruster_time_constant
-        # the exact response of the lag to a held command over one sub-step (the FMU's expm1 form)
-        gain = -expm1(-h / T) if T > 0.0 else 1.0
-        p, c, s = self.params, self.current_ned, self.state
-        for i in range(n):
-            f3 = thruster_update(self.forces, self.tau, self.thruster_rate_limit, gain, h)
-            self.forces = f3
-
-            def f(_t: float, x: State, f3=f3) -> State:
-                return derivatives(x, f3[0], f3[1], f3[2], p, c)
-
-            s = rk4_step(f, self.time + i * h, s, h)
-        self.state = s
-        self.time += dt
-        return s
+        return self.state
 
 
 def thruster_update(forces: Sequence[float], command: Sequence[float], rate_limit: Sequence[float],
                     lag_gain: float, h: float) -> tuple[float, float, float]:
-    """The acting forces one sub-step ``h`` [s] later: the lag (``lag_gain = 1 - exp(-h / T)``, 1 for
-    none) towards the held command, then at most ``rate * h`` of change (``rate`` 0: no limit).
-    The same arithmetic, in the same order, as ``thruster_update`` in ``plant_fmu/model.c``."""
-    out = []
-    for f, cmd, rate in zip(forces, command, rate_limit):
-        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
-        if rate > 0.0:
-            step = rate * h
-            if nxt > f + step:
-                nxt = f + step
-            if nxt < f - step:
-                nxt = f - step
-        out.append(nxt)
-    return (out[0], out[1], out[2])
+    """The acting forces one sub-step ``h`` [s] later (``law.plant.thruster_update``)."""
+    out = np.array(forces, dtype=np.float64)
+    law.thruster_update(out, np.array(command, dtype=np.float64), np.array(rate_limit, dtype=np.float64), lag_gain, h)
+    return (out[0].item(), out[1].item(), out[2].item())
 
 
 def substeps(dt: float, max_step: float) -> int:

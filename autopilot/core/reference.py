@@ -12,17 +12,17 @@ model's right-hand side at the sample. Torque laws are small callables:
 from __future__ import annotations
 
 from dataclasses import dataclass
-from math import cos, sin, tanh
-from typing import Callable, Sequence
+from typing import Sequence, Union
+
+import numpy as np
 
 from .controller import ReferenceSample
-from .dynamics import State, derivatives, rk4_step, substeps
+from .dynamics import State, params_row, substeps
+from .law import plant as law
 from .params import ConfigError, VehicleParams, state_from_sequence
 
-#: ``law(t, sd, params, t_step)``: ``t`` [s] for the continuous terms, ``t_step`` the start of the
-#: integration step, which selects discrete branches (schedule switches), so that a switch at a
-#: step boundary is integrated exactly whatever the step size.
-TorqueLaw = Callable[[float, Sequence[float], VehicleParams, float], tuple[float, float, float]]
+# The torque laws' equations are compiled once (autopilot/core/law/plant.py: ref_torques); the
+# classes below hold their settings, which guidance may change between steps.
 
 
 @dataclass
@@ -37,14 +37,17 @@ class PaperReferenceTorques:
     cruise_speed_mps: float = 5.0
     curve_sign: float = -1.0
 
+    def row(self) -> list[float]:
+        """The settings as the compiled law reads them (``law.plant`` REF_* columns)."""
+        return [0.0, self.switch_time_s, self.cruise_speed_mps, self.curve_sign] + [0.0] * 9
+
+    def schedule(self) -> np.ndarray:
+        """No depth schedule: an empty (0, 2) array."""
+        return np.zeros((0, 2))
+
     def __call__(self, t: float, sd: Sequence[float], p: VehicleParams, t_step: float | None = None):
-        _, _, _, thd, _, ud, vd, wd, qd, rd = sd
-        tau_u = self.cruise_speed_mps * p.d11 - (p.m22 * vd * rd - p.m33 * wd * qd)
-        tau_q = -(p.m33 - p.m11) * ud * wd + p.d55 * qd + p.G * sin(thd) - p.m55 * (thd + 0.2 * qd)
-        tau_r = -(p.m11 - p.m22) * ud * vd
-        if (t if t_step is None else t_step) >= self.switch_time_s:
-            tau_r += 5.0 * sin(0.0061 * t) + self.curve_sign * 5.0 * cos(0.0061 * t)
-        return tau_u, tau_q, tau_r
+        """``(tau_u, tau_q, tau_r)`` at ``(t, sd)`` on the model ``p`` (branches chosen at ``t_step``)."""
+        return _torques(self, t, sd, p, t_step)
 
 
 @dataclass
@@ -67,26 +70,32 @@ class CommandedReferenceTorques:
     theta_max: float = 0.35  #: depth law pitch limit [rad]
     k_z: float = 0.05  #: depth law gain [1/m]
 
+    def row(self) -> list[float]:
+        """The settings as the compiled law reads them (``law.plant`` REF_* columns)."""
+        return [1.0, 0.0, 0.0, 0.0, self.speed_mps, self.pitch_rad, self.yaw_rate_radps, self.k_u, self.wn, self.zeta,
+                self.k_r, self.theta_max, self.k_z]
+
+    def schedule(self) -> np.ndarray:
+        """The depth schedule as an (m, 2) array of ``(t_start_s, z_cmd_m)`` (empty: none)."""
+        if not self.depth_schedule:
+            return np.zeros((0, 2))
+        return np.array(self.depth_schedule, dtype=np.float64).reshape(-1, 2)
+
     def pitch_command(self, t: float, zd: float) -> float:
         """theta_c [rad] at schedule time ``t`` [s] and reference depth ``zd`` [m]."""
-        if not self.depth_schedule:
-            return self.pitch_rad
-        z_cmd = self.depth_schedule[0][1]
-        for t_start, z in self.depth_schedule:
-            if t >= t_start:
-                z_cmd = z
-        return -self.theta_max * tanh(self.k_z * (z_cmd - zd))
+        return law.pitch_command(np.array(self.row()), self.schedule(), t, zd)
 
     def __call__(self, t: float, sd: Sequence[float], p: VehicleParams, t_step: float | None = None):
-        _, _, zd, thd, _, ud, vd, wd, qd, rd = sd
-        theta_c = self.pitch_command(t if t_step is None else t_step, zd)
-        tau_u = -p.m22 * vd * rd + p.m33 * wd * qd + p.d11 * ud + p.m11 * self.k_u * (self.speed_mps - ud)
-        tau_q = (
-            -(p.m33 - p.m11) * ud * wd + p.d55 * qd + p.G * sin(thd)
-            + p.m55 * (-self.wn * self.wn * (thd - theta_c) - 2.0 * self.zeta * self.wn * qd)
-        )
-        tau_r = -(p.m11 - p.m22) * ud * vd + p.d66 * rd + p.m66 * self.k_r * (self.yaw_rate_radps - rd)
-        return tau_u, tau_q, tau_r
+        """``(tau_u, tau_q, tau_r)`` at ``(t, sd)`` on the model ``p`` (branches chosen at ``t_step``)."""
+        return _torques(self, t, sd, p, t_step)
+
+
+TorqueLaw = Union[PaperReferenceTorques, CommandedReferenceTorques]
+
+
+def _torques(torques: TorqueLaw, t: float, sd: Sequence[float], p: VehicleParams, t_step: float | None):
+    return law.ref_torques(t, np.array(sd, dtype=np.float64), params_row(p), np.array(torques.row()),
+                           torques.schedule(), t if t_step is None else t_step)
 
 
 class VirtualVehicle:
@@ -100,10 +109,15 @@ class VirtualVehicle:
         if not max_step > 0:
             raise ConfigError(f"max_step: must be > 0 s, got {max_step!r}")
         self.max_step = max_step
+        self._p = params_row(nominal)
+        self._wk = np.empty((5, 10))
 
     def rate(self, t: float, sd: Sequence[float], t_step: float | None = None) -> State:
         """Exact ``sd'`` at ``(t, sd)`` (discrete branches chosen at ``t_step``, default ``t``)."""
-        return derivatives(sd, *self.torques(t, sd, self.params, t if t_step is None else t_step), self.params)
+        out = np.empty(10)
+        law.ref_rate(t, np.array(sd, dtype=np.float64), self._p, np.array(self.torques.row()), self.torques.schedule(),
+                     t if t_step is None else t_step, out)
+        return tuple(out.tolist())
 
     def sample(self) -> ReferenceSample:
         """Reference state and its derivative at the current time."""
@@ -115,11 +129,8 @@ class VirtualVehicle:
         return self.sample()
 
     def advance(self, dt: float) -> None:
-        n = substeps(dt, self.max_step)
-        h = dt / n
-        s = self.sd
-        for i in range(n):
-            t0 = self.time + i * h
-            s = rk4_step(lambda t, x: self.rate(t, x, t0), t0, s, h)
-        self.sd = s
-        self.time += dt
+        """``ceil(dt / max_step)`` RK4 sub-steps of the nominal model under the reference torques."""
+        sd = np.array(self.sd, dtype=np.float64)
+        self.time = law.ref_step(sd, self.time, self._p, np.array(self.torques.row()), self.torques.schedule(), dt,
+                                 substeps(dt, self.max_step), self._wk)
+        self.sd = tuple(sd.tolist())

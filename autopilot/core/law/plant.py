@@ -7,15 +7,16 @@ row ``w`` the ocean current (``W_*``). The state is ``(x, y, z, theta, psi, u, v
 
 from __future__ import annotations
 
-from math import cos, pi, sin
+from math import cos, pi, sin, tanh
 
 from numba import njit
 
 # plant / nominal parameter columns (VehicleParams field order)
 M11, M22, M33, M55, M66, D11, D22, D33, D55, D66, GG = range(11)
-# reference columns: kind (0 paper, 1 commanded), then the torque law's settings
-REF_KIND, SWITCH_T, CRUISE, CURVE_SIGN, SPEED, PITCH, YAW_RATE, K_U, WN, ZETA, K_R = range(11)
-N_REF = 11
+# reference columns: kind (0 paper, 1 commanded), then the torque law's settings (the depth law's
+# pitch limit and gain act while the depth schedule, an (m, 2) array of (t_start, z_cmd), is not empty)
+REF_KIND, SWITCH_T, CRUISE, CURVE_SIGN, SPEED, PITCH, YAW_RATE, K_U, WN, ZETA, K_R, THETA_MAX, K_Z = range(13)
+N_REF = 13
 # world columns: current (NED), control period, plant and reference RK4 sub-step counts, limits,
 # awareness, navigation errors (flags) ...
 W_CN, W_CE, W_CD, W_DT, W_NP, W_NR, W_LIMITS, W_AWARE, W_NAV = range(9)
@@ -38,7 +39,8 @@ def current_ned(w, t):
 
 @njit(cache=True)
 def plant_rate(s, tu, tq, tr, p, cn, ce, cd, out):
-    """``dynamics.derivatives``."""
+    """``out`` = the time derivative of the 10-state ``s`` for body forces ``tu`` [N], ``tq, tr``
+    [N m] and the NED current ``(cn, ce, cd)`` [m/s] (spec A; the current enters the kinematics)."""
     th, ps, u, v, w, q, r = s[3], s[4], s[5], s[6], s[7], s[8], s[9]
     cth, sth, cps, sps = cos(th), sin(th), cos(ps), sin(ps)
     out[0] = cps * cth * u - sps * v + sth * cps * w + cn
@@ -54,8 +56,23 @@ def plant_rate(s, tu, tq, tr, p, cn, ce, cd, out):
 
 
 @njit(cache=True)
-def ref_torques(t, sd, p, rc, t_step):
-    """``PaperReferenceTorques`` / ``CommandedReferenceTorques`` (no depth schedule)."""
+def pitch_command(rc, sched, t_step, zd):
+    """The commanded law's theta_c [rad]: ``PITCH``, or with a depth schedule
+    ``-theta_max tanh(k_z (z_cmd - zd))``, ``z_cmd`` the last entry started by ``t_step`` [s]."""
+    if sched.shape[0] == 0:
+        return rc[PITCH]
+    z_cmd = sched[0, 1]
+    for i in range(sched.shape[0]):
+        if t_step >= sched[i, 0]:
+            z_cmd = sched[i, 1]
+    return -rc[THETA_MAX] * tanh(rc[K_Z] * (z_cmd - zd))
+
+
+@njit(cache=True)
+def ref_torques(t, sd, p, rc, sched, t_step):
+    """The reference torques at ``(t, sd)`` (spec F, F.2): the paper's eq. (37), or the commanded
+    model-cancelling law driving ``ud -> U``, ``thd -> theta_c``, ``rd -> r_c``; discrete branches
+    (the paper's switch, the depth schedule) are chosen at the step start ``t_step``."""
     zd, thd, ud, vd, wd, qd, rd = sd[2], sd[3], sd[5], sd[6], sd[7], sd[8], sd[9]
     if rc[REF_KIND] == 0.0:
         tau_u = rc[CRUISE] * p[D11] - (p[M22] * vd * rd - p[M33] * wd * qd)
@@ -64,7 +81,7 @@ def ref_torques(t, sd, p, rc, t_step):
         if t_step >= rc[SWITCH_T]:
             tau_r += 5.0 * sin(0.0061 * t) + rc[CURVE_SIGN] * 5.0 * cos(0.0061 * t)
         return tau_u, tau_q, tau_r
-    theta_c = rc[PITCH]
+    theta_c = pitch_command(rc, sched, t_step, zd)
     wn, zeta = rc[WN], rc[ZETA]
     tau_u = -p[M22] * vd * rd + p[M33] * wd * qd + p[D11] * ud + p[M11] * rc[K_U] * (rc[SPEED] - ud)
     tau_q = (
@@ -76,9 +93,9 @@ def ref_torques(t, sd, p, rc, t_step):
 
 
 @njit(cache=True)
-def ref_rate(t, sd, p, rc, t_step, out):
-    """``VirtualVehicle.rate``: the nominal model under the reference torques, no current."""
-    tu, tq, tr = ref_torques(t, sd, p, rc, t_step)
+def ref_rate(t, sd, p, rc, sched, t_step, out):
+    """``out`` = the reference's exact rate: the nominal model under the reference torques, no current."""
+    tu, tq, tr = ref_torques(t, sd, p, rc, sched, t_step)
     plant_rate(sd, tu, tq, tr, p, 0.0, 0.0, 0.0, out)
 
 
@@ -91,7 +108,8 @@ def _rk4_combine(s, h, k1, k2, k3, k4):
 
 @njit(cache=True)
 def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
-    """``PythonPlant.step``: ``n`` RK4 sub-steps of ``dt / n``; ``wk`` a (5, 10) work array."""
+    """The plant over one communication step ``dt`` [s]: ``n`` RK4 sub-steps of ``dt / n`` with the
+    forces and current held; ``s`` advanced in place, ``wk`` a (5, 10) work array."""
     h = dt / n
     h2 = 0.5 * h
     k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
@@ -110,8 +128,8 @@ def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
 
 
 @njit(cache=True)
-def ref_step(sd, time, p, rc, dt, n, wk, k1_given=False):
-    """``VirtualVehicle.advance``; returns the new reference time (accumulated like ``self.time``).
+def ref_step(sd, time, p, rc, sched, dt, n, wk, k1_given=False):
+    """The reference over ``dt`` [s] (``n`` RK4 sub-steps, ``sd`` in place); returns the new time.
     ``k1_given``: ``wk[0]`` already holds the rate at (``time``, ``sd``), the sample's exact rate
     (the same call on the same inputs, so the same floats): the first sub-step reuses it."""
     h = dt / n
@@ -120,15 +138,42 @@ def ref_step(sd, time, p, rc, dt, n, wk, k1_given=False):
     for i in range(n):
         t0 = time + i * h
         if i > 0 or not k1_given:
-            ref_rate(t0, sd, p, rc, t0, k1)
+            ref_rate(t0, sd, p, rc, sched, t0, k1)
         for j in range(10):
             tmp[j] = sd[j] + h2 * k1[j]
-        ref_rate(t0 + h2, tmp, p, rc, t0, k2)
+        ref_rate(t0 + h2, tmp, p, rc, sched, t0, k2)
         for j in range(10):
             tmp[j] = sd[j] + h2 * k2[j]
-        ref_rate(t0 + h2, tmp, p, rc, t0, k3)
+        ref_rate(t0 + h2, tmp, p, rc, sched, t0, k3)
         for j in range(10):
             tmp[j] = sd[j] + h * k3[j]
-        ref_rate(t0 + h, tmp, p, rc, t0, k4)
+        ref_rate(t0 + h, tmp, p, rc, sched, t0, k4)
         _rk4_combine(sd, h, k1, k2, k3, k4)
     return time + dt
+
+
+@njit(cache=True)
+def thruster_update(forces, command, rate_limit, lag_gain, h):
+    """The acting forces one sub-step ``h`` [s] later, in place: the lag (``lag_gain = 1 - exp(-h /
+    T)``, 1 for none) towards the held command, then at most ``rate * h`` of change (``rate`` 0: no
+    limit). The same arithmetic, in the same order, as ``thruster_update`` in ``plant_fmu/model.c``."""
+    for j in range(3):
+        f, cmd, rate = forces[j], command[j], rate_limit[j]
+        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
+        if rate > 0.0:
+            step = rate * h
+            if nxt > f + step:
+                nxt = f + step
+            if nxt < f - step:
+                nxt = f - step
+        forces[j] = nxt
+
+
+@njit(cache=True)
+def plant_step_thrusters(s, forces, command, rate_limit, lag_gain, p, cn, ce, cd, dt, n, wk):
+    """:func:`plant_step` with thruster dynamics: before each sub-step the acting ``forces`` follow
+    the ``command`` (:func:`thruster_update`) and are held over it."""
+    h = dt / n
+    for _ in range(n):
+        thruster_update(forces, command, rate_limit, lag_gain, h)
+        plant_step(s, forces[0], forces[1], forces[2], p, cn, ce, cd, h, 1, wk)

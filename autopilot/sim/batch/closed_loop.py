@@ -21,7 +21,9 @@ from numba import njit
 
 from autopilot.core.law.allocation import fast_allocate, saturated_allocate
 from autopilot.core.law.numerics import py_pow
-from autopilot.core.law.plant import W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP, current_ned, plant_step, ref_rate, ref_step
+from autopilot.core.law.plant import (
+    W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP, current_ned, plant_step, ref_rate, ref_step,
+)
 from autopilot.core.law.torque import G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, N_TERMS, OK, adapt_channels, controller_eval
 
 #: run status of the batch
@@ -178,12 +180,13 @@ def reference_block(m, gsd, gtref, gnominal, grefc, gdt, gnr, bsd, bsdd):
     """The next ``m`` reference samples (state, exact rate) of each distinct reference ``g``: the
     virtual vehicle does not depend on the run, so the runs that share one step it once."""
     wk = np.empty((5, 10))
+    no_schedule = np.zeros((0, 2))  # the batch flies no depth schedule (setup leaves those to the harness)
     for g in range(gsd.shape[0]):
         for j in range(m):
             t = gtref[g]
             for c in range(10):
                 bsd[g, j, c] = gsd[g, c]
-            ref_rate(t, gsd[g], gnominal[g], grefc[g], t, wk[0])
+            ref_rate(t, gsd[g], gnominal[g], grefc[g], no_schedule, t, wk[0])
             for c in range(10):
                 bsdd[g, j, c] = wk[0, c]
-            gtref[g] = ref_step(gsd[g], t, gnominal[g], grefc[g], gdt[g], gnr[g], wk, True)
+            gtref[g] = ref_step(gsd[g], t, gnominal[g], grefc[g], no_schedule, gdt[g], gnr[g], wk, True)

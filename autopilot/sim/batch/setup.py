@@ -147,11 +147,8 @@ def _world_reason(sc: Scenario, ctrl: AdaptiveController, reference, layout: Act
 
 
 def reference_row(reference: VirtualVehicle) -> list[float]:
-    """The reference columns of :mod:`.kernels` (REF_KIND ... K_R)."""
-    law = reference.torques
-    if isinstance(law, PaperReferenceTorques):
-        return [0.0, law.switch_time_s, law.cruise_speed_mps, law.curve_sign, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
-    return [1.0, 0.0, 0.0, 0.0, law.speed_mps, law.pitch_rad, law.yaw_rate_radps, law.k_u, law.wn, law.zeta, law.k_r]
+    """The reference columns of the compiled law (``autopilot.core.law.plant`` REF_*)."""
+    return reference.torques.row()
 
 
 def gains_row(ctrl: AdaptiveController) -> list[float]:
