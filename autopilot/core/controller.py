@@ -25,9 +25,10 @@ from typing import Any, Mapping, NamedTuple, Sequence
 import numpy as np
 
 from .allocation import ActuatorLayout, allocate
+from .dynamics import params_row
+from .law import step as tick
 from .law import torque as law
 from .law.numerics import PITCH_SINGULARITY_GUARD_RAD
-from .navfilter import NavFilter, extrapolate
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import ErrorTerms, VirtualControlGains
 
@@ -261,8 +262,6 @@ class AdaptiveController:
         self._init_estimates(names, truth, initial_estimates)
         self.projection_active = False
         self.current_compensation = bool(current_compensation)
-        self.current_ned = (0.0, 0.0, 0.0)  #: the current estimate the design uses [m/s], NED
-        self._current_int = (0.0, 0.0, 0.0)  #: its integral part (the tracking-error update law) [m/s]
         self.actuators = actuators
         self.capacity = None if actuators is None else tuple(actuators.capacity())
         if self.capacity is not None and not all(c > 0 for c in self.capacity):
@@ -270,15 +269,18 @@ class AdaptiveController:
         self.feedback_levels = self._feedback_levels()
         self.frozen_steps = 0  #: steps at which some channel's adaptation was frozen (demand beyond capacity)
         self.steering_priority_steps = 0  #: steps at which the surge demand braked for steering authority
-        bw = self.gains.nav_filter_bw
-        self.nav_filter = NavFilter(nominal, bw, 0.5 * bw, bw) if bw > 0.0 else None
-        self._applied = (0.0, 0.0, 0.0)  #: the torques the actuators produce for the last demand
+        #: the navigation pre-filter runs (``gains.nav_filter_bw > 0``; autopilot/core/navfilter.py)
+        self.nav_filter_on = self.gains.nav_filter_bw > 0.0
         self._last_allocation = None     # (demand, surge speed, AllocationResult) of the last step
         self.gains_row = self._gains_row()  #: the compiled law's gains row (law.torque G_* columns)
+        self._nom_row = params_row(nominal)
+        #: what persists between ticks (law.step MEM_*: pre-filter, applied torques, current estimate)
+        self._mem = np.zeros(tick.N_MEM)
         # work arrays of the compiled step (one controller, one thread)
         self._Y, self._sig, self._terms = np.empty(22), np.empty(3), np.empty(law.N_TERMS)
-        self._cur, self._cur_rate = np.zeros(3), np.zeros(3)
-        self._frozen = np.zeros(3)
+        self._cur_rate, self._s, self._out = np.zeros(3), np.empty(10), np.zeros(14)
+        self._frozen, self._achieved = np.zeros(3), np.zeros(3)
+        self._linear = _linear_arrays(actuators)
 
     def _init_estimates(self, names, truth, initial_estimates) -> None:
         """The 22 estimates in one array (regressor order), their boxes, gains and nominal values."""
@@ -339,75 +341,61 @@ class AdaptiveController:
         Raises :class:`ControllerInputError` on a non-finite input or a pitch beyond
         ``PITCH_SINGULARITY_GUARD_RAD``; the estimates are left untouched in that case.
         """
-        if self.nav_filter is not None:
-            state = self.nav_filter.update(_checked(state, "state"), self._applied, dt)
-        gn = self.gains
-        if gn.nav_latency_s > 0.0:
-            beta = self.nav_filter.beta if self.nav_filter is not None else (0.0, 0.0, 0.0)
-            state = extrapolate(_checked(state, "state"), self._applied, self.nominal, gn.nav_latency_s, beta)
-        out = self._evaluate(state, ref)
-        braking = False
-        if self.capacity is not None:
-            out, braking = self._steering_priority(out, state)
+        meas, sd, sdd = _inputs(state, ref)
+        out = self._out
+        status = tick.controller_begin(meas, sd, sdd, dt, self.gains_row, self._nom_row, self._est, self._nominal,
+                                       self._mem, self._Y, self._sig, self._terms, self._cur_rate, self._s, out)
+        if status != law.OK:
+            raise _refusal(status, state if status == law.BAD_INPUT else self._s.tolist(), ref, out[:3].tolist())
+        t = self._terms.tolist()
+        result = ControlOutput(out[0].item(), out[1].item(), out[2].item(), ErrorTerms._make(t[:19]),
+                               t[19], t[20], t[21])
         if dt > 0.0:
-            frozen = self._allocation_saturated(out, state[5])
-            if braking:  # the surge law's torque was overridden: its gradient no longer describes tau_u
-                frozen = (True, frozen[1], frozen[2])
-                self.steering_priority_steps += 1
-            self._frozen[:] = frozen
-            self.projection_active = law.adapt_channels(self._est, self._lo, self._hi, self._gamma, self._nominal,
-                                                        self._Y, self._sig, self._frozen, dt, gn.adapt_deadzone,
-                                                        gn.adapt_leakage)
-            if any(frozen):
-                self.frozen_steps += 1
-            elif self.current_compensation:
-                c, r = self._current_int, self._cur_rate
-                self._current_int = law.project_to_ball(c[0] + dt * r[0], c[1] + dt * r[1], c[2] + dt * r[2],
-                                                        gn.current_max_mps)
-                self.current_ned = self._current_total()
-        return out
+            self._allocate_and_adapt(result, self._s[5].item(), out[3] != 0.0, dt)
+        return result
 
-    def _steering_priority(self, out: "ControlOutput", state: Sequence[float]) -> tuple["ControlOutput", bool]:
-        """Brake while a saturated yaw or pitch axis loses to the hull's Munk moment.
-
-        The destabilising Munk moments ``(m11 - m22) u v`` (yaw) and ``(m33 - m11) u w`` (pitch) grow
-        with the surge speed times the sideslip; once one exceeds what the axis can produce, no
-        moment stops the rotation and the vehicle departs (measured: the paper's 10 m/s approach
-        with a 20-45 deg heading error spins out within 2 s). Only the surge speed restores the
-        authority, so while the yaw or pitch demand is beyond capacity and its Munk moment (nominal
-        coefficients) beyond ``steering_share`` of that capacity, the surge demand is at most
-        ``-m11 rho_u (u - u_safe)``, a brake towards the speed at which the moment is that
-        share. Returns the (possibly) changed output and whether it braked.
-        """
-        u, v, w = state[5], state[6], state[7]
-        cap = self.capacity
-        if u <= 0.0 or (abs(out.tau_r) <= cap[2] and abs(out.tau_q) <= cap[1]):
-            return out, False
-        share = self.gains.steering_share
-        # the nominal hull coefficients, not the estimates: those wander in their box while the
-        # axes saturate, and the Munk coefficient is what the designer knows best of the hull
-        excess = max(abs(self._true[2][1] * u * v) / (share * cap[2]),
-                     abs(self._true[1][1] * u * w) / (share * cap[1]))
-        if excess <= 1.0:
-            return out, False
-        brake = -self._true[0][0] * self.gains.rho_u * (u - u / excess)
-        if brake >= out.tau_u:
-            return out, False
-        return out._replace(tau_u=brake), True
-
-    def _allocation_saturated(self, out: "ControlOutput", u: float) -> tuple[bool, bool, bool]:
-        """Per channel: the allocation cannot reproduce the demand (its adaptation is frozen)."""
+    def _allocate_and_adapt(self, out: ControlOutput, u: float, braked: bool, dt: float) -> None:
+        """The tick's second half: what the actuators produce of the demand (compiled where the
+        layout has a closed form), the freeze of the channels they cannot reproduce, the adaptation."""
         demand = (out.tau_u, out.tau_q, out.tau_r)
+        achieved, frozen = self._achieved, self._frozen
         if self.actuators is None:
-            self._applied = demand
-            return (False, False, False)
-        res = allocate(self.actuators, demand, u)
-        self._applied = res.achieved
-        self._last_allocation = (demand, u, res)
-        if not res.saturated:
-            return (False, False, False)
-        lost = tuple(abs(loss) > 1e-6 * (1.0 + abs(d)) for loss, d in zip(res.loss, demand))
-        return lost  # type: ignore[return-value]
+            achieved[:] = demand
+            frozen[:] = 0.0
+        else:
+            lin = self._linear
+            how = tick.ALLOC_SOLVER if lin is None else tick.allocate_decoupled(*demand, *lin, achieved)
+            if how == tick.ALLOC_SOLVER:
+                res = allocate(self.actuators, demand, u)
+                self._last_allocation = (demand, u, res)
+                achieved[:] = res.achieved
+            tick.freeze_flags(np.array(demand), achieved, frozen)
+        if braked:  # the surge law's torque was overridden: its gradient no longer describes tau_u
+            frozen[0] = 1.0
+            self.steering_priority_steps += 1
+        clipped, any_frozen = tick.controller_finish(self._est, self._lo, self._hi, self._gamma, self._nominal,
+                                                     self._Y, self._sig, frozen, dt, self.gains_row, self._mem,
+                                                     self._cur_rate, achieved)
+        self.projection_active = clipped
+        self.frozen_steps += any_frozen
+
+    @property
+    def current_ned(self) -> tuple[float, float, float]:
+        """The current estimate the design uses [m/s], NED (zeros without current compensation)."""
+        m = self._mem
+        return (m[tick.MEM_CNED].item(), m[tick.MEM_CNED + 1].item(), m[tick.MEM_CNED + 2].item())
+
+    @current_ned.setter
+    def current_ned(self, value: Sequence[float]) -> None:
+        """Set the estimate the next evaluation uses (a known current, in tests and analyses);
+        the next adaptation step recomputes it from its parts."""
+        self._mem[tick.MEM_CNED:tick.MEM_CNED + 3] = value
+
+    @property
+    def _applied(self) -> tuple[float, float, float]:
+        """The torques the actuators produced for the last demand [N, N m, N m]."""
+        m = self._mem
+        return (m[tick.MEM_APPLIED].item(), m[tick.MEM_APPLIED + 1].item(), m[tick.MEM_APPLIED + 2].item())
 
     def allocation_for(self, layout: ActuatorLayout, demand: Sequence[float], u: float):
         """The allocation this step already made of ``demand`` [N, N m, N m] at surge speed ``u``
@@ -419,14 +407,6 @@ class AdaptiveController:
             return last[2]
         return None
 
-    def _current_total(self) -> tuple[float, float, float]:
-        """The estimate the design uses: the navigation pre-filter's kinematic current (its ``beta``,
-        when the filter runs) plus the integral part, projected to the ball (docs/controller-current.md 3.6)."""
-        if self.nav_filter is None:
-            return self._current_int
-        b, c = self.nav_filter.beta, self._current_int
-        return law.project_to_ball(b[0] + c[0], b[1] + c[1], b[2] + c[2], self.gains.current_max_mps)
-
     def current_rate(self, state: Sequence[float], ref: "ReferenceSample") -> tuple[float, float, float]:
         """``Vh' = Proj(current_gain (p - pd) / (1 + |p - pd|^2))`` [m/s^2] (docs/controller-current.md)."""
         c = self.current_ned
@@ -435,7 +415,7 @@ class AdaptiveController:
 
     def _current_gain(self) -> float:
         """The integral part's gain: ``current_gain``, or ``current_gain_filtered`` with the pre-filter."""
-        return self.gains.current_gain if self.nav_filter is None else self.gains.current_gain_filtered
+        return self.gains.current_gain_filtered if self.gains.nav_filter_bw > 0.0 else self.gains.current_gain
 
     def evaluate(self, state: Sequence[float], ref: ReferenceSample):
         """Torques and regressors ``(Y_u, Y_q, Y_r)`` without adapting (pure in the estimates)."""
@@ -444,20 +424,31 @@ class AdaptiveController:
         return out, (tuple(Y[0:5]), tuple(Y[5:14]), tuple(Y[14:22]))
 
     def _evaluate(self, state: Sequence[float], ref: ReferenceSample) -> ControlOutput:
-        """The compiled law's torques; its regressors, adaptation signals and the current estimate's
-        rate are left in the work arrays for the adaptation step."""
-        s, sd, sdd = (_vector(v, what) for v, what in ((state, "state"), (ref.sd, "reference"),
-                                                        (ref.sd_dot, "reference rate")))
-        if self.current_compensation:
-            if self.nav_filter is not None:  # the filter has just moved its kinematic current
-                self.current_ned = self._current_total()
-            self._cur[:] = self.current_ned
-        status, tau_u, tau_q, tau_r = law.controller_eval(s, sd, sdd, self.gains_row, self._est, self._cur, self._Y,
+        """The compiled law's torques at ``state`` (as given: no pre-filter), pure in the estimates;
+        its regressors are left in the work arrays."""
+        s, sd, sdd = _inputs(state, ref)
+        cur = self._mem[tick.MEM_CNED:tick.MEM_CNED + 3]
+        status, tau_u, tau_q, tau_r = law.controller_eval(s, sd, sdd, self.gains_row, self._est, cur, self._Y,
                                                           self._sig, self._terms, self._cur_rate)
         if status != law.OK:
             raise _refusal(status, state, ref, (tau_u, tau_q, tau_r))
         t = self._terms.tolist()
         return ControlOutput(tau_u, tau_q, tau_r, ErrorTerms._make(t[:19]), t[19], t[20], t[21])
+
+
+def _linear_arrays(layout: ActuatorLayout | None):
+    """``(K, Brows, lo, hi, axis)`` of a fin-less layout's linear allocation, for the compiled float
+    paths; None without a layout or for one with fins (the Python solver allocates those)."""
+    lin = None if layout is None else layout._linear
+    if lin is None:
+        return None
+    axis = lin.axis if lin.axis is not None else [-1] * len(lin.lo)
+    return (np.array(lin.K, dtype=np.float64), np.array([lin.B[0], lin.B[4], lin.B[5]], dtype=np.float64),
+            np.array(lin.lo, dtype=np.float64), np.array(lin.hi, dtype=np.float64), np.array(axis, dtype=np.int64))
+
+
+def _inputs(state: Sequence[float], ref: ReferenceSample) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    return _vector(state, "state"), _vector(ref.sd, "reference"), _vector(ref.sd_dot, "reference rate")
 
 
 def gains_row(gains: ControllerGains, saturated: bool = True, levels=(1.0, 1.0, 1.0), capacity=None,
@@ -471,7 +462,8 @@ def gains_row(gains: ControllerGains, saturated: bool = True, levels=(1.0, 1.0, 
     return np.array([g.d0, g.d1, g.d2, g.c1, g.c2, g.rho_u, g.rho_q, g.rho_r, g.fd_step_s, g.adapt_deadzone,
                      g.adapt_leakage, 1.0 if saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0,
                      *levels, cap[1], cap[2], 1.0 if central else 0.0, 1.0 if current else 0.0,
-                     g.current_gain if current_gain is None else current_gain, g.current_max_mps])
+                     g.current_gain if current_gain is None else current_gain, g.current_max_mps,
+                     0.0 if capacity is None else 1.0, g.steering_share, g.nav_filter_bw, g.nav_latency_s])
 
 
 def virtual_control_derivatives(state: Sequence[float], ref: ReferenceSample, gains: ControllerGains | None = None,

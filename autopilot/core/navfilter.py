@@ -29,71 +29,57 @@ along-track error no filter can see, the largest part of the tracking error unde
 time-stamps its output, so the latency is known: the state handed to the controller is the
 estimate moved forward by it along the same model (positions with ``R nu + beta``, velocities with
 the model's accelerations under the applied torques).
-Pure: plain floats, deterministic.
+The equations are compiled once (``autopilot/core/law/step.py``: ``nav_filter_update``,
+``extrapolate``), which the controller's tick calls; this module is their Python face.
 """
 
 from __future__ import annotations
 
-from math import cos, sin
 from typing import Sequence
 
-from .dynamics import derivatives
+import numpy as np
+
+from .dynamics import params_row
+from .law import step as law
 from .params import VehicleParams
-from .virtual_controls import wrap_angle
 
 
 class NavFilter:
-    """Observer of the 10-state from the navigation solution (see the module docstring).
+    """Observer of the 10-state from the navigation solution (see the module docstring), at the
+    controller's bandwidths: ``L_v = bandwidth`` [1/s], ``w_p = bandwidth / 2`` [rad/s],
+    ``w_a = bandwidth`` [1/s] (``gains.nav_filter_bw``)."""
 
-    ``velocity_bandwidth`` ``L_v`` [1/s], ``position_bandwidth`` ``w_p`` [rad/s] and
-    ``attitude_bandwidth`` ``w_a`` [1/s]; ``dt`` is the control period [s].
-    """
-
-    def __init__(self, params: VehicleParams, velocity_bandwidth: float = 2.0, position_bandwidth: float = 1.0,
-                 attitude_bandwidth: float = 2.0):
+    def __init__(self, params: VehicleParams, bandwidth: float = 2.0):
         self.params = params
-        self.lv, self.wp, self.wa = float(velocity_bandwidth), float(position_bandwidth), float(attitude_bandwidth)
+        self.bandwidth = float(bandwidth)
+        self._p = params_row(params)
+        self._mem = np.zeros(law.N_MEM)
         self.state: tuple[float, ...] | None = None
-        self.beta = [0.0, 0.0, 0.0]  #: NED velocity the kinematics miss (current, velocity bias) [m/s]
+
+    @property
+    def beta(self) -> tuple[float, float, float]:
+        """NED velocity the kinematics miss (current, velocity bias) [m/s]."""
+        return tuple(self._mem[law.MEM_BETA:law.MEM_BETA + 3].tolist())  # type: ignore[return-value]
 
     def update(self, measured: Sequence[float], tau: Sequence[float], dt: float) -> tuple[float, ...]:
         """The filtered state after the measurement ``measured``; ``tau`` applied over the last tick."""
-        if self.state is None or dt <= 0.0:
-            self.state = tuple(measured)
-            return self.state
-        # predict over the last tick (model, applied torques, kinematics), then correct towards the
-        # measurement of this tick: correcting the old estimate instead would lead it by one tick.
-        x, y, z, th, ps, u, v, w, q, r = self.state
-        d = derivatives(self.state, tau[0], tau[1], tau[2], self.params)
-        cth, sth, cps, sps = cos(th), sin(th), cos(ps), sin(ps)
-        kin = (cps * cth * u - sps * v + sth * cps * w, sps * cth * u + cps * v + sth * sps * w, -sth * u + cth * w)
-        m = measured
-        lv, wp, wa = self.lv * dt, self.wp * dt, self.wa * dt
-        vel = [a + dt * da for a, da in zip((u, v, w, q, r), d[5:])]
-        vel = [a + lv * (mm - a) for a, mm in zip(vel, m[5:])]
-        pos = []
-        for i, (p, k) in enumerate(zip((x, y, z), kin)):
-            pred = p + dt * (k + self.beta[i])
-            innov = m[i] - pred
-            pos.append(pred + 2.0 * wp * innov)
-            self.beta[i] += wp * self.wp * innov
-        th_pred = th + dt * q
-        ps_pred = ps + dt * r / cth
-        th_new = th_pred + wa * (m[3] - th_pred)
-        ps_new = ps_pred + wa * wrap_angle(m[4] - ps_pred)
-        self.state = (*pos, th_new, ps_new, *vel)
+        self._mem[law.MEM_APPLIED:law.MEM_APPLIED + 3] = tau
+        out = np.empty(10)
+        law.nav_filter_update(np.array(measured, dtype=np.float64), dt, self._p, self.bandwidth, self._mem, out)
+        self.state = tuple(out.tolist())
         return self.state
 
 
 def extrapolate(state: Sequence[float], tau: Sequence[float], params: VehicleParams, latency_s: float,
                 beta: Sequence[float] = (0.0, 0.0, 0.0)) -> tuple[float, ...]:
-    """``state`` moved forward by ``latency_s`` [s] along the nominal model: one Euler step, exact to ``O(latency^2)`` (a few 1e-5 m at 10 ms and 10 m/s, turning);
-    ``beta`` [m/s] is the NED velocity the kinematics miss (the filter's current estimate)."""
-    x, y, z, th, ps, u, v, w, q, r = state
-    d = derivatives(state, tau[0], tau[1], tau[2], params, beta)
-    lat = latency_s
-    return (x + lat * d[0], y + lat * d[1], z + lat * d[2], th + lat * d[3], ps + lat * d[4],
-            u + lat * d[5], v + lat * d[6], w + lat * d[7], q + lat * d[8], r + lat * d[9])
+    """``state`` moved forward by ``latency_s`` [s] along the nominal model: one Euler step, exact to
+    ``O(latency^2)``; ``beta`` [m/s] is the NED velocity the kinematics miss (the filter's current)."""
+    mem = np.zeros(law.N_MEM)
+    mem[law.MEM_APPLIED:law.MEM_APPLIED + 3] = tau
+    mem[law.MEM_BETA:law.MEM_BETA + 3] = beta
+    s = np.array(state, dtype=np.float64)
+    law.extrapolate(s, latency_s, params_row(params), mem, True, np.empty(10))
+    return tuple(s.tolist())
 
 
 __all__ = ["NavFilter", "extrapolate"]

@@ -132,7 +132,7 @@ def _world_reason(sc: Scenario, ctrl: AdaptiveController, reference, layout: Act
                   nav_errors, dt: float, steps: int) -> str:
     if steps < 1:
         return "a run of no step"
-    if ctrl.nav_filter is not None:
+    if ctrl.nav_filter_on:
         return "navigation pre-filter"
     if not isinstance(reference, VirtualVehicle):
         return "waypoint guidance"
