@@ -5,11 +5,13 @@ the paper's 10 m/s approach under a large heading error) and the navigation late
 import math
 from dataclasses import replace
 
+import numpy as np
 import pytest
 
 from autopilot.core.allocation import default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains, ReferenceSample
 from autopilot.core.dynamics import PythonPlant
+from autopilot.core.law.step import steering_priority
 from autopilot.core.navfilter import extrapolate
 from autopilot.core.params import VehicleParams
 from autopilot.sim.harness import run_scenario
@@ -53,10 +55,12 @@ def test_steering_priority_brakes_only_a_saturated_axis_losing_to_the_munk_momen
     sliding = (0.0, 0.0, 10.0, 0.0, 1.0, 9.0, 4.0, 0.0, 0.0, -2.5)  # 9 m/s, 4 m/s sideslip, spinning
     out, _ = ctrl.evaluate(sliding, ref)
     assert abs(out.tau_r) > ctrl.capacity[2]  # the yaw demand is beyond the axis
-    braked, did = ctrl._steering_priority(out, sliding)
-    assert did and braked.tau_u < 0.0 and braked.tau_q == out.tau_q and braked.tau_r == out.tau_r
+    row, nominal = ctrl.gains_row, ctrl._nominal
+    braked, did = steering_priority(out.tau_u, out.tau_q, out.tau_r, np.array(sliding), row, nominal)
+    assert did and braked < 0.0
     # the same demand with no sideslip: the Munk moment is nothing, no brake
-    assert ctrl._steering_priority(out, sliding[:6] + (0.0,) + sliding[7:]) == (out, False)
+    no_slip = np.array(sliding[:6] + (0.0,) + sliding[7:])
+    assert steering_priority(out.tau_u, out.tau_q, out.tau_r, no_slip, row, nominal) == (out.tau_u, False)
     ctrl.step(sliding, ref, 0.01)
     assert ctrl.steering_priority_steps == 1 and ctrl.frozen_steps == 1  # the surge estimates did not adapt
 
