@@ -21,8 +21,11 @@ _spec.loader.exec_module(golden)
 
 
 @pytest.mark.parametrize("case", golden.case_names())
-def test_flight_is_bit_identical_to_its_golden_trace(case):
-    result = golden.compare(case)
+@pytest.mark.parametrize("simulator", ["scalar", "auto"])
+def test_flight_is_bit_identical_to_its_golden_trace(case, simulator):
+    """Both loops: the harness's per-step loop, and the batched loop where it covers the case
+    (all but the box mission's waypoint guidance), which calls the same compiled law."""
+    result = golden.compare(case, simulator=simulator)
     assert result["equal"], f"{case}: {json.dumps(result)}"
 
 

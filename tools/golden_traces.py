@@ -37,7 +37,7 @@ SERIES = ("state", "ref", "tau", "applied", "estimates", "current")
 _WALL_KEYS = ("wall_time_s", "realtime_factor", "steps_per_second")
 
 
-def _cases() -> dict[str, Callable[[], Any]]:
+def _cases(simulator: str = "scalar") -> dict[str, Callable[[], Any]]:
     from autopilot.core.controller import ControllerGains
     from autopilot.sim.harness import run_scenario
     from autopilot.sim.navigation_errors import NavigationErrors, load_model
@@ -48,7 +48,7 @@ def _cases() -> dict[str, Callable[[], Any]]:
         return NavigationErrors(load_model("default"), seed=seed)
 
     def scalar(scenario: str, **kw: Any):
-        return lambda: run_scenario(scenario, simulator="scalar", **kw)
+        return lambda: run_scenario(scenario, simulator=simulator, **kw)
 
     shipped_gains = ControllerGains(nav_filter_bw=4.0)
     return {
@@ -75,9 +75,10 @@ def case_names() -> list[str]:
     return list(_cases())
 
 
-def fly(case: str) -> dict[str, np.ndarray]:
-    """Fly ``case`` and return its full series (float64 arrays, one row per control step)."""
-    res = _cases()[case]()
+def fly(case: str, simulator: str = "scalar") -> dict[str, np.ndarray]:
+    """Fly ``case`` and return its full series (float64 arrays, one row per control step);
+    ``simulator="auto"``: by the batched loop where it covers the case (the harness's option)."""
+    res = _cases(simulator)[case]()
     series = {
         "state": np.asarray(res.states, dtype=np.float64),
         "ref": np.asarray(res.refs, dtype=np.float64),
@@ -86,7 +87,7 @@ def fly(case: str) -> dict[str, np.ndarray]:
         "estimates": np.asarray(res.ratios, dtype=np.float64),
         "current": np.asarray(res.current_estimates, dtype=np.float64).reshape(-1, 3),
     }
-    summary = {k: v for k, v in res.summary.items() if k not in _WALL_KEYS}
+    summary = {k: v for k, v in res.summary.items() if k not in _WALL_KEYS and k != "simulator"}
     series["summary_json"] = np.array(json.dumps(summary, sort_keys=True, default=str))
     return series
 
@@ -114,11 +115,11 @@ def load(case: str) -> dict[str, np.ndarray]:
         return {k: f[k] for k in f.files}
 
 
-def compare(case: str, series: dict[str, np.ndarray] | None = None) -> dict[str, Any]:
+def compare(case: str, series: dict[str, np.ndarray] | None = None, simulator: str = "scalar") -> dict[str, Any]:
     """``{"equal": bool, "mismatched": [series...], "largest_difference": {series: float}}``; the
     differences are taken over the stored (decimated) rows."""
     gold = load(case)
-    series = fly(case) if series is None else series
+    series = fly(case, simulator) if series is None else series
     mismatched, largest = [], {}
     for name in SERIES:
         if _digest(series[name]) != str(gold[f"sha256_{name}"]):

@@ -20,9 +20,10 @@ N_REF = 13
 # world columns: current (NED), control period, plant and reference RK4 sub-step counts, limits,
 # awareness, navigation errors (flags) ...
 W_CN, W_CE, W_CD, W_DT, W_NP, W_NR, W_LIMITS, W_AWARE, W_NAV = range(9)
-# ... and the current's variation (ocean.CurrentVariation): on, mean speed, direction, period, amplitudes
-W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP = range(9, 15)
-N_WORLD = 15
+# ... and the current's variation (ocean.CurrentVariation): on, mean speed, direction, period, amplitudes;
+# thruster dynamics (0/1), the lag's gain per plant sub-step, rate limits (surge, pitch, yaw: 3 columns)
+W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP, W_THRUST, W_TLAG, W_TRATE = range(9, 18)
+N_WORLD = 20
 
 
 @njit(cache=True)

@@ -5,11 +5,12 @@ compiled once): measured on these machines this costs the same per vehicle-step 
 N = 1024, where the array-over-the-batch form needs N >= 1024 to come close.
 
 A step is split in two phases around the allocation: ``A`` (navigation errors, reference sample,
-controller torques, the allocation's fast path) and ``B`` (adaptation, metrics, recording, plant
-step). A run whose step needs the allocation's active-set solver, or (actuator-aware) whose demand
-exceeds an axis' capacity, stops between them as ``PENDING``; Python finishes that step with the
-scalar code (:func:`autopilot.core.allocation.allocate`; with awareness the scalar controller's
-whole step, steering priority and adaptation freeze included) and the run resumes at phase ``B``.
+the controller tick's first half :func:`autopilot.core.law.step.controller_begin`, the allocation's
+fast path and closed form) and ``B`` (the tick's second half ``controller_finish``: adaptation with
+the freeze, current estimate; metrics, recording, plant step with the thrusters' dynamics). A run
+whose step needs the allocation's active-set solver (a saturated demand on a coupled layout) stops
+between them as ``PENDING``; Python allocates (:func:`autopilot.core.allocation.allocate`) and the
+run resumes at phase ``B``. The controller is the one the daemon runs: the same compiled functions.
 """
 
 from __future__ import annotations
@@ -22,9 +23,13 @@ from numba import njit
 from autopilot.core.law.allocation import fast_allocate, saturated_allocate
 from autopilot.core.law.numerics import py_pow
 from autopilot.core.law.plant import (
-    W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP, current_ned, plant_step, ref_rate, ref_step,
+    W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP, W_THRUST, W_TLAG, W_TRATE, current_ned, plant_step, plant_step_thrusters,
+    ref_rate, ref_step,
 )
-from autopilot.core.law.torque import G_CAP_Q, G_CAP_R, G_DZ, G_LEAK, N_TERMS, OK, adapt_channels, controller_eval
+from autopilot.core.law.step import (
+    ALLOC_FAST, ALLOC_SOLVER, MEM_CNED, allocate_decoupled, controller_begin, controller_finish, freeze_flags,
+)
+from autopilot.core.law.torque import N_TERMS, OK
 
 #: run status of the batch
 RUNNING, PENDING, FAILED = 0, 1, 2
@@ -32,12 +37,13 @@ RUNNING, PENDING, FAILED = 0, 1, 2
 # integer per-run columns: step, status, last step with error >= 1 m / >= 0.1 m (-1: none), first
 # step of the steady-error window, steps of the run, Gauss-Markov errors started
 I_K, I_STATUS, I_LAST1, I_LAST01, I_STEADY0, I_STEPS, I_MINIT = range(7)
-# ... and the steps whose allocation (solved here) could not reproduce the demand
-I_SAT = 7
-N_INT = 8
-# float per-run columns: (unused), steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
+# ... and the steps whose allocation (solved here) could not reproduce the demand; the steps at
+# which some channel's adaptation was frozen, and at which the steering priority braked
+I_SAT, I_FROZEN, I_BRAKED = 7, 8, 9
+N_INT = 10
+# float per-run columns: the steering priority braked this step (1/0), steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
 # estimate ratio min / max, last position error [m]
-F_SPARE, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
+F_BRAKED, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
 N_FLOAT = 8
 # navigation-error parameter planes of ``navp`` (N, 7, 10): white sigma, bias, Markov a, b, std,
 # output quantum, latency [ticks]
@@ -46,71 +52,102 @@ N_NAV = 7
 
 
 # columns of the recording of one run (``rec``, steps x REC_COLS): true state, reference, navigation
-# solution, demanded and applied torques, 22 estimate ratios
-REC_STATE, REC_REF, REC_NAV, REC_TAU, REC_APPLIED, REC_RATIO = 0, 10, 20, 30, 33, 36
-REC_COLS = 58
+# solution, demanded and applied torques, 22 estimate ratios, the controller's current estimate
+REC_STATE, REC_REF, REC_NAV, REC_TAU, REC_APPLIED, REC_RATIO, REC_CURRENT = 0, 10, 20, 30, 33, 36, 58
+REC_COLS = 61
 
 
 @njit(cache=True, inline="always")
-def phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
-            navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen, cur, terms):
-    """Navigation, reference sample, torques and fast allocation of run ``i``'s step: its new status."""
-    w = world[i]
-    j = ints[i, I_K] - draw_k0
-    if w[W_NAV] != 0.0:
-        if ints[i, I_MINIT] == 0:  # stationary start of the Gauss-Markov errors
-            for c in range(10):
-                markov[i, c] = navp[i, NAV_STD, c] * draws[i, j, 10 + c]
-            ints[i, I_MINIT] = 1
-        k = ints[i, I_K]
-        hl = hist.shape[1]
-        for c in range(10):  # the true state of this tick joins the latency history
-            hist[i, k % hl, c] = s[i, c]
-        for c in range(10):
-            old = hist[i, max(0, k - int(navp[i, NAV_DELAY, c])) % hl, c]
-            value = old + navp[i, NAV_BIAS, c] + markov[i, c] + navp[i, NAV_NOISE, c] * draws[i, j, c]
-            q = navp[i, NAV_QUANTUM, c]
-            if q > 0:
-                value = q * round(value / q)
-            nav[i, c] = value
-        for c in range(10):
-            markov[i, c] = navp[i, NAV_A, c] * markov[i, c] + navp[i, NAV_B, c] * draws[i, j, 10 + c]
-    else:
+def _navigation(i, ints, s, nav, world, navp, markov, hist, draws, j):
+    """Run ``i``'s navigation solution of this tick: the true state with its errors, or the truth."""
+    if world[i, W_NAV] == 0.0:
         for c in range(10):
             nav[i, c] = s[i, c]
+        return
+    if ints[i, I_MINIT] == 0:  # stationary start of the Gauss-Markov errors
+        for c in range(10):
+            markov[i, c] = navp[i, NAV_STD, c] * draws[i, j, 10 + c]
+        ints[i, I_MINIT] = 1
+    k = ints[i, I_K]
+    hl = hist.shape[1]
+    for c in range(10):  # the true state of this tick joins the latency history
+        hist[i, k % hl, c] = s[i, c]
+    for c in range(10):
+        old = hist[i, max(0, k - int(navp[i, NAV_DELAY, c])) % hl, c]
+        value = old + navp[i, NAV_BIAS, c] + markov[i, c] + navp[i, NAV_NOISE, c] * draws[i, j, c]
+        q = navp[i, NAV_QUANTUM, c]
+        if q > 0:
+            value = q * round(value / q)
+        nav[i, c] = value
+    for c in range(10):
+        markov[i, c] = navp[i, NAV_A, c] * markov[i, c] + navp[i, NAV_B, c] * draws[i, j, 10 + c]
+
+
+@njit(cache=True, inline="always")
+def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, gains, world, ctl, alloc, navp, markov, hist, draws, draw_k0, gid,
+            bsd, bsdd, wk, terms, out):
+    """Navigation, reference sample, the controller tick's first half and the allocation's float
+    paths of run ``i``'s step: its new status (``PENDING``: the active-set solver must allocate)."""
+    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
+    K, Brows, alo, ahi, axis = alloc
+    w = world[i]
+    j = ints[i, I_K] - draw_k0
+    _navigation(i, ints, s, nav, world, navp, markov, hist, draws, j)
     g = gid[i]
     for c in range(10):  # the reference sample of this step, shared by the runs of one reference
         sd[i, c] = bsd[g, j, c]
         sdd[i, c] = bsdd[g, j, c]
-    status, tu, tq, tr = controller_eval(nav[i], sd[i], sdd[i], gains[i], est[i], cur, Y[i], sig[i], terms, cur[3:])
+    status = controller_begin(nav[i], sd[i], sdd[i], w[W_DT], gains[i], nominal[i], est[i], nom22[i], mem[i], Y[i],
+                              sig[i], terms, cur_rate[i], sused[i], out)
     if status != OK:
         return FAILED
+    tu, tq, tr = out[0], out[1], out[2]
     tau[i, 0], tau[i, 1], tau[i, 2] = tu, tq, tr
-    frozen[i, 0] = frozen[i, 1] = frozen[i, 2] = 0.0
-    applied[i, 0], applied[i, 1], applied[i, 2] = tu, tq, tr
-    if w[W_AWARE] != 0.0 and (abs(tr) > gains[i, G_CAP_R] or abs(tq) > gains[i, G_CAP_Q]):
-        return PENDING  # beyond an axis' capacity: the scalar controller steps (its steering priority, freeze)
+    for c in range(3):
+        applied[i, c] = tau[i, c]
+        capp[i, c] = tau[i, c]
+        frozen[i, c] = 0.0
+    flts[i, F_BRAKED] = out[3]
+    if out[3] != 0.0:
+        ints[i, I_BRAKED] += 1
     if w[W_LIMITS] != 0.0 or w[W_AWARE] != 0.0:
-        if not fast_allocate(tu, tq, tr, K, Brows, alo, ahi, ach[i]):
-            if w[W_AWARE] != 0.0 or axis[0] < 0:
-                return PENDING  # the active-set solver's case: Python allocates
-            solved, sat = saturated_allocate(tu, tq, tr, K, Brows, alo, ahi, axis, ach[i])
-            if not solved:
-                return PENDING
-            ints[i, I_SAT] += sat
-        if w[W_LIMITS] != 0.0:  # the plant gets what the actuators produce
-            applied[i, 0], applied[i, 1], applied[i, 2] = ach[i, 0], ach[i, 1], ach[i, 2]
+        how = allocate_decoupled(tu, tq, tr, K, Brows, alo, ahi, axis, ach[i])
+        if how == ALLOC_SOLVER:
+            return PENDING
+        _allocated(i, ints, w, tau, ach, applied, capp, frozen, how != ALLOC_FAST)
+    if out[3] != 0.0:  # the surge law's torque was overridden: its gradient no longer describes tau_u
+        frozen[i, 0] = 1.0
     return RUNNING
 
 
 @njit(cache=True, inline="always")
-def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
-            Y, sig, tau, applied, frozen, nav, rec, rec_on, wk):
-    """Adaptation, metrics, recording and plant step of run ``i``'s step."""
+def _allocated(i, ints, w, tau, ach, applied, capp, frozen, closed_form):
+    """What the allocation ``ach[i]`` means for run ``i``: the plant's forces (with limits), the
+    controller's applied torques and freeze (when aware), the saturated-step count."""
+    freeze_flags(tau[i], ach[i], frozen[i])
+    if closed_form and (frozen[i, 0] != 0.0 or frozen[i, 1] != 0.0 or frozen[i, 2] != 0.0):
+        ints[i, I_SAT] += 1
+    if w[W_AWARE] != 0.0:
+        for c in range(3):
+            capp[i, c] = ach[i, c]
+    else:
+        for c in range(3):
+            frozen[i, c] = 0.0
+    if w[W_LIMITS] != 0.0:  # the plant gets what the actuators produce
+        for c in range(3):
+            applied[i, c] = ach[i, c]
+
+
+@njit(cache=True, inline="always")
+def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, rec, rec_on, wk):
+    """The controller tick's second half, metrics, recording and plant step of run ``i``'s step."""
+    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
     w = world[i]
     dt = w[W_DT]
-    g = gains[i]
-    adapt_channels(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], sig[i], frozen[i], dt, g[G_DZ], g[G_LEAK])
+    _, any_frozen = controller_finish(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], sig[i], frozen[i], dt, gains[i],
+                                      mem[i], cur_rate[i], capp[i])
+    if any_frozen:
+        ints[i, I_FROZEN] += 1
     k = ints[i, I_K]
     err = sqrt(py_pow(s[i, 0] - sd[i, 0], 2.0) + py_pow(s[i, 1] - sd[i, 1], 2.0) + py_pow(s[i, 2] - sd[i, 2], 2.0))
     if err >= 1.0:
@@ -140,39 +177,54 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22
         for c in range(3):
             rec[k, REC_TAU + c] = tau[i, c]
             rec[k, REC_APPLIED + c] = applied[i, c]
+            rec[k, REC_CURRENT + c] = mem[i, MEM_CNED + c]
     cn, ce, cd = current_ned(w, k * dt)  # the harness's t = k dt
-    plant_step(s[i], applied[i, 0], applied[i, 1], applied[i, 2], plant[i], cn, ce, cd, dt, int(w[W_NP]), wk)
+    if w[W_THRUST] != 0.0:
+        plant_step_thrusters(s[i], forces[i], applied[i], w[W_TRATE:W_TRATE + 3], w[W_TLAG], plant[i], cn, ce, cd, dt,
+                             int(w[W_NP]), wk)
+    else:
+        plant_step(s[i], applied[i, 0], applied[i, 1], applied[i, 2], plant[i], cn, ce, cd, dt, int(w[W_NP]), wk)
     ints[i, I_K] = k + 1
 
 
 # nogil: a Dask worker started with several threads (dask worker --nthreads N) flies its chunks side by side
 @njit(cache=True, nogil=True)
-def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, gains, world, est, lo, hi, gamma, nom22,
-            truth, K, Brows, alo, ahi, axis, navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied,
-            frozen, rec, rec_on):
+def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, ctl, truth, forces, alloc,
+            navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, rec, rec_on):
     """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
-    finishes its step with the ``applied`` / ``frozen`` Python wrote. Returns the pending count."""
+    finishes its step with the allocation Python wrote (``_allocated``). Returns the pending count.
+
+    ``ctl``: the controllers' arrays, one row per run (est, lo, hi, gamma, nominal 22, mem, Y, sig,
+    current-estimate rate, the state the law saw, demand, allocation, plant forces, the controller's
+    applied torques, freeze flags); ``alloc``: the layout's (K, Brows, lo, hi, axis)."""
     wk = np.empty((5, 10))
-    cur = np.zeros(6)  # no current estimate in the batch (3), and its rate (3)
     terms = np.empty(N_TERMS)
+    out = np.zeros(14)
     pending = 0
     for i in range(ints.shape[0]):
         stop = min(k_stop, ints[i, I_STEPS])
         if ints[i, I_STATUS] == PENDING:
             ints[i, I_STATUS] = RUNNING
-            phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
-                    Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
+            phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, rec, rec_on and i == 0, wk)
         while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
-            st = phase_a(i, ints, s, sd, sdd, nav, gains, world, est, K, Brows, alo, ahi, axis,
-                         navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, Y, sig, tau, ach, applied, frozen,
-                         cur, terms)
+            st = phase_a(i, ints, flts, s, sd, sdd, nav, nominal, gains, world, ctl, alloc, navp, markov, hist, draws,
+                         draw_k0, gid, bsd, bsdd, wk, terms, out)
             if st != RUNNING:
                 ints[i, I_STATUS] = st
                 pending += st == PENDING
                 break
-            phase_b(i, ints, flts, s, sd, plant, gains, world, est, lo, hi, gamma, nom22, truth,
-                    Y, sig, tau, applied, frozen, nav, rec, rec_on and i == 0, wk)
+            phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, rec, rec_on and i == 0, wk)
     return pending
+
+
+@njit(cache=True)
+def resolve_allocated(i, ints, flts, world, ctl):
+    """A ``PENDING`` run's allocation, written by Python into its ``ach`` row, taken into account as
+    phase A would have (then :func:`advance` resumes the run at phase B)."""
+    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
+    _allocated(i, ints, world[i], tau, ach, applied, capp, frozen, True)
+    if flts[i, F_BRAKED] != 0.0:
+        frozen[i, 0] = 1.0
 
 
 @njit(cache=True, nogil=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import math
+from math import expm1
 from dataclasses import dataclass, fields
 from typing import Any
 
@@ -21,17 +22,16 @@ from autopilot.sim.scenarios import Scenario, get_scenario, with_overrides
 
 #: What the batched simulator does not fly (those runs go through the scalar harness).
 UNCOVERED = (
-    "plant other than 'python' (the FMU)", "thruster dynamics", "derivative_mode 'central'",
-    "current compensation", "navigation pre-filter (gains.nav_filter_bw > 0)",
+    "plant other than 'python' (the FMU)", "derivative_mode 'central'",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
-    "a controller gain the kernels do not know, set to other than its default",
+    "a controller gain the batch does not know, set to other than its default",
 )
 
-#: The ControllerGains fields the kernels transcribe, or that act only in the steps the scalar
-#: controller takes (steering_share: beyond an axis' capacity); any other one must keep its default.
+#: The ControllerGains fields the batch flies (all of today's); a gain added later must be added
+#: here once the batch's loop handles it, and until then sends a run that sets it to the harness.
 KNOWN_GAINS = frozenset(("d0", "d1", "d2", "c1", "c2", "rho_u", "rho_q", "rho_r", "gamma_a", "box_lo", "box_hi",
-                         "fd_step_s", "current_gain", "current_max_mps", "adapt_deadzone", "adapt_leakage",
-                         "feedback_share", "nav_filter_bw", "steering_share"))
+                         "fd_step_s", "current_gain", "current_gain_filtered", "current_max_mps", "adapt_deadzone",
+                         "adapt_leakage", "feedback_share", "nav_filter_bw", "nav_latency_s", "steering_share"))
 
 #: ``run_scenario``'s parameters, with its defaults.
 DEFAULTS: dict[str, Any] = dict(
@@ -86,7 +86,11 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
     reason = _world_reason(sc, ctrl, reference, layout, limits or aware, a["nav_errors"], dt, steps)
     if reason:
         return reason
-    plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025)
+    td = a["thrusters"]
+    if td is not None and not td.is_off:
+        plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025, td.time_constant_s, td.rate_limit)
+    else:
+        plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025)
     return RunSetup(sc, float(a["rate_hz"]), dt, steps, ctrl, reference, plant, layout, limits, aware,
                     a["nav_errors"], a["controller"], bool(a["record_estimates"]))
 
@@ -109,12 +113,8 @@ def _argument_reason(a: dict[str, Any]) -> str:
         return f"simulator {a['simulator']!r} asked for"
     if a["plant"] != "python":
         return "plant other than 'python'"
-    if a["thrusters"] is not None and not a["thrusters"].is_off:
-        return "thruster dynamics"
     if a["derivative_mode"] != "fast":
         return "derivative_mode 'central'"
-    if a["current_compensation"]:
-        return "current compensation"
     return _gains_reason(a["gains"])
 
 
@@ -132,8 +132,6 @@ def _world_reason(sc: Scenario, ctrl: AdaptiveController, reference, layout: Act
                   nav_errors, dt: float, steps: int) -> str:
     if steps < 1:
         return "a run of no step"
-    if ctrl.nav_filter_on:
-        return "navigation pre-filter"
     if not isinstance(reference, VirtualVehicle):
         return "waypoint guidance"
     law = reference.torques
@@ -163,5 +161,10 @@ def world_row(s: RunSetup) -> list[float]:
     var = cur.variation
     varied = [0.0] * 6 if var is None else [1.0, cur.speed_mps, cur.direction_deg, var.period_s,
                                             var.speed_amplitude_mps, var.direction_amplitude_deg]
-    return [cn, ce, cd, s.dt, float(substeps(s.dt, s.plant.max_step)), float(substeps(s.dt, s.reference.max_step)),
-            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None), *varied]
+    n = substeps(s.dt, s.plant.max_step)
+    p = s.plant
+    T = p.thruster_time_constant
+    thrust = [1.0, -expm1(-(s.dt / n) / T) if T > 0.0 else 1.0, *p.thruster_rate_limit] if p.has_thruster_dynamics \
+        else [0.0] * 5
+    return [cn, ce, cd, s.dt, float(n), float(substeps(s.dt, s.reference.max_step)),
+            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None), *varied, *thrust]

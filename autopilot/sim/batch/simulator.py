@@ -17,10 +17,12 @@ from typing import Any
 
 import numpy as np
 
+from autopilot.core.allocation import allocate
 from autopilot.core.controller import ReferenceSample
+from autopilot.core.law.step import N_MEM
 from autopilot.core.law.plant import N_REF, N_WORLD, W_NR
 from autopilot.core.law.torque import N_GAINS
-from autopilot.sim.loop_shared import STEADY_FRACTION, through_actuators
+from autopilot.sim.loop_shared import STEADY_FRACTION
 
 from . import closed_loop as cl
 from .closed_loop import FAILED, PENDING
@@ -65,18 +67,23 @@ class Batch:
         self.refc = np.array([reference_row(su.reference) for su in setups]).reshape(n, N_REF)
         self.gains = np.array([gains_row(su.controller) for su in setups]).reshape(n, N_GAINS)
         self.world = np.array([world_row(su) for su in setups]).reshape(n, N_WORLD)
-        chans = [(c.surge, c.pitch, c.yaw) for c in (su.controller for su in setups)]
-        self.est = np.array([[v for ch in cs for v in ch.theta_hat] for cs in chans]).reshape(n, 22)
-        self.lo = np.array([[v for ch in cs for v in ch.lo] for cs in chans]).reshape(n, 22)
-        self.hi = np.array([[v for ch in cs for v in ch.hi] for cs in chans]).reshape(n, 22)
-        self.gamma = np.array([[v for ch in cs for v in ch.gamma] for cs in chans]).reshape(n, 22)
-        self.nom22 = np.array([[v for ch in cs for v in ch.nominal] for cs in chans]).reshape(n, 22)
+        ctrls = [su.controller for su in setups]
+        self.est = np.array([c._est for c in ctrls]).reshape(n, 22)
+        self.lo = np.array([c._lo for c in ctrls]).reshape(n, 22)
+        self.hi = np.array([c._hi for c in ctrls]).reshape(n, 22)
+        self.gamma = np.array([c._gamma for c in ctrls]).reshape(n, 22)
+        self.nom22 = np.array([c._nominal for c in ctrls]).reshape(n, 22)
         self.truth = np.array([[v for vec in su.controller._true for v in vec] for su in setups]).reshape(n, 22)
+        self.mem = np.array([c._mem for c in ctrls]).reshape(n, N_MEM)
         self._allocation(setups)
         self._navigation(setups)
         self.sdd, self.nav = np.zeros((n, 10)), np.zeros((n, 10))
         self.Y, self.sig = np.zeros((n, 22)), np.zeros((n, 3))
         self.tau, self.ach, self.applied, self.frozen = (np.zeros((n, 3)) for _ in range(4))
+        self.cur_rate, self.capp, self.sused = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 10))
+        self.forces = np.array([su.plant.forces for su in setups], dtype=float).reshape(n, 3)
+        self.ctl = (self.est, self.lo, self.hi, self.gamma, self.nom22, self.mem, self.Y, self.sig, self.cur_rate,
+                    self.sused, self.tau, self.ach, self.applied, self.capp, self.frozen)
         steps = np.array([su.steps for su in setups], dtype=np.int64)
         self.ints[:, cl.I_STEPS] = steps
         self.ints[:, cl.I_LAST1] = self.ints[:, cl.I_LAST01] = -1
@@ -166,46 +173,36 @@ class Batch:
                 progress(k0, k_max)
 
     def _advance(self, k_stop: int, k0: int) -> int:
-        return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant,
-                          self.gains, self.world, self.est, self.lo, self.hi, self.gamma, self.nom22,
-                          self.truth, self.K, self.Brows, self.alo, self.ahi, self.axis, self.navp, self.markov, self.hist, self.draws, k0,
-                          self.gid, self.bsd, self.bsdd, self.Y, self.sig, self.tau, self.ach, self.applied, self.frozen,
-                          self.rec, self.record_first)
+        return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant, self.nominal,
+                          self.gains, self.world, self.ctl, self.truth, self.forces,
+                          (self.K, self.Brows, self.alo, self.ahi, self.axis), self.navp, self.markov, self.hist,
+                          self.draws, k0, self.gid, self.bsd, self.bsdd, self.rec, self.record_first)
 
     def _resolve_pending(self) -> None:
-        """Each pending step finished by the scalar code, as the harness's loop would: the daemon's
-        active-set allocation; with awareness, first the scalar controller's whole step on the
-        kernel's estimates (its torques, its adaptation with the freeze, then the estimates back)."""
+        """Each pending step's allocation by the active-set solver (a saturated demand on a layout
+        without a closed form), as the harness's loop would make it; the run then resumes."""
         for i in np.flatnonzero(self.ints[:, cl.I_STATUS] == PENDING).tolist():
             su = self.setups[i]
-            u_nav, u_true = float(self.nav[i, 5]), float(self.s[i, 5])
-            ctrl = su.controller
-            if su.actuator_aware:
-                self._scalar_controller_step(i, su)
             tau = tuple(float(v) for v in self.tau[i])
-            if su.actuator_limits:
-                applied, sat = through_actuators(su.layout, tau, u_nav, u_true,
-                                                 ctrl.allocation_for(su.layout, tau, u_nav))
-                self.applied[i] = applied
-                self.saturated[i] += bool(sat)
+            self.ach[i] = allocate(su.layout, tau, float(self.sused[i, 5])).achieved
+            cl.resolve_allocated(i, self.ints, self.flts, self.world, self.ctl)
 
     def _scalar_inputs(self, i: int, su: RunSetup) -> ReferenceSample:
         """The scalar controller given run ``i``'s estimates; its reference sample of the step."""
-        est = self.est[i].tolist()
-        ctrl = su.controller
-        ctrl.surge.theta_hat, ctrl.pitch.theta_hat, ctrl.yaw.theta_hat = est[:5], est[5:14], est[14:]
+        su.controller._est[:] = self.est[i]
         return ReferenceSample(tuple(self.sd[i].tolist()), tuple(self.sdd[i].tolist()))
 
-    def _scalar_controller_step(self, i: int, su: RunSetup) -> None:
-        ctrl, ref = su.controller, self._scalar_inputs(i, su)
-        out = ctrl.step(tuple(self.nav[i].tolist()), ref, su.dt)
-        self.est[i] = [*ctrl.surge.theta_hat, *ctrl.pitch.theta_hat, *ctrl.yaw.theta_hat]
-        self.tau[i] = self.applied[i] = (out.tau_u, out.tau_q, out.tau_r)
-        self.frozen[i] = 1.0  # the step's adaptation is done: phase B leaves the estimates alone
+    def _hand_back(self, i: int, su: RunSetup) -> None:
+        """Run ``i``'s controller state and counters into its controller object (for the summary)."""
+        ctrl = su.controller
+        ctrl._est[:], ctrl._mem[:] = self.est[i], self.mem[i]
+        ctrl.frozen_steps = int(self.ints[i, cl.I_FROZEN])
+        ctrl.steering_priority_steps = int(self.ints[i, cl.I_BRAKED])
 
     def outcomes(self) -> list[BatchOutcome]:
         out = []
         for i, su in enumerate(self.setups):
+            self._hand_back(i, su)
             if self.ints[i, cl.I_STATUS] == FAILED:
                 out.append(BatchOutcome(True, self._error(i, su)))
                 continue
@@ -219,7 +216,8 @@ class Batch:
         kernel's estimates, evaluated on the kernel's inputs of that step (the same check raises)."""
         ctrl, ref = su.controller, self._scalar_inputs(i, su)
         try:
-            ctrl.evaluate(tuple(self.nav[i].tolist()), ref)
+            seen = self.nav[i] if not np.all(np.isfinite(self.nav[i])) else self.sused[i]  # what the law saw
+            ctrl.evaluate(tuple(seen.tolist()), ref)
         except Exception as exc:  # noqa: BLE001 - the run's failure, as the harness would report it
             return exc
         return None
@@ -275,6 +273,8 @@ def _fill(res, su: RunSetup, out: BatchOutcome) -> None:
         res.navs = _rows(rec, cl.REC_NAV, 10)
     if su.record_estimates:
         res.ratios = rec[:, cl.REC_RATIO:cl.REC_RATIO + 22].tolist()
+    if su.controller.current_compensation:
+        res.current_estimates = _rows(rec, cl.REC_CURRENT, 3)
     res.saturated_steps = out.saturated_steps
 
 
