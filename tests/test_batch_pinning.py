@@ -198,10 +198,16 @@ def test_uncovered_options_are_named_and_left_to_the_harness():
     assert batch.prepare("paper", plant="fmu") == "plant other than 'python'"
     assert batch.prepare("paper", derivative_mode="central") == "derivative_mode 'central'"
     assert batch.prepare("box_mission") == "waypoint guidance"
-    spec = spec_from_dict({**CAMPAIGN, "controller": {"current_compensation": True}, "runs": 2})
-    assert [r["simulator"] for r in fly_chunk(spec, [0, 1])] == ["scalar", "scalar"]
+    # what the daemon ships is covered: current compensation, the pre-filter, thruster dynamics
+    spec = spec_from_dict({**CAMPAIGN, "controller": {"current_compensation": True, "gains": {"nav_filter_bw": 4.0}},
+                           "runs": 2})
+    assert [r["simulator"] for r in fly_chunk(spec, [0, 1])] == ["batch", "batch"]
 
 
-def test_a_gain_the_kernels_do_not_know_sends_the_run_to_the_harness():
+def test_a_gain_the_batch_does_not_know_sends_the_run_to_the_harness(monkeypatch):
+    from autopilot.sim.batch import setup
+
+    assert isinstance(batch.prepare("paper", gains=ControllerGains(nav_latency_s=0.05)), batch.RunSetup)
+    monkeypatch.setattr(setup, "KNOWN_GAINS", setup.KNOWN_GAINS - {"nav_latency_s"})  # as if it were new
     assert "nav_latency_s" in batch.prepare("paper", gains=ControllerGains(nav_latency_s=0.05))
     assert isinstance(batch.prepare("paper", gains=ControllerGains(steering_share=0.5)), batch.RunSetup)

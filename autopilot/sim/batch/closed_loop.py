@@ -218,11 +218,15 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, c
 
 
 @njit(cache=True)
-def resolve_allocated(i, ints, flts, world, ctl):
-    """A ``PENDING`` run's allocation, written by Python into its ``ach`` row, taken into account as
-    phase A would have (then :func:`advance` resumes the run at phase B)."""
+def resolve_allocated(i, flts, world, ctl):
+    """A ``PENDING`` run's step after Python's allocation: with awareness, the controller's
+    allocation (written into ``ach[i]``) sets its applied torques and freeze; Python has written
+    the plant's forces into ``applied[i]``. Then :func:`advance` resumes the run at phase B."""
     est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
-    _allocated(i, ints, world[i], tau, ach, applied, capp, frozen, True)
+    if world[i, W_AWARE] != 0.0:
+        freeze_flags(tau[i], ach[i], frozen[i])
+        for c in range(3):
+            capp[i, c] = ach[i, c]
     if flts[i, F_BRAKED] != 0.0:
         frozen[i, 0] = 1.0
 

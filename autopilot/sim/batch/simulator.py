@@ -22,7 +22,7 @@ from autopilot.core.controller import ReferenceSample
 from autopilot.core.law.step import N_MEM
 from autopilot.core.law.plant import N_REF, N_WORLD, W_NR
 from autopilot.core.law.torque import N_GAINS
-from autopilot.sim.loop_shared import STEADY_FRACTION
+from autopilot.sim.loop_shared import STEADY_FRACTION, through_actuators
 
 from . import closed_loop as cl
 from .closed_loop import FAILED, PENDING
@@ -180,12 +180,21 @@ class Batch:
 
     def _resolve_pending(self) -> None:
         """Each pending step's allocation by the active-set solver (a saturated demand on a layout
-        without a closed form), as the harness's loop would make it; the run then resumes."""
+        without a closed form), as the harness's loop makes it: the controller's own (at the speed
+        the law saw), and the plant's forces at the true speed; the run then resumes."""
         for i in np.flatnonzero(self.ints[:, cl.I_STATUS] == PENDING).tolist():
             su = self.setups[i]
             tau = tuple(float(v) for v in self.tau[i])
-            self.ach[i] = allocate(su.layout, tau, float(self.sused[i, 5])).achieved
-            cl.resolve_allocated(i, self.ints, self.flts, self.world, self.ctl)
+            u_ctrl, u_nav, u_true = float(self.sused[i, 5]), float(self.nav[i, 5]), float(self.s[i, 5])
+            own = None
+            if su.actuator_aware:
+                own = allocate(su.layout, tau, u_ctrl)
+                self.ach[i] = own.achieved
+            if su.actuator_limits:
+                applied, sat = through_actuators(su.layout, tau, u_nav, u_true, own if u_ctrl == u_nav else None)
+                self.applied[i] = applied
+                self.saturated[i] += bool(sat)
+            cl.resolve_allocated(i, self.flts, self.world, self.ctl)
 
     def _scalar_inputs(self, i: int, su: RunSetup) -> ReferenceSample:
         """The scalar controller given run ``i``'s estimates; its reference sample of the step."""
