@@ -13,6 +13,9 @@ from autopilot.sim import batch
 from autopilot.sim.harness import run_scenario
 from autopilot.sim.scenarios import get_scenario
 
+#: columns that say which loop flew a row, not what the flight did
+LOOP_COLUMNS = ("simulator", "steps_in_python")
+
 
 def test_a_run_whose_controller_raises_fails_alone_with_the_harness_error():
     paper = get_scenario("paper")
@@ -24,7 +27,8 @@ def test_a_run_whose_controller_raises_fails_alone_with_the_harness_error():
     assert isinstance(outcomes[1].error, ControllerInputError) and "state.u" in str(outcomes[1].error)
     for r, o in zip(runs[::2], outcomes[::2]):
         scalar = run_scenario(**r, simulator="scalar").summary
-        assert {k: o.summary[k] for k in METRICS} == {k: scalar[k] for k in METRICS}
+        assert {k: o.summary[k] for k in METRICS if k not in LOOP_COLUMNS} == \
+            {k: scalar[k] for k in METRICS if k not in LOOP_COLUMNS}
 
 
 def test_a_campaign_chunk_with_nan_parameters_records_them_and_flies_the_others():
@@ -39,5 +43,5 @@ def test_a_campaign_chunk_with_nan_parameters_records_them_and_flies_the_others(
     assert all("G" in r["failure"] and r["simulator"] == "scalar" and not r["converged"] for r in failed)
     assert all(r["simulator"] == "batch" and r["final_position_error_m"] > 0 for r in flown)
     for r in rows:
-        assert {k: v for k, v in r.items() if k != "simulator"} == \
-            {k: v for k, v in fly_run(spec, r["run_id"]).items() if k != "simulator"}
+        assert {k: v for k, v in r.items() if k not in LOOP_COLUMNS} == \
+            {k: v for k, v in fly_run(spec, r["run_id"]).items() if k not in LOOP_COLUMNS}

@@ -34,6 +34,9 @@ from autopilot.sim.scenarios import get_scenario
 
 NOMINAL = VehicleParams()
 
+#: columns that say which loop flew a row, not what the flight did
+LOOP_COLUMNS = ("simulator", "steps_in_python")
+
 
 def coupled_layout() -> ActuatorLayout:
     """The default layout with a weaker bow lateral thruster: no closed form, the active-set solver."""
@@ -110,7 +113,7 @@ def test_saturated_allocation_equals_the_scalar_closed_form_at_random_demands():
     assert solved_count > 1000
 
 
-SUMMARY_KEYS = ("duration_s", "steps", *METRICS)
+SUMMARY_KEYS = ("duration_s", "steps", *(m for m in METRICS if m not in LOOP_COLUMNS))
 
 WHOLE_RUNS = {
     "paper": dict(scenario="paper", duration=60.0),
@@ -182,7 +185,7 @@ def test_campaign_rows_of_the_batch_equal_the_scalar_rows():
     for row in rows:
         scalar = fly_run(spec, row["run_id"])
         assert scalar["simulator"] == "scalar"
-        assert {k: v for k, v in row.items() if k != "simulator"} == {k: v for k, v in scalar.items() if k != "simulator"}
+        assert {k: v for k, v in row.items() if k not in LOOP_COLUMNS} == {k: v for k, v in scalar.items() if k not in LOOP_COLUMNS}
 
 
 def test_actuator_aware_campaign_rows_equal_the_scalar_rows():
@@ -191,7 +194,7 @@ def test_actuator_aware_campaign_rows_equal_the_scalar_rows():
     assert [r["simulator"] for r in rows] == ["batch"] * spec.runs
     for row in rows:
         scalar = fly_run(spec, row["run_id"])
-        assert {k: v for k, v in row.items() if k != "simulator"} == {k: v for k, v in scalar.items() if k != "simulator"}
+        assert {k: v for k, v in row.items() if k not in LOOP_COLUMNS} == {k: v for k, v in scalar.items() if k not in LOOP_COLUMNS}
 
 
 def test_uncovered_options_are_named_and_left_to_the_harness():

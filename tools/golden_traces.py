@@ -8,7 +8,8 @@ the path the daemon's tick takes). A trace file ``tests/data/golden/<case>.npz``
   current estimate, where the case compensates a current);
 * ``every``: the decimation, and ``<series>``: every ``every``-th row of each series, so that a
   trace that no longer matches says by how much (``largest_difference``);
-* ``summary_json``: the run's summary without its wall-clock entries.
+* ``summary_json``: the run's summary without its wall-clock entries (a check compares the
+  recorded entries; entries added to the summary since are not a difference).
 
 Bit for bit is the rule: a change of the law that is not meant to change the numbers must keep
 every hash. Where a change is deliberate, re-record (``python tools/golden_traces.py record``)
@@ -128,7 +129,9 @@ def compare(case: str, series: dict[str, np.ndarray] | None = None, simulator: s
             new, old = series[name][::every], gold[name]
             largest[name] = (float(np.max(np.abs(new - old))) if new.shape == old.shape
                              else f"shape {new.shape} != {old.shape}")
-    if str(series["summary_json"]) != str(gold["summary_json"]):
+    # every recorded summary entry unchanged (entries added since are new figures, not changed ones)
+    new_summary, old_summary = json.loads(str(series["summary_json"])), json.loads(str(gold["summary_json"]))
+    if any(new_summary.get(k, "<missing>") != v for k, v in old_summary.items()):
         mismatched.append("summary")
     return {"equal": not mismatched, "mismatched": mismatched, "largest_difference": largest}
 

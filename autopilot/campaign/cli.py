@@ -96,7 +96,17 @@ def cmd_run(args) -> int:
     failed = sum(1 for f in table.column("failure").to_pylist() if f)
     print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}"
           + ("" if args.no_report else f" and {out / 'report.html'}"))
+    print(python_steps_line(table, spec))
     return 0
+
+
+def python_steps_line(table, spec) -> str:
+    """How much of the campaign the compiled loop flew: the share of vehicle-steps Python took."""
+    left = [v for v in table.column("steps_in_python").to_pylist() if v is not None]
+    steps = int(round((spec.duration_s or 0.0) * spec.rate_hz)) * table.num_rows
+    if not steps:
+        return f"steps in Python: {int(sum(left))}"
+    return f"steps in Python (outside the compiled loop): {int(sum(left))} of {steps} ({100.0 * sum(left) / steps:.3f} %)"
 
 
 def cmd_run_sil_sample(args, spec) -> int:

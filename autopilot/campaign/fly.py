@@ -28,7 +28,12 @@ from .spec import GROUP_INPUTS, CampaignSpec
 
 #: The metrics of a row, in column order (issue 10); all floats but ``converged`` and ``failure``.
 METRICS = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "steady_error_m",
-           "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max")
+           "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm", "estimate_ratio_min", "estimate_ratio_max",
+           # issue 19: the settle time to the campaign's converged_below_m, and the navigation error's own
+           # size (rms, last 20 %; None without nav errors), so a steady error can be told from the sensors'
+           "settle_time_converged_s", "nav_position_error_rms_m",
+           # the steps the compiled loop left to Python (the active-set allocation; a scalar run: all)
+           "steps_in_python")
 def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     """The keyword arguments of ``run_scenario`` for run ``run_id`` (raises if an input is impossible)."""
     inputs = spec.sample(run_id)
@@ -46,12 +51,23 @@ def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
         "estimate_factor": factor,
         "initial_estimates": initial_estimates(sc.nominal, factor, inputs),
         "gains": ControllerGains.from_dict(spec.gains, "controller.gains") if spec.gains else None,
-        "current": run_current(sc.current, inputs),
+        "current": run_current(sc.current, inputs, spec.current_variation),
         "actuator_limits": limits,
         "nav_errors": run_nav_errors(spec, inputs, spec.run_seed(run_id)),
         "current_compensation": spec.current_compensation,
         "actuator_aware": aware,
+        "thrusters": run_thrusters(spec),
+        "converged_below_m": spec.converged_below_m,
     }
+
+
+def run_thrusters(spec: CampaignSpec):
+    """The campaign's thruster dynamics (None: none)."""
+    if spec.thrusters is None:
+        return None
+    from plant_fmu.plant import ThrusterDynamics
+
+    return ThrusterDynamics(spec.thrusters["time_constant_s"], tuple(spec.thrusters["rate_limit"]))
 
 
 def true_plant(plant: VehicleParams, inputs: dict[str, Any]) -> VehicleParams:
@@ -83,13 +99,17 @@ def initial_estimates(nominal: VehicleParams, factor: float, inputs: dict[str, A
             for ns, vec in zip(names, true_parameter_vectors(nominal))]
 
 
-def run_current(scenario_current: Current, inputs: dict[str, Any]) -> Current | None:
-    """The sampled current (speed and direction default to the scenario's), or None: the scenario's."""
-    if "current_speed_mps" not in inputs and "current_direction_deg" not in inputs:
+def run_current(scenario_current: Current, inputs: dict[str, Any], variation=None) -> Current | None:
+    """The sampled current (speed and direction default to the scenario's), varying slowly with
+    the campaign's ``current_variation``; None: the scenario's."""
+    if "current_speed_mps" not in inputs and "current_direction_deg" not in inputs and variation is None:
         return None
     speed = inputs.get("current_speed_mps", scenario_current.speed_mps)
     direction = inputs.get("current_direction_deg", scenario_current.direction_deg)
-    return Current.from_dict({"speed_mps": speed, "direction_deg": direction}, "inputs.current")
+    data: dict[str, Any] = {"speed_mps": speed, "direction_deg": direction}
+    if variation is not None:
+        data["variation"] = dict(variation)
+    return Current.from_dict(data, "inputs.current")
 
 
 def run_nav_errors(spec: CampaignSpec, inputs: dict[str, Any], seed: int) -> NavigationErrors | None:
@@ -108,21 +128,29 @@ def run_nav_errors(spec: CampaignSpec, inputs: dict[str, Any], seed: int) -> Nav
     return NavigationErrors(NavErrorModel(signals, model.name if model else "campaign"), seed)
 
 
-def row_metrics(summary: dict[str, Any]) -> dict[str, Any]:
-    """The row's metrics from a harness summary; a non-finite figure is a failure."""
+def row_metrics(summary: dict[str, Any], spec: CampaignSpec | None = None) -> dict[str, Any]:
+    """The row's metrics from a harness summary; a non-finite figure is a failure. ``spec``: the
+    campaign's convergence criteria (None: 0.1 m and no 1-m deadline)."""
     out: dict[str, Any] = {k: summary.get(k) for k in METRICS}
     bad = [k for k in ("final_position_error_m", "steady_error_m", "peak_tau_u_N", "peak_tau_q_Nm", "peak_tau_r_Nm")
            if out[k] is None or not math.isfinite(out[k])]
     out["failure"] = f"non-finite {', '.join(bad)}" if bad else ""
-    out["converged"] = not bad and converged(out["settle_time_0p1m_s"], summary["duration_s"])
+    deadline = spec.converged_within_1m_by_s if spec is not None else None
+    settle = out["settle_time_converged_s"] if "settle_time_converged_s" in summary else out["settle_time_0p1m_s"]
+    out["converged"] = not bad and converged(settle, summary["duration_s"], out["settle_time_1m_s"], deadline)
     return out
 
 
-def converged(settle_time_0p1m_s: float | None, duration_s: float) -> bool:
-    """Below 0.1 m by the end and staying there: settled no later than the start of the last 20 %
-    of the run (the window of ``steady_error_m``), so a run that only dips under 0.1 m in its
-    final seconds, with no evidence it stays, does not count."""
-    return settle_time_0p1m_s is not None and settle_time_0p1m_s <= duration_s * (1.0 - STEADY_FRACTION)
+def converged(settle_time_s: float | None, duration_s: float, settle_time_1m_s: float | None = None,
+              within_1m_by_s: float | None = None) -> bool:
+    """Below the campaign's bound (``settle_time_s``: the time after which the true error stays
+    below it) by the end and staying there: settled no later than the start of the last 20 % of
+    the run (the window of ``steady_error_m``), so a run that only dips under it in its final
+    seconds, with no evidence it stays, does not count; and, with ``within_1m_by_s``, within 1 m
+    by that time."""
+    if settle_time_s is None or settle_time_s > duration_s * (1.0 - STEADY_FRACTION):
+        return False
+    return within_1m_by_s is None or (settle_time_1m_s is not None and settle_time_1m_s <= within_1m_by_s)
 
 
 def failed_metrics(exc: BaseException) -> dict[str, Any]:
@@ -140,7 +168,7 @@ def fly_run(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     except Exception as exc:  # noqa: BLE001 - any error of one run is that run's failure; the campaign goes on
         row.update(failed_metrics(exc))
         return row
-    row.update(row_metrics(res.summary))
+    row.update(row_metrics(res.summary, spec))
     return row
 
 
@@ -164,7 +192,7 @@ def fly_chunk(spec: CampaignSpec, run_ids: list[int]) -> list[dict[str, Any]]:
             rows.append(fly_run(spec, i))
             continue
         row = _row_head(spec, i)
-        row.update(failed_metrics(out.error) if out.failed else row_metrics(out.summary), simulator="batch")
+        row.update(failed_metrics(out.error) if out.failed else row_metrics(out.summary, spec), simulator="batch")
         rows.append(row)
     return rows
 

@@ -41,7 +41,7 @@ def replay(campaign_dir: Path, run_id: int, out: Path, plot: bool = True) -> dic
     else:
         res.summary["campaign"] = origin
         write_outputs(res.summary, res, out, plot=plot)
-        metrics = row_metrics(res.summary)
+        metrics = row_metrics(res.summary, spec)
     if metrics["failure"] and not (out / "summary.json").exists():
         (out / "summary.json").write_text(json.dumps({"campaign": origin, **metrics}, indent=2) + "\n", encoding="utf-8")
     row = campaign_row(campaign_dir, run_id)

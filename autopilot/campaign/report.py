@@ -272,7 +272,7 @@ def convergence_section(rows: list[dict[str, Any]]) -> str:
         text += _table(["failure (numbers as #)", "runs"], [[f, n] for f, n in failures.most_common()], left=1)
     quant = []
     for m in METRICS:
-        vals = sorted(r[m] for r in rows if _finite(r[m]))
+        vals = sorted(r[m] for r in rows if _finite(r.get(m)))
         if vals:
             quant.append([m, len(vals), vals[0], _quantile(vals, 0.5), _quantile(vals, 0.9), vals[-1]])
     return text + "<p></p>" + _table(["metric", "runs", "min", "median", "90 %", "max"], quant)
@@ -336,8 +336,8 @@ def render_compare(a: tuple[str, CampaignSpec, list], b: tuple[str, CampaignSpec
     body = _table(["", "A", "B"], head, left=3)
     quant = []
     for m in METRICS:
-        va = sorted(r[m] for r in ra if _finite(r[m]))
-        vb = sorted(r[m] for r in rb if _finite(r[m]))
+        va = sorted(r[m] for r in ra if _finite(r.get(m)))
+        vb = sorted(r[m] for r in rb if _finite(r.get(m)))
         quant.append([m, _quantile(va, 0.5) if va else None, _quantile(vb, 0.5) if vb else None,
                       _quantile(va, 0.9) if va else None, _quantile(vb, 0.9) if vb else None])
     body += "<h2>Metrics</h2>" + _table(["metric", "A median", "B median", "A 90 %", "B 90 %"], quant)

@@ -134,7 +134,7 @@ def fly_pair(spec: CampaignSpec, run_id: int, campaign_dir: Path) -> dict[str, A
     sil = run_sil(out=run_dir, plot=False, **sil_arguments(spec, run_arguments(spec, run_id)))
     rows = _positions(run_dir / "timeseries.csv")
     gap = max((math.dist(p, s[:3]) for p, s in zip(rows, ref.states)), default=math.inf)
-    a, b = row_metrics(sil.summary), row_metrics(ref.summary)
+    a, b = row_metrics(sil.summary, spec), row_metrics(ref.summary, spec)
     own, source = campaign_row(spec, campaign_dir, run_id)
     return {"run_id": run_id, "seed": spec.run_seed(run_id), "inputs": spec.sample(run_id), "sil": a,
             "in_process": b, "difference": metric_differences(a, b),

@@ -12,6 +12,12 @@ YAML layout (only ``runs`` is required; errors name the key, e.g. ``inputs.curre
     plant: python                 # python | fmu
     chunk_size: 4                 # runs per Dask task (default: about 4 tasks per worker)
     nav_model: off                # base navigation errors: off | default | FILE.yaml
+    thrusters: {time_constant_s: 0.1, rate_limit: [0, 0, 0]}  # thruster lag [s] and rate limits (default: none)
+    current_variation: {period_s: 600, speed_amplitude_mps: 0.05, direction_amplitude_deg: 20}
+                                  # the drawn current varies slowly about its mean (default: steady)
+    converged_below_m: 0.1        # "converged": within this of the reference [m], judged on the true
+                                  # state, and staying there (from the last 20 % of the run on)
+    converged_within_1m_by_s: 150 # ... and within 1 m by this time [s] (default: no such condition)
     controller:
       kind: saturated             # saturated | unsaturated
       current_compensation: false
@@ -67,7 +73,8 @@ GROUP_INPUTS = {
     "nav_sigma": (STATE_NAMES, "nav_sigma_"),
 }
 TOP_KEYS = ("name", "description", "runs", "seed", "scenario", "mission", "duration_s", "rate_hz", "plant",
-            "chunk_size", "nav_model", "controller", "inputs")
+            "chunk_size", "nav_model", "controller", "inputs", "thrusters", "current_variation", "converged_below_m",
+            "converged_within_1m_by_s")
 CONTROLLER_KEYS = ("kind", "current_compensation", "actuator_aware", "gains")
 
 
@@ -114,6 +121,12 @@ class CampaignSpec:
     gains: Mapping[str, float] = field(default_factory=dict)
     #: column name -> distribution, in a fixed order (the results' input columns)
     inputs: Mapping[str, Distribution] = field(default_factory=dict)
+    #: thruster dynamics of every run: {time_constant_s, rate_limit: [u, q, r]} (None: none)
+    thrusters: Mapping[str, Any] | None = None
+    #: the slow variation of every run's current: {period_s, speed_amplitude_mps, direction_amplitude_deg}
+    current_variation: Mapping[str, float] | None = None
+    converged_below_m: float = 0.1  #: the convergence bound [m] on the true position error
+    converged_within_1m_by_s: float | None = None  #: and within 1 m by this time [s] (None: no condition)
 
     def with_overrides(self, runs: int | None = None, seed: int | None = None) -> "CampaignSpec":
         kw = asdict(self)
@@ -194,6 +207,13 @@ def spec_from_dict(data: Any, base_dir: Path = Path(".")) -> CampaignSpec:
     kw["nav_model"] = _nav_model(data.get("nav_model", "off"), base_dir)
     kw.update(_controller(data.get("controller") or {}))
     kw["inputs"] = _inputs(data.get("inputs") or {})
+    kw["converged_below_m"] = _positive(data.get("converged_below_m", 0.1), "converged_below_m")
+    if data.get("converged_within_1m_by_s") is not None:
+        kw["converged_within_1m_by_s"] = _positive(data["converged_within_1m_by_s"], "converged_within_1m_by_s")
+    if data.get("thrusters") is not None:
+        kw["thrusters"] = _thrusters(data["thrusters"])
+    if data.get("current_variation") is not None:
+        kw["current_variation"] = _current_variation(data["current_variation"])
     spec = CampaignSpec(**kw)
     _check_scenario_loads(spec)
     return spec
@@ -214,6 +234,31 @@ def _controller(data: Any) -> dict[str, Any]:
         "actuator_aware": _one_of(aware, ("on", "off", "auto"), "controller.actuator_aware"),
         "gains": {str(k): float(v) for k, v in gains.items()},
     }
+
+
+def _thrusters(data: Any) -> dict[str, Any]:
+    if not isinstance(data, Mapping):
+        raise ConfigError("thrusters: expected a mapping {time_constant_s, rate_limit: [u, q, r]}")
+    _known(data, ("time_constant_s", "rate_limit"), "thrusters.")
+    tc = float(data.get("time_constant_s", 0.0))
+    rates = data.get("rate_limit", [0.0, 0.0, 0.0])
+    if not (math.isfinite(tc) and tc >= 0.0):
+        raise ConfigError(f"thrusters.time_constant_s: must be a finite number >= 0, got {tc!r}")
+    if not (isinstance(rates, (list, tuple)) and len(rates) == 3):
+        raise ConfigError(f"thrusters.rate_limit: expected 3 numbers (surge N/s, pitch, yaw N m/s), got {rates!r}")
+    rate_limit = [_finite(v, "thrusters.rate_limit") for v in rates]
+    if any(v < 0 for v in rate_limit):
+        raise ConfigError(f"thrusters.rate_limit: must be >= 0, got {rates!r}")
+    return {"time_constant_s": tc, "rate_limit": rate_limit}
+
+
+def _current_variation(data: Any) -> dict[str, float]:
+    from autopilot.sim.ocean import Current
+
+    if not isinstance(data, Mapping):
+        raise ConfigError("current_variation: expected a mapping {period_s, speed_amplitude_mps, direction_amplitude_deg}")
+    Current.from_dict({"speed_mps": 0.0, "variation": dict(data)}, "current_variation")  # checks, naming the key
+    return {str(k): float(v) for k, v in data.items()}
 
 
 def _inputs(data: Any) -> dict[str, Distribution]:

@@ -92,13 +92,15 @@ def run_scenario(
     thrusters=None,
     initial_estimates=None,
     simulator: str = "auto",
+    converged_below_m: float = 0.1,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
     ``current`` overrides the scenario's; ``nav_errors`` is a
     :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation);
     ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only); ``initial_estimates``
-    the controller's starting estimates per channel (default ``estimate_factor`` x nominal).
+    the controller's starting estimates per channel (default ``estimate_factor`` x nominal);
+    ``converged_below_m`` [m] the bound of the summary's ``settle_time_converged_s``.
     ``simulator``: ``"auto"`` flies the run with the compiled loop of :mod:`autopilot.sim.batch`
     when it covers the options (the same time series and summary, bit for bit, several times
     faster), else with the loop below; ``"scalar"`` always with the loop below."""
@@ -110,7 +112,7 @@ def run_scenario(
             estimate_factor=estimate_factor, gains=gains, record_estimates=record_estimates, progress=progress,
             derivative_mode=derivative_mode, current=current, actuator_limits=actuator_limits, layout=layout,
             nav_errors=nav_errors, current_compensation=current_compensation, actuator_aware=actuator_aware,
-            thrusters=thrusters, initial_estimates=initial_estimates))
+            thrusters=thrusters, initial_estimates=initial_estimates, converged_below_m=converged_below_m))
         if batched is not None:
             return batched
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -169,7 +171,9 @@ def run_scenario(
         if hasattr(vehicle, "close"):
             vehicle.close()
     wall = time.perf_counter() - wall0
-    finish_summary(res, controller, plant, rate_hz, wall, actuator_limits, nav_errors, thrusters, ctrl)
+    finish_summary(res, controller, plant, rate_hz, wall, actuator_limits, nav_errors, thrusters, ctrl,
+                   converged_below_m)
+    res.summary["steps_in_python"] = len(res.t)  # this loop: every step
     if tracks_waypoints:
         res.summary.update(
             mission_items_total=len(reference.waypoints),
@@ -180,9 +184,9 @@ def run_scenario(
 
 
 def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, wall: float, actuator_limits: bool,
-                   nav_errors, thrusters, ctrl: AdaptiveController) -> None:
+                   nav_errors, thrusters, ctrl: AdaptiveController, converged_below_m: float = 0.1) -> None:
     """``res.summary`` of a flown run (both simulators)."""
-    res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall)
+    res.summary = summarize(res, controller, plant, "in-process", rate_hz, wall, converged_below_m)
     res.summary.update(world_summary(res.scenario.current, actuator_limits, nav_errors, res))
     res.summary["thruster_dynamics"] = None if thrusters is None else {
         "time_constant_s": thrusters.time_constant_s, "rate_limit": list(thrusters.rate_limit)}
@@ -208,7 +212,8 @@ def run_batched(arguments: dict[str, Any]) -> SimResult | None:
     res = SimResult(setup.scenario)
     batch.fill_result(res, setup, out)
     finish_summary(res, setup.kind, "python", setup.rate_hz, wall, setup.actuator_limits, setup.nav_errors,
-                   arguments["thrusters"], setup.controller)
+                   arguments["thrusters"], setup.controller, setup.converged_below_m)
+    res.summary["steps_in_python"] = out.summary["steps_in_python"]
     return res
 
 
@@ -261,7 +266,8 @@ def settle_time(t: list[float], err: list[float], bound: float) -> float | None:
     return t[last + 1] if last + 1 < len(t) else None
 
 
-def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: float, wall: float) -> dict[str, Any]:
+def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: float, wall: float,
+              converged_below_m: float = 0.1) -> dict[str, Any]:
     err = position_errors(res)
     sc = res.scenario
     duration = len(res.t) / rate_hz
@@ -279,6 +285,8 @@ def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: f
         "realtime_factor": duration / wall if wall > 0 else None,
         "settle_time_1m_s": settle_time(res.t, err, 1.0),
         "settle_time_0p1m_s": settle_time(res.t, err, 0.1),
+        "converged_below_m": converged_below_m,
+        "settle_time_converged_s": settle_time(res.t, err, converged_below_m),
         "final_position_error_m": err[-1],
         "final_heading_error_rad": wrap_angle(last_s[4] - last_r[4]),
         "final_pitch_error_rad": last_s[3] - last_r[3],

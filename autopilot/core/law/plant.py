@@ -23,7 +23,9 @@ W_CN, W_CE, W_CD, W_DT, W_NP, W_NR, W_LIMITS, W_AWARE, W_NAV = range(9)
 # ... and the current's variation (ocean.CurrentVariation): on, mean speed, direction, period, amplitudes;
 # thruster dynamics (0/1), the lag's gain per plant sub-step, rate limits (surge, pitch, yaw: 3 columns)
 W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP, W_THRUST, W_TLAG, W_TRATE = range(9, 18)
-N_WORLD = 20
+# ... and the bound of the "converged" settle time [m] (after the 3 rate-limit columns)
+W_CONV = 20
+N_WORLD = 21
 
 
 @njit(cache=True)

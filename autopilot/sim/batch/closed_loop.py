@@ -23,7 +23,7 @@ from numba import njit
 from autopilot.core.law.allocation import fast_allocate, saturated_allocate
 from autopilot.core.law.numerics import py_pow
 from autopilot.core.law.plant import (
-    W_AWARE, W_DT, W_LIMITS, W_NAV, W_NP, W_THRUST, W_TLAG, W_TRATE, current_ned, plant_step, plant_step_thrusters,
+    W_AWARE, W_CONV, W_DT, W_LIMITS, W_NAV, W_NP, W_THRUST, W_TLAG, W_TRATE, current_ned, plant_step, plant_step_thrusters,
     ref_rate, ref_step,
 )
 from autopilot.core.law.step import (
@@ -40,11 +40,15 @@ I_K, I_STATUS, I_LAST1, I_LAST01, I_STEADY0, I_STEPS, I_MINIT = range(7)
 # ... and the steps whose allocation (solved here) could not reproduce the demand; the steps at
 # which some channel's adaptation was frozen, and at which the steering priority braked
 I_SAT, I_FROZEN, I_BRAKED = 7, 8, 9
-N_INT = 10
+# ... and the last step with error >= the run's converged_below_m (-1: none)
+I_LASTC = 10
+N_INT = 11
 # float per-run columns: the steering priority braked this step (1/0), steady-error sum [m], peak |tau_u|, |tau_q|, |tau_r|,
 # estimate ratio min / max, last position error [m]
 F_BRAKED, F_SSUM, F_PU, F_PQ, F_PR, F_RMIN, F_RMAX, F_ERR = range(8)
-N_FLOAT = 8
+# ... and the sum over the steady window of the squared navigation position error [m^2]
+F_NAVSQ = 8
+N_FLOAT = 9
 # navigation-error parameter planes of ``navp`` (N, 7, 10): white sigma, bias, Markov a, b, std,
 # output quantum, latency [ticks]
 NAV_NOISE, NAV_BIAS, NAV_A, NAV_B, NAV_STD, NAV_QUANTUM, NAV_DELAY = range(7)
@@ -154,8 +158,13 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, 
         ints[i, I_LAST1] = k
     if err >= 0.1:
         ints[i, I_LAST01] = k
+    if err >= w[W_CONV]:
+        ints[i, I_LASTC] = k
     if k >= ints[i, I_STEADY0]:
         flts[i, F_SSUM] = flts[i, F_SSUM] + err
+        if w[W_NAV] != 0.0:
+            flts[i, F_NAVSQ] = flts[i, F_NAVSQ] + (py_pow(nav[i, 0] - s[i, 0], 2.0) + py_pow(nav[i, 1] - s[i, 1], 2.0)
+                                                   + py_pow(nav[i, 2] - s[i, 2], 2.0))
     flts[i, F_ERR] = err
     for c in range(3):
         a = abs(tau[i, c])

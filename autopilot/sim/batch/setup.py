@@ -38,7 +38,7 @@ DEFAULTS: dict[str, Any] = dict(
     controller="saturated", plant="python", rate_hz=100.0, duration=None, estimate_factor=None, gains=None,
     record_estimates=True, progress=None, derivative_mode="fast", current=None, actuator_limits=False,
     layout=None, nav_errors=None, current_compensation=False, actuator_aware=None, thrusters=None,
-    initial_estimates=None, simulator="auto",
+    initial_estimates=None, simulator="auto", converged_below_m=0.1,
 )
 
 
@@ -59,6 +59,7 @@ class RunSetup:
     nav_errors: Any
     kind: str  #: controller kind, for the summary
     record_estimates: bool = True
+    converged_below_m: float = 0.1  #: the bound of ``settle_time_converged_s`` [m]
 
 
 def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
@@ -92,7 +93,7 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
     else:
         plant = PythonPlant(sc.plant, sc.vehicle_initial_state, 0.0025)
     return RunSetup(sc, float(a["rate_hz"]), dt, steps, ctrl, reference, plant, layout, limits, aware,
-                    a["nav_errors"], a["controller"], bool(a["record_estimates"]))
+                    a["nav_errors"], a["controller"], bool(a["record_estimates"]), float(a["converged_below_m"]))
 
 
 @functools.cache
@@ -167,4 +168,5 @@ def world_row(s: RunSetup) -> list[float]:
     thrust = [1.0, -expm1(-(s.dt / n) / T) if T > 0.0 else 1.0, *p.thruster_rate_limit] if p.has_thruster_dynamics \
         else [0.0] * 5
     return [cn, ce, cd, s.dt, float(n), float(substeps(s.dt, s.reference.max_step)),
-            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None), *varied, *thrust]
+            float(s.actuator_limits), float(s.actuator_aware), float(s.nav_errors is not None), *varied, *thrust,
+            s.converged_below_m]

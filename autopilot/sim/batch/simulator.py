@@ -11,6 +11,7 @@ returns per run a :class:`BatchOutcome`: the summary figures ``run_scenario`` wo
 from __future__ import annotations
 
 import gc
+from math import sqrt
 import time
 from dataclasses import dataclass, field
 from typing import Any
@@ -86,13 +87,14 @@ class Batch:
                     self.sused, self.tau, self.ach, self.applied, self.capp, self.frozen)
         steps = np.array([su.steps for su in setups], dtype=np.int64)
         self.ints[:, cl.I_STEPS] = steps
-        self.ints[:, cl.I_LAST1] = self.ints[:, cl.I_LAST01] = -1
+        self.ints[:, cl.I_LAST1] = self.ints[:, cl.I_LAST01] = self.ints[:, cl.I_LASTC] = -1
         self.ints[:, cl.I_STEADY0] = [min(k - 1, int(k * (1.0 - STEADY_FRACTION))) for k in steps.tolist()]
         self.flts[:, cl.F_PU:cl.F_PR + 1] = -1.0
         self.flts[:, cl.F_RMIN], self.flts[:, cl.F_RMAX] = np.inf, -np.inf
         self._references(setups)
         self.record_first = record_first
         self.saturated = np.zeros(n, dtype=np.int64)
+        self.python_steps = np.zeros(n, dtype=np.int64)  #: steps Python finished (the active-set solver)
         self.rec = np.zeros((int(steps[0]) if record_first and n else 1, cl.REC_COLS))
 
     def _allocation(self, setups: list[RunSetup]) -> None:
@@ -195,6 +197,7 @@ class Batch:
                 self.applied[i] = applied
                 self.saturated[i] += bool(sat)
             cl.resolve_allocated(i, self.flts, self.world, self.ctl)
+            self.python_steps[i] += 1
 
     def _scalar_inputs(self, i: int, su: RunSetup) -> ReferenceSample:
         """The scalar controller given run ``i``'s estimates; its reference sample of the step."""
@@ -247,6 +250,10 @@ class Batch:
             "steps": n,
             "settle_time_1m_s": settle(int(ints[cl.I_LAST1])),
             "settle_time_0p1m_s": settle(int(ints[cl.I_LAST01])),
+            "converged_below_m": su.converged_below_m,
+            "settle_time_converged_s": settle(int(ints[cl.I_LASTC])),
+            "nav_position_error_rms_m": (sqrt(float(flts[cl.F_NAVSQ]) / (n - start)) if su.nav_errors is not None
+                                         else None),
             "final_position_error_m": float(flts[cl.F_ERR]),
             "steady_error_m": float(flts[cl.F_SSUM]) / (n - start),
             "peak_tau_u_N": float(flts[cl.F_PU]),
@@ -254,6 +261,7 @@ class Batch:
             "peak_tau_r_Nm": float(flts[cl.F_PR]),
             "estimate_ratio_min": float(flts[cl.F_RMIN]),
             "estimate_ratio_max": float(flts[cl.F_RMAX]),
+            "steps_in_python": int(self.python_steps[i]),
         }
 
 
