@@ -108,7 +108,9 @@ def run_current(scenario_current: Current, inputs: dict[str, Any], variation=Non
     direction = inputs.get("current_direction_deg", scenario_current.direction_deg)
     data: dict[str, Any] = {"speed_mps": speed, "direction_deg": direction}
     if variation is not None:
-        data["variation"] = dict(variation)
+        data["variation"] = {"period_s": variation["period_s"],
+                             "speed_amplitude_mps": variation["speed_amplitude_fraction"] * speed,
+                             "direction_amplitude_deg": variation["direction_amplitude_deg"]}
     return Current.from_dict(data, "inputs.current")
 
 

@@ -13,8 +13,9 @@ YAML layout (only ``runs`` is required; errors name the key, e.g. ``inputs.curre
     chunk_size: 4                 # runs per Dask task (default: about 4 tasks per worker)
     nav_model: off                # base navigation errors: off | default | FILE.yaml
     thrusters: {time_constant_s: 0.1, rate_limit: [0, 0, 0]}  # thruster lag [s] and rate limits (default: none)
-    current_variation: {period_s: 600, speed_amplitude_mps: 0.05, direction_amplitude_deg: 20}
-                                  # the drawn current varies slowly about its mean (default: steady)
+    current_variation: {period_s: 600, speed_amplitude_fraction: 0.2, direction_amplitude_deg: 20}
+                                  # the drawn current varies slowly about its mean: speed by this
+                                  # fraction of the drawn speed, direction by this much (default: steady)
     converged_below_m: 0.1        # "converged": within this of the reference [m], judged on the true
                                   # state, and staying there (from the last 20 % of the run on)
     converged_within_1m_by_s: 150 # ... and within 1 m by this time [s] (default: no such condition)
@@ -256,9 +257,20 @@ def _current_variation(data: Any) -> dict[str, float]:
     from autopilot.sim.ocean import Current
 
     if not isinstance(data, Mapping):
-        raise ConfigError("current_variation: expected a mapping {period_s, speed_amplitude_mps, direction_amplitude_deg}")
-    Current.from_dict({"speed_mps": 0.0, "variation": dict(data)}, "current_variation")  # checks, naming the key
-    return {str(k): float(v) for k, v in data.items()}
+        raise ConfigError("current_variation: expected a mapping {period_s, speed_amplitude_fraction, "
+                          "direction_amplitude_deg}")
+    _known(data, ("period_s", "speed_amplitude_fraction", "direction_amplitude_deg"), "current_variation.")
+    fraction = _finite(data.get("speed_amplitude_fraction", 0.0), "current_variation.speed_amplitude_fraction")
+    if not 0.0 <= fraction <= 1.0:
+        raise ConfigError(f"current_variation.speed_amplitude_fraction: must be in [0, 1], got {fraction!r}")
+    out = {"period_s": _positive(data.get("period_s"), "current_variation.period_s"),
+           "speed_amplitude_fraction": fraction,
+           "direction_amplitude_deg": _finite(data.get("direction_amplitude_deg", 0.0),
+                                              "current_variation.direction_amplitude_deg")}
+    Current.from_dict({"speed_mps": 1.0, "variation": {"period_s": out["period_s"], "speed_amplitude_mps": fraction,
+                                                       "direction_amplitude_deg": out["direction_amplitude_deg"]}},
+                      "current_variation")  # the ocean's own checks (the period's minimum), naming the key
+    return out
 
 
 def _inputs(data: Any) -> dict[str, Distribution]:

@@ -76,6 +76,9 @@ class ControllerGains:
     nav_filter_bw: float = 0.0
     #: latency of the navigation solution the controller compensates (navfilter.extrapolate) [s], >= 0; 0 = off
     nav_latency_s: float = 0.0
+    #: the thrusters' first-order lag [s], >= 0, which the navigation pre-filter models (the forces
+    #: that act trail the commands by it); 0 = the commands act at once
+    actuator_lag_s: float = 0.0
     #: steering priority (actuator-aware only): share of the yaw / pitch capacity the hull's Munk
     #: moment may take while that axis saturates before the surge demand brakes, in (0, 1]
     steering_share: float = 0.3
@@ -92,7 +95,8 @@ class ControllerGains:
         for name in ("d1", "d2"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"{name}: must be in (0, 1), got {getattr(self, name)!r}")
-        for name in ("gamma_a", "current_gain", "current_gain_filtered", "adapt_deadzone", "adapt_leakage", "nav_filter_bw", "nav_latency_s"):
+        for name in ("gamma_a", "current_gain", "current_gain_filtered", "adapt_deadzone", "adapt_leakage", "nav_filter_bw",
+                     "nav_latency_s", "actuator_lag_s"):
             if getattr(self, name) < 0.0:
                 raise ConfigError(f"{name}: must be >= 0, got {getattr(self, name)!r}")
         for name in ("feedback_share", "steering_share"):
@@ -463,7 +467,8 @@ def gains_row(gains: ControllerGains, saturated: bool = True, levels=(1.0, 1.0, 
                      g.adapt_leakage, 1.0 if saturated else 0.0, 0.0 if levels == (1.0, 1.0, 1.0) else 1.0,
                      *levels, cap[1], cap[2], 1.0 if central else 0.0, 1.0 if current else 0.0,
                      g.current_gain if current_gain is None else current_gain, g.current_max_mps,
-                     0.0 if capacity is None else 1.0, g.steering_share, g.nav_filter_bw, g.nav_latency_s])
+                     0.0 if capacity is None else 1.0, g.steering_share, g.nav_filter_bw, g.nav_latency_s,
+                     g.actuator_lag_s])
 
 
 def virtual_control_derivatives(state: Sequence[float], ref: ReferenceSample, gains: ControllerGains | None = None,

@@ -16,7 +16,7 @@ and current (``beta``), the torques the actuators produced last tick, the curren
 
 from __future__ import annotations
 
-from math import cos, sin
+from math import cos, exp, sin
 
 from numba import njit
 
@@ -24,14 +24,16 @@ from .allocation import fast_allocate, saturated_allocate
 from .numerics import wrap_angle
 from .plant import plant_rate
 from .torque import (
-    BAD_INPUT, G_AWARE, G_CAP_Q, G_CAP_R, G_CUR_MAX, G_CURRENT, G_DZ, G_FILTER_BW, G_LATENCY, G_LEAK, G_RHO_U,
+    BAD_INPUT, G_ACT_LAG, G_AWARE, G_CAP_Q, G_CAP_R, G_CUR_MAX, G_CURRENT, G_DZ, G_FILTER_BW, G_LATENCY, G_LEAK,
+    G_RHO_U,
     G_STEER, OK, adapt_channels, controller_eval, finite_sum, project_to_ball,
 )
 
 # mem slots: pre-filter started (0/1), its state (10) and beta (3), applied torques (3), the
-# current estimate's integral part (3) and the estimate the design uses (3)
-MEM_STARTED, MEM_FILTER, MEM_BETA, MEM_APPLIED, MEM_CINT, MEM_CNED = 0, 1, 11, 14, 17, 20
-N_MEM = 23
+# current estimate's integral part (3) and the estimate the design uses (3), the forces the
+# thrusters produce by the pre-filter's lag model (3)
+MEM_STARTED, MEM_FILTER, MEM_BETA, MEM_APPLIED, MEM_CINT, MEM_CNED, MEM_FORCE = 0, 1, 11, 14, 17, 20, 23
+N_MEM = 26
 
 # nominal 22-vector indices the steering priority reads: m11, m33 - m11, m11 - m22
 NOM_M11, NOM_M33_M11, NOM_M11_M22 = 0, 6, 15
@@ -41,11 +43,29 @@ ALLOC_FAST, ALLOC_CLOSED, ALLOC_SOLVER = 0, 1, 2
 
 
 @njit(cache=True)
-def nav_filter_update(meas, dt, nom, bw, mem, out):
+def lagged_forces(mem, lag_s, dt):
+    """The forces the thrusters produced over the last tick, for a first-order lag ``lag_s`` [s]
+    towards the torques applied over it (held): their mean over the tick; ``mem`` keeps the value
+    at its end. ``lag_s = 0``: the applied torques themselves."""
+    if lag_s <= 0.0:
+        return mem[MEM_APPLIED], mem[MEM_APPLIED + 1], mem[MEM_APPLIED + 2]
+    decay = exp(-dt / lag_s)
+    mean_factor = (lag_s / dt) * (1.0 - decay)  # the mean of exp(-t / lag) over the tick
+    mean = [0.0, 0.0, 0.0]
+    for j in range(3):
+        cmd, f = mem[MEM_APPLIED + j], mem[MEM_FORCE + j]
+        mean[j] = cmd + (f - cmd) * mean_factor
+        mem[MEM_FORCE + j] = cmd + (f - cmd) * decay
+    return mean[0], mean[1], mean[2]
+
+
+@njit(cache=True)
+def nav_filter_update(meas, dt, nom, bw, mem, out, lag_s=0.0):
     """The pre-filter's estimate after the measurement ``meas`` (autopilot/core/navfilter.py):
-    predict over the last tick with the nominal model under the applied torques, then correct
-    towards ``meas`` at bandwidths ``L_v = bw``, ``w_p = bw / 2``, ``w_a = bw``; ``out`` = the
-    estimate, which ``mem`` keeps."""
+    predict over the last tick with the nominal model under the applied torques (through the
+    thrusters' lag ``lag_s`` [s] when it is known, :func:`lagged_forces`), then correct towards
+    ``meas`` at bandwidths ``L_v = bw``, ``w_p = bw / 2``, ``w_a = bw``; ``out`` = the estimate,
+    which ``mem`` keeps."""
     if mem[MEM_STARTED] == 0.0 or dt <= 0.0:
         for j in range(10):
             mem[MEM_FILTER + j] = meas[j]
@@ -56,7 +76,8 @@ def nav_filter_update(meas, dt, nom, bw, mem, out):
     x = mem[MEM_FILTER:MEM_FILTER + 10]
     th, ps, u, v, w, q, r = x[3], x[4], x[5], x[6], x[7], x[8], x[9]
     d = out  # the model's rate first, then overwritten by the estimate
-    plant_rate(x, mem[MEM_APPLIED], mem[MEM_APPLIED + 1], mem[MEM_APPLIED + 2], nom, 0.0, 0.0, 0.0, d)
+    f0, f1, f2 = lagged_forces(mem, lag_s, dt)
+    plant_rate(x, f0, f1, f2, nom, 0.0, 0.0, 0.0, d)
     cth, sth, cps, sps = cos(th), sin(th), cos(ps), sin(ps)
     k0 = cps * cth * u - sps * v + sth * cps * w
     k1 = sps * cth * u + cps * v + sth * sps * w
@@ -133,7 +154,7 @@ def controller_begin(meas, sd, sdd, dt, gn, nom, est, nominal, mem, Y, sig, term
     if not finite_sum(meas, 10):  # the test the Python facade made before the filter (one sum)
         return BAD_INPUT
     if gn[G_FILTER_BW] > 0.0:
-        nav_filter_update(meas, dt, nom, gn[G_FILTER_BW], mem, s)
+        nav_filter_update(meas, dt, nom, gn[G_FILTER_BW], mem, s, gn[G_ACT_LAG])
     else:
         for j in range(10):
             s[j] = meas[j]

@@ -18,12 +18,12 @@ from .numerics import PITCH_SINGULARITY_GUARD_RAD, py_pow, wrap_angle
 # gains-row columns: the kinematic gains, feedback gains, derivative step, dead zone, leakage;
 # saturated law (0/1), actuator-aware levels (0/1) and their k per axis; the pitch and yaw capacity;
 # central differences for the v/w partials (0/1); current compensation (0/1), its gain and radius;
-# actuator-aware (0/1) and the steering share; the pre-filter's bandwidth [1/s] (0: off) and the
-# navigation latency it compensates [s] (0: off)
+# actuator-aware (0/1) and the steering share; the pre-filter's bandwidth [1/s] (0: off), the
+# navigation latency it compensates [s] (0: off) and the thrusters' lag it models [s] (0: none)
 (G_D0, G_D1, G_D2, G_C1, G_C2, G_RHO_U, G_RHO_Q, G_RHO_R, G_FD, G_DZ, G_LEAK, G_SAT, G_LEVELS,
  G_KU, G_KQ, G_KR, G_CAP_Q, G_CAP_R, G_CENTRAL, G_CURRENT, G_CUR_GAIN, G_CUR_MAX,
- G_AWARE, G_STEER, G_FILTER_BW, G_LATENCY) = range(26)
-N_GAINS = 26
+ G_AWARE, G_STEER, G_FILTER_BW, G_LATENCY, G_ACT_LAG) = range(27)
+N_GAINS = 27
 
 #: channel slices of the 22 estimates (surge, pitch, yaw)
 CHANNELS = ((0, 5), (5, 14), (14, 22))

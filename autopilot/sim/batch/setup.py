@@ -31,7 +31,8 @@ UNCOVERED = (
 #: here once the batch's loop handles it, and until then sends a run that sets it to the harness.
 KNOWN_GAINS = frozenset(("d0", "d1", "d2", "c1", "c2", "rho_u", "rho_q", "rho_r", "gamma_a", "box_lo", "box_hi",
                          "fd_step_s", "current_gain", "current_gain_filtered", "current_max_mps", "adapt_deadzone",
-                         "adapt_leakage", "feedback_share", "nav_filter_bw", "nav_latency_s", "steering_share"))
+                         "adapt_leakage", "feedback_share", "nav_filter_bw", "nav_latency_s", "steering_share",
+                         "actuator_lag_s"))
 
 #: ``run_scenario``'s parameters, with its defaults.
 DEFAULTS: dict[str, Any] = dict(
