@@ -97,6 +97,25 @@ def cmd_run(args) -> int:
     print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}"
           + ("" if args.no_report else f" and {out / 'report.html'}"))
     print(python_steps_line(table, spec))
+    if spec.baseline == "paper":
+        return run_paper_baseline(args, spec, out)
+    return 0
+
+
+def run_paper_baseline(args, spec, out: Path) -> int:
+    """``baseline: paper``: the paper's controller on the same draws, into DIR/baseline-paper, and
+    DIR/compare.html (this campaign as A, the paper's controller as B)."""
+    from .executor import Progress, run_campaign
+    from .report import write_compare
+
+    base_dir = out / "baseline-paper"
+    print(f"baseline: the paper's controller on the same {spec.runs} draws -> {base_dir}")
+    base = run_campaign(spec.paper_baseline(), base_dir, args.workers, args.scheduler, Progress(),
+                        report=not args.no_report)
+    converged = sum(base.column("converged").to_pylist())
+    print(f"baseline: {base.num_rows} runs: {converged} converged (the paper's controller)")
+    if not args.no_report:
+        print(f"wrote {write_compare(out, base_dir, out / 'compare.html')}")
     return 0
 
 

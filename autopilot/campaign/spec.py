@@ -19,6 +19,8 @@ YAML layout (only ``runs`` is required; errors name the key, e.g. ``inputs.curre
     converged_below_m: 0.1        # "converged": within this of the reference [m], judged on the true
                                   # state, and staying there (from the last 20 % of the run on)
     converged_within_1m_by_s: 150 # ... and within 1 m by this time [s] (default: no such condition)
+    baseline: paper               # also fly the paper's controller on the same draws (DIR/baseline-paper)
+                                  # and compare the two (DIR/compare.html); default: none
     controller:
       kind: saturated             # saturated | unsaturated
       current_compensation: false
@@ -75,7 +77,9 @@ GROUP_INPUTS = {
 }
 TOP_KEYS = ("name", "description", "runs", "seed", "scenario", "mission", "duration_s", "rate_hz", "plant",
             "chunk_size", "nav_model", "controller", "inputs", "thrusters", "current_variation", "converged_below_m",
-            "converged_within_1m_by_s")
+            "converged_within_1m_by_s", "baseline")
+#: ``baseline:`` values: a second controller flown on the same draws
+BASELINES = ("paper",)
 CONTROLLER_KEYS = ("kind", "current_compensation", "actuator_aware", "gains")
 
 
@@ -128,6 +132,15 @@ class CampaignSpec:
     current_variation: Mapping[str, float] | None = None
     converged_below_m: float = 0.1  #: the convergence bound [m] on the true position error
     converged_within_1m_by_s: float | None = None  #: and within 1 m by this time [s] (None: no condition)
+    baseline: str | None = None  #: "paper": the paper's controller flown on the same draws beside this one
+
+    def paper_baseline(self) -> "CampaignSpec":
+        """The same campaign (same draws, same world) flown by the paper's controller: the saturated
+        law with no current compensation, no pre-filter, no actuator awareness, default gains."""
+        kw = asdict(self)
+        kw.update(inputs=dict(self.inputs), name=f"{self.name} (paper's controller)", controller_kind="saturated",
+                  current_compensation=False, actuator_aware="off", gains={}, baseline=None)
+        return CampaignSpec(**kw)
 
     def with_overrides(self, runs: int | None = None, seed: int | None = None) -> "CampaignSpec":
         kw = asdict(self)
@@ -215,6 +228,8 @@ def spec_from_dict(data: Any, base_dir: Path = Path(".")) -> CampaignSpec:
         kw["thrusters"] = _thrusters(data["thrusters"])
     if data.get("current_variation") is not None:
         kw["current_variation"] = _current_variation(data["current_variation"])
+    if data.get("baseline") is not None:
+        kw["baseline"] = _one_of(data["baseline"], BASELINES, "baseline")
     spec = CampaignSpec(**kw)
     _check_scenario_loads(spec)
     return spec

@@ -3,17 +3,25 @@
 # 200 % of the nominal values, a true plant up to 20 % off the nominal model in mass and damping,
 # an ocean current up to 0.3 m/s in any direction, a start up to 10 m off and 45 deg off heading,
 # white navigation noise (the heading's sigma drawn over two decades), actuator limits on in
-# about half of the runs. About 15 s on 2 cores (the batched simulator); results.parquet and report.html in --out.
+# about half of the runs. Flown by the controller the daemon ships (autopilot/daemon/default_config.yaml:
+# the navigation pre-filter, current compensation, actuator-aware levels with the freeze and the
+# steering priority), and beside it, on the same draws, by the paper's controller (baseline: paper):
+# results.parquet and report.html in --out, the paper's in --out/baseline-paper, and compare.html
+# with the two side by side.
 name: default
-description: paper scenario, 80 s, estimates 0.4-2.0, plant +-20 %, currents to 0.3 m/s, offsets, nav noise
+description: the shipped controller (and the paper's beside it); paper scenario, 80 s, estimates 0.4-2.0, plant +-20 %, currents to 0.3 m/s, offsets, nav noise
+baseline: paper
 runs: 32
 seed: 1
 scenario: paper
 duration_s: 80
 rate_hz: 100
-controller:
+controller:                   # as the daemon ships it
   kind: saturated
+  current_compensation: true
   actuator_aware: auto        # on in the runs with actuator limits
+  gains:
+    nav_filter_bw: 4.0
 inputs:
   estimate_factor: {uniform: [0.4, 2.0]}
   plant_factors:
