@@ -10,7 +10,11 @@ paper's vehicle), each run with its own initial estimate factor. Three parts:
   ``LocalCluster`` of 1 and then 2 single-threaded workers: runs/s and the scaling efficiency
   ``(runs/s with 2) / (2 x runs/s with 1)``;
 * where the time goes: the numba compile of a clean cache and the cache load of a new process (in
-  subprocesses with their own ``NUMBA_CACHE_DIR``), the per-run setup in Python, the steps.
+  subprocesses with their own ``NUMBA_CACHE_DIR``), the per-run setup in Python, the steps;
+* both controllers per vehicle-step (``us_per_vehicle_step``: ``paper`` and ``shipped``): the
+  paper's law as above, and the controller the daemon ships (pre-filter with the thrusters' lag,
+  current compensation, actuator-aware levels, freeze and steering priority) with actuator limits,
+  the default navigation errors and thruster dynamics, 64 runs of 50 s in one batch.
 """
 
 from __future__ import annotations
@@ -29,11 +33,38 @@ SIZES = (1, 64, 1024)
 DEFAULT_DURATIONS = (250.0, 50.0, 10.0)  # [s] per run at each batch size
 
 
-def batch_setups(n: int, duration_s: float) -> list:
+def batch_setups(n: int, duration_s: float, shipped: bool = False) -> list:
     from autopilot.sim import batch
 
-    return [batch.prepare("paper", duration=duration_s, estimate_factor=0.4 + 1.6 * i / max(1, n - 1))
+    extra = _shipped_options if shipped else (lambda i: {})
+    return [batch.prepare("paper", duration=duration_s, estimate_factor=0.4 + 1.6 * i / max(1, n - 1), **extra(i))
             for i in range(n)]
+
+
+def _shipped_options(i: int) -> dict:
+    """The shipped controller in the world of the robustness study (one run's options)."""
+    from autopilot.core.controller import ControllerGains
+    from autopilot.sim.navigation_errors import NavigationErrors, load_model
+    from autopilot.sim.ocean import Current
+    from plant_fmu.plant import ThrusterDynamics
+
+    return dict(gains=ControllerGains(nav_filter_bw=4.0, actuator_lag_s=0.1), current_compensation=True,
+                actuator_limits=True, current=Current(0.2, 30.0 * i), thrusters=ThrusterDynamics(0.1, (0.0, 0.0, 0.0)),
+                nav_errors=NavigationErrors(load_model("default"), seed=i + 1))
+
+
+def controller_costs(runs: int = 64, duration_s: float = 50.0) -> dict:
+    """us per vehicle-step of the batch's steps for both controllers, the same runs otherwise."""
+    from autopilot.sim import batch
+
+    out = {}
+    for name, shipped in (("paper", False), ("shipped", True)):
+        batch.fly(batch_setups(1, 0.05, shipped))  # compiled code loaded first
+        setups = batch_setups(runs, duration_s, shipped)
+        outcomes, wall = batch.fly(setups)
+        assert not any(o.failed for o in outcomes)
+        out[name] = wall / sum(s.steps for s in setups) * 1e6
+    return out
 
 
 def batch_case(n: int, duration_s: float) -> dict:
@@ -133,6 +164,8 @@ def main(argv: list[str]) -> int:
     big = result["batches"][-1]
     result["aggregate_realtime_factor_per_core"] = big["aggregate_realtime_factor_per_core"]
     result["runs_per_s"] = {str(b["runs"]): b["runs_per_s"] for b in result["batches"]}
+    result["us_per_vehicle_step"] = controller_costs()
+    result["shipped_to_paper_cost"] = result["us_per_vehicle_step"]["shipped"] / result["us_per_vehicle_step"]["paper"]
     if args.json:
         print(json.dumps(result))
         return 0
@@ -158,6 +191,9 @@ def print_table(r: dict) -> None:
     print(f"numba: clean cache {c['clean_cache']['first_flight_s']:.1f} s compile on the first flight "
           f"(import {c['clean_cache']['import_s']:.1f} s); warm cache {c['warm_cache']['first_flight_s']:.2f} s load "
           f"(import {c['warm_cache']['import_s']:.1f} s)")
+    u = r["us_per_vehicle_step"]
+    print(f"per vehicle-step, 64 runs of 50 s: paper's controller {u['paper']:.2f} us, shipped controller "
+          f"{u['shipped']:.2f} us ({r['shipped_to_paper_cost']:.2f}x; limits, nav errors, thruster lag, current)")
 
 
 if __name__ == "__main__":
