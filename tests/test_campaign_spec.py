@@ -44,6 +44,15 @@ def write(tmp_path: Path, text: str) -> Path:
     ("runs: 2\ninputs: {estimate_factors: {m11: abc}}\n", "inputs.estimate_factors.m11"),
     ("runs: 2\ninputs: {actuator_limits: {uniform: [0, 1]}}\n", "inputs.actuator_limits.uniform"),
     ("runs: 2\ninputs: {heading_error_deg: {uniform: [0, .inf]}}\n", "inputs.heading_error_deg.uniform[1]"),
+    ("runs: 2\nconverged_below_m: 0\n", "converged_below_m: must be"),
+    ("runs: 2\nconverged_within_1m_by_s: -3\n", "converged_within_1m_by_s: must be"),
+    ("runs: 2\nthrusters: {time_constant_s: -0.1}\n", "thrusters.time_constant_s"),
+    ("runs: 2\nthrusters: {rate_limit: [1, 2]}\n", "thrusters.rate_limit"),
+    ("runs: 2\nthrusters: {lag: 1}\n", "thrusters.lag: unknown key"),
+    ("runs: 2\ncurrent_variation: {period_s: 600, speed_amplitude_fraction: 1.5}\n",
+     "current_variation.speed_amplitude_fraction"),
+    ("runs: 2\ncurrent_variation: {period_s: 5}\n", "current_variation"),
+    ("runs: 2\nbaseline: pid\n", "baseline: expected one of"),
 ])
 def test_schema_errors_name_the_key(tmp_path, body, key):
     path = write(tmp_path, body)
@@ -153,3 +162,43 @@ def test_converged_means_settled_before_the_steady_window():
     assert converged(55.0, 80.0) and converged(64.0, 80.0)
     assert not converged(75.0, 80.0)  # under 0.1 m only in its last 5 s: no evidence it stays
     assert not converged(None, 80.0)
+
+
+def test_the_world_keys_reach_every_run():
+    spec = spec_from_dict({"runs": 3, "seed": 2, "thrusters": {"time_constant_s": 0.1, "rate_limit": [0, 500, 0]},
+                           "current_variation": {"period_s": 600, "speed_amplitude_fraction": 0.2,
+                                                 "direction_amplitude_deg": 20},
+                           "converged_below_m": 0.3,
+                           "inputs": {"current_speed_mps": {"uniform": [0.1, 0.3]}}})
+    for run_id in range(3):
+        args = run_arguments(spec, run_id)
+        speed = spec.sample(run_id)["current_speed_mps"]
+        assert args["thrusters"].time_constant_s == 0.1 and args["thrusters"].rate_limit == (0.0, 500.0, 0.0)
+        var = args["current"].variation
+        assert var.period_s == 600 and var.speed_amplitude_mps == pytest.approx(0.2 * speed)
+        assert var.direction_amplitude_deg == 20 and args["converged_below_m"] == 0.3
+
+
+def test_convergence_is_judged_by_the_campaigns_bound_and_deadline():
+    from autopilot.campaign.fly import row_metrics
+
+    base = {"duration_s": 200.0, "final_position_error_m": 0.2, "steady_error_m": 0.2, "peak_tau_u_N": 1.0,
+            "peak_tau_q_Nm": 1.0, "peak_tau_r_Nm": 1.0, "settle_time_0p1m_s": None}
+    loose = spec_from_dict({"runs": 1, "converged_below_m": 0.3})
+    strict = spec_from_dict({"runs": 1, "converged_below_m": 0.3, "converged_within_1m_by_s": 150})
+    summary = dict(base, settle_time_converged_s=90.0, settle_time_1m_s=155.0)
+    assert row_metrics(summary, loose)["converged"]       # within 0.3 m from 90 s on
+    assert not row_metrics(summary, strict)["converged"]  # but not within 1 m by 150 s
+    assert row_metrics(dict(summary, settle_time_1m_s=149.0), strict)["converged"]
+    assert not row_metrics(dict(summary, settle_time_converged_s=170.0), loose)["converged"]  # after 160 s
+    old = {k: v for k, v in summary.items() if k != "settle_time_converged_s"}  # a summary of before issue 19
+    assert not row_metrics(old)["converged"]  # judged by its 0.1 m settle time, which never came
+
+
+def test_the_paper_baseline_is_the_same_draws_with_the_papers_controller():
+    spec = load_spec(EXAMPLES / "default.yaml")
+    base = spec.paper_baseline()
+    assert spec.baseline == "paper" and base.baseline is None
+    assert (base.current_compensation, base.actuator_aware, dict(base.gains)) == (False, "off", {})
+    assert [base.sample(i) for i in range(5)] == [spec.sample(i) for i in range(5)]
+    assert [base.run_seed(i) for i in range(5)] == [spec.run_seed(i) for i in range(5)]

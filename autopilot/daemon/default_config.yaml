@@ -43,6 +43,9 @@ controller:
     nav_filter_bw: 4.0     # navigation pre-filter [1/s]; 0 = off (commands then jitter 20x with DVL/INS noise)
     nav_latency_s: 0.0     # latency of the navigation solution, compensated [s]: set it to your INS's
                            # (10 ms of it at 6 m/s is 6 cm of tracking error); 0 with a latency-free source
+    actuator_lag_s: 0.0    # the thrusters' first-order lag [s], which the pre-filter models: set it to your
+                           # thrusters' time constant (a 0.1 s lag the filter does not know diverged the pitch
+                           # loop in 17 % of the robustness study's draws; known, 0.5 %); 0: commands act at once
     steering_share: 0.3    # steering priority: Munk-moment share of the yaw/pitch capacity before braking
     adapt_deadzone: 0.0    # robust modifications, off: with the filter no estimate drifts (30 min measured)
     adapt_leakage: 0.0
