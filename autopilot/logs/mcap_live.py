@@ -43,6 +43,7 @@ import threading
 from pathlib import Path
 from typing import Any, Iterator
 
+import orjson
 from mcap.writer import CompressionType, Writer
 
 from autopilot.logs.mcap_file import Channel
@@ -182,7 +183,7 @@ class LiveMcap:
         log_ns = self.clock_offset_ns + int(round(s[0] * 1e9))
         for topic, data in self._messages(s):
             self._writer.add_message(channel_id=self._ids[topic], log_time=log_ns, publish_time=log_ns,
-                                     sequence=self._seq, data=json.dumps(data, allow_nan=False).encode())
+                                     sequence=self._seq, data=orjson.dumps(data))
             self._counts[topic] += 1
             self._seq += 1
 
