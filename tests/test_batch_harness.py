@@ -19,7 +19,7 @@ from autopilot.sim.scenarios import get_scenario
 
 SERIES = ("t", "states", "refs", "taus", "ratios", "navs", "applied", "saturated_steps", "current_estimates",
           "waypoint_events")
-TIMING = ("wall_time_s", "realtime_factor")
+TIMING = ("wall_time_s", "realtime_factor", "steps_in_python")  # and which loop flew the steps
 
 
 def nav_noise(seed: int) -> NavigationErrors:

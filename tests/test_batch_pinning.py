@@ -18,12 +18,11 @@ import pytest
 
 from autopilot.campaign.fly import METRICS, fly_chunk, fly_run
 from autopilot.campaign.spec import spec_from_dict
-from autopilot.core.allocation import ActuatorLayout, Thruster, _saturated_allocate, allocate, default_layout
+from autopilot.core.allocation import ActuatorLayout, Thruster, default_layout
 from autopilot.core.controller import ControllerGains
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import VehicleParams
 from autopilot.core.virtual_controls import wrap_angle
-from autopilot.core.law import allocation as law_allocation
 from autopilot.core.law import numerics as law_numerics
 from autopilot.core.law import plant as law_plant
 from autopilot.sim import batch
@@ -92,25 +91,6 @@ def test_heading_wrap_equals_math_remainder():
     rng = random.Random(7)
     values = [rng.uniform(-40, 40) for _ in range(20000)] + [math.pi, -math.pi, 3 * math.pi, -3 * math.pi, 0.0, -0.0]
     assert [law_numerics.wrap_angle(v) for v in values] == [wrap_angle(v) for v in values]
-
-
-def test_saturated_allocation_equals_the_scalar_closed_form_at_random_demands():
-    lin = default_layout()._linear
-    Kmat, Brows = np.array(lin.K), np.array([lin.B[0], lin.B[4], lin.B[5]])
-    alo, ahi, axis = np.array(lin.lo), np.array(lin.hi), np.array(lin.axis, dtype=np.int64)
-    rng = random.Random(11)
-    out = np.zeros(3)
-    solved_count = 0
-    for _ in range(5000):
-        tau = [rng.choice([0.0, 0.5, 0.99, 1.0, 1.01, 2.0, 50.0]) * rng.uniform(-1, 1) * c for c in (12e3, 9.2e3, 16e3)]
-        want = _saturated_allocate(lin, tau)
-        solved, sat = law_allocation.saturated_allocate(tau[0], tau[1], tau[2], Kmat, Brows, alo, ahi, axis, out)
-        assert solved == (want is not None)
-        if want is not None:
-            solved_count += 1
-            assert tuple(out) == want.achieved and sat == want.saturated
-            assert want == allocate(default_layout(), tau)  # what the daemon's allocate returns
-    assert solved_count > 1000
 
 
 SUMMARY_KEYS = ("duration_s", "steps", *(m for m in METRICS if m not in LOOP_COLUMNS))

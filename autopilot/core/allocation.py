@@ -51,6 +51,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from .law import allocation as law_allocation
 from .params import ConfigError, _finite_number
 
 #: Names of the 6 generalized force components, and the weights' keys.
@@ -319,7 +320,7 @@ class _Linear:
     is linear in tau, ``cmd = K @ tau``, and the wrench is ``B @ cmd``; both in plain floats, which
     beat numpy on these 3 x 5 products. Built by :class:`ActuatorLayout` itself."""
 
-    __slots__ = ("K", "B", "lo", "hi", "names", "axis")
+    __slots__ = ("K", "B", "lo", "hi", "names", "axis", "arrays")
 
     def __init__(self, layout: ActuatorLayout):
         B = layout.effectiveness(0.0)
@@ -340,6 +341,10 @@ class _Linear:
         #: per actuator, the index (0 surge, 1 pitch, 2 yaw) of the one axis it serves, when the
         #: layout is decoupled (closed-form saturation); None otherwise
         self.axis = _decoupled_groups(self, layout.weights)
+        #: ``(K, B, lo, hi, axis)`` as the compiled float paths read them (axis -1: not decoupled)
+        self.arrays = (np.array(self.K, dtype=np.float64), np.array(self.B, dtype=np.float64),
+                       np.array(self.lo, dtype=np.float64), np.array(self.hi, dtype=np.float64),
+                       np.array(self.axis if self.axis is not None else [-1] * len(self.lo), dtype=np.int64))
 
 
 def _decoupled_groups(lin: _Linear, weights: Sequence[float]) -> list[int] | None:
@@ -395,50 +400,26 @@ def _meets_limits_together(lin: _Linear, members: list[int], i: int) -> bool:
     return True
 
 
-def _saturated_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
-    """A decoupled layout's optimum when a group leaves its limits: that group's actuators at the
-    limit in the direction of its axis' demand, the other groups as unconstrained (see
-    :func:`_decoupled_groups`). None if no limit is left (the general solver decides)."""
-    t0, t1, t2 = t
-    cmd = [k0 * t0 + k1 * t1 + k2 * t2 for k0, k1, k2 in lin.K]
-    axis = lin.axis
-    out = [False, False, False]
-    for c, lo, hi, i in zip(cmd, lin.lo, lin.hi, axis):
-        if c < lo or c > hi:
-            out[i] = True
-    if not (out[0] or out[1] or out[2]):
-        return None
-    for a, i in enumerate(axis):
-        if out[i]:
-            cmd[a] = lin.hi[a] if (lin.K[a][i] > 0.0) == (t[i] > 0.0) else lin.lo[a]
-    wrench = tuple(sum(b * c for b, c in zip(row, cmd)) for row in lin.B)
-    achieved = (wrench[0], wrench[4], wrench[5])
-    loss = (t0 - achieved[0], t1 - achieved[1], t2 - achieved[2])
-    saturated = any(abs(l_) > 1e-6 * (1.0 + abs(d)) for l_, d in zip(loss, t))
-    return AllocationResult(thrust=tuple(cmd), fin_angle=(), demanded=(t0, t1, t2), achieved=achieved,
-                            achieved_wrench=wrench, loss=loss, saturated=saturated, at_limit=_at_limit(lin, cmd))
-
-
 def _at_limit(lin: _Linear, cmd: list[float]) -> tuple[str, ...]:
     return tuple(nm for nm, c, lo, hi in zip(lin.names, cmd, lin.lo, lin.hi)
                  if hi > lo and c != 0.0 and (lo != 0 or hi != 0)
                  and (c <= lo + 1e-9 * (hi - lo) or c >= hi - 1e-9 * (hi - lo)))
 
 
-def _fast_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
-    """The unconstrained optimum if it is inside every limit (the usual case), else None."""
+def _linear_allocate(lin: _Linear, t: list[float]) -> AllocationResult | None:
+    """The unconstrained optimum if it is inside every limit (the usual case), or a decoupled
+    layout's saturated optimum in closed form (compiled: ``law.allocation.linear_allocate``); None
+    where the active-set solver must decide."""
     t0, t1, t2 = t
-    cmd = [k0 * t0 + k1 * t1 + k2 * t2 for k0, k1, k2 in lin.K]
-    for c, lo, hi in zip(cmd, lin.lo, lin.hi):
-        if c < lo or c > hi:
-            return None
-    wrench = tuple(sum(b * c for b, c in zip(row, cmd)) for row in lin.B)
-    achieved = (wrench[0], wrench[4], wrench[5])
-    loss = (t0 - achieved[0], t1 - achieved[1], t2 - achieved[2])
-    if any(abs(l_) > 1e-6 * (1.0 + abs(d)) for l_, d in zip(loss, t)):
+    cmd, wrench = np.empty(len(lin.lo)), np.empty(6)
+    how, saturated = law_allocation.linear_allocate(t0, t1, t2, *lin.arrays, cmd, wrench)
+    if how == law_allocation.SOLVER:
         return None
-    return AllocationResult(thrust=tuple(cmd), fin_angle=(), demanded=(t0, t1, t2), achieved=achieved,
-                            achieved_wrench=wrench, loss=loss, saturated=False, at_limit=_at_limit(lin, cmd))
+    thrust, w = cmd.tolist(), tuple(wrench.tolist())
+    achieved = (w[0], w[4], w[5])
+    loss = (t0 - achieved[0], t1 - achieved[1], t2 - achieved[2])
+    return AllocationResult(thrust=tuple(thrust), fin_angle=(), demanded=(t0, t1, t2), achieved=achieved,
+                            achieved_wrench=w, loss=loss, saturated=bool(saturated), at_limit=_at_limit(lin, thrust))
 
 
 def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> AllocationResult:
@@ -450,13 +431,9 @@ def allocate(layout: ActuatorLayout, tau: Sequence[float], u: float = 0.0) -> Al
         raise ValueError(f"tau: expected 3 finite values (tau_u, tau_q, tau_r), got {tau!r}")
     lin = layout._linear
     if lin is not None:
-        fast = _fast_allocate(lin, t)
-        if fast is not None:
-            return fast
-        if lin.axis is not None:
-            closed = _saturated_allocate(lin, t)
-            if closed is not None:
-                return closed
+        closed_form = _linear_allocate(lin, t)
+        if closed_form is not None:
+            return closed_form
     return _active_set_allocate(layout, t, u)
 
 

@@ -441,14 +441,10 @@ class AdaptiveController:
 
 
 def _linear_arrays(layout: ActuatorLayout | None):
-    """``(K, Brows, lo, hi, axis)`` of a fin-less layout's linear allocation, for the compiled float
+    """``(K, B, lo, hi, axis)`` of a fin-less layout's linear allocation, for the compiled float
     paths; None without a layout or for one with fins (the Python solver allocates those)."""
     lin = None if layout is None else layout._linear
-    if lin is None:
-        return None
-    axis = lin.axis if lin.axis is not None else [-1] * len(lin.lo)
-    return (np.array(lin.K, dtype=np.float64), np.array([lin.B[0], lin.B[4], lin.B[5]], dtype=np.float64),
-            np.array(lin.lo, dtype=np.float64), np.array(lin.hi, dtype=np.float64), np.array(axis, dtype=np.int64))
+    return None if lin is None else lin.arrays
 
 
 def _inputs(state: Sequence[float], ref: ReferenceSample) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -1,8 +1,11 @@
 """The allocation's closed-form paths (``autopilot.core.allocation.allocate``), compiled.
 
-``K`` (n x 3): the unconstrained least-squares allocation of (X, M, N) to the n actuators;
-``Brows`` (3 x n): what each actuator produces per unit command; ``alo, ahi``: the command limits.
-The active-set solver of coupled layouts stays in :mod:`autopilot.core.allocation` (numpy).
+A fin-less layout's unconstrained least-squares allocation is linear: ``cmd = K @ tau`` for
+``tau = (X, M, N)`` (``K``: n x 3) and the wrench is ``B @ cmd`` (``B``: 6 x n, rows X Y Z K M N);
+``lo, hi``: the command limits. :func:`linear_allocate` takes the unconstrained optimum when it is
+inside every limit, and a decoupled layout's saturated optimum in closed form (``axis[a]``: the
+one axis, 0 surge, 1 pitch, 2 yaw, actuator ``a`` serves; ``axis[0] < 0``: not decoupled). The
+active-set solver of the other cases stays in :mod:`autopilot.core.allocation` (numpy).
 """
 
 from __future__ import annotations
@@ -10,62 +13,63 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+#: :func:`linear_allocate` results
+FAST, CLOSED, SOLVER = 0, 1, 2
+#: the wrench rows of X, M, N (the commanded axes)
+ROW_X, ROW_M, ROW_N = 0, 4, 5
+
 
 @njit(cache=True)
-def fast_allocate(t0, t1, t2, K, Brows, alo, ahi, out):
-    """``allocation._fast_allocate`` of a fin-less layout: ``out`` = achieved (X, M, N); False
-    where the unconstrained optimum leaves a limit or does not reproduce the demand."""
-    n = K.shape[0]
-    cmd = np.empty(n)
-    for a in range(n):
-        c = K[a, 0] * t0 + K[a, 1] * t1 + K[a, 2] * t2
-        if c < alo[a] or c > ahi[a]:
-            return False
-        cmd[a] = c
-    for row in range(3):
+def _wrench(B, cmd, wrench):
+    for row in range(6):
         acc = 0.0
-        for a in range(n):
-            acc = acc + Brows[row, a] * cmd[a]
-        out[row] = acc
-    if abs(t0 - out[0]) > 1e-6 * (1.0 + abs(t0)):
-        return False
-    if abs(t1 - out[1]) > 1e-6 * (1.0 + abs(t1)):
-        return False
-    if abs(t2 - out[2]) > 1e-6 * (1.0 + abs(t2)):
-        return False
-    return True
+        for a in range(cmd.shape[0]):
+            acc = acc + B[row, a] * cmd[a]
+        wrench[row] = acc
 
 
 @njit(cache=True)
-def saturated_allocate(t0, t1, t2, K, Brows, alo, ahi, axis, out):
-    """``allocation._saturated_allocate`` of a decoupled layout (``axis[a]``: the axis actuator
-    ``a`` serves): ``out`` = achieved (X, M, N); returns (solved, saturated), solved False where
-    no limit is left (the active-set solver's case)."""
+def _reproduced(t0, t1, t2, wrench):
+    """The wrench reproduces the demand (each axis within 1e-6 of 1 + |demand|)."""
+    return (abs(t0 - wrench[ROW_X]) <= 1e-6 * (1.0 + abs(t0)) and abs(t1 - wrench[ROW_M]) <= 1e-6 * (1.0 + abs(t1))
+            and abs(t2 - wrench[ROW_N]) <= 1e-6 * (1.0 + abs(t2)))
+
+
+@njit(cache=True)
+def linear_allocate(t0, t1, t2, K, B, lo, hi, axis, cmd, wrench):
+    """``(how, saturated)`` for the demand ``(t0, t1, t2)`` [N, N m, N m]: ``FAST`` (the unconstrained
+    optimum, inside every limit and reproducing the demand), ``CLOSED`` (a decoupled layout's
+    saturated optimum: each group that leaves its limits at the limit in the direction of its axis'
+    demand, the others unconstrained) or ``SOLVER`` (neither: the active-set solver decides).
+    ``cmd`` (n) and ``wrench`` (6) are filled for the first two."""
     n = K.shape[0]
-    cmd = np.empty(n)
     out_u = out_q = out_r = False
     for a in range(n):
         c = K[a, 0] * t0 + K[a, 1] * t1 + K[a, 2] * t2
         cmd[a] = c
-        if c < alo[a] or c > ahi[a]:
-            if axis[a] == 0:
-                out_u = True
-            elif axis[a] == 1:
-                out_q = True
-            else:
-                out_r = True
+        if c < lo[a] or c > hi[a]:
+            i = axis[a]
+            out_u = out_u or i == 0
+            out_q = out_q or i == 1
+            out_r = out_r or i == 2
+            if i < 0:
+                return SOLVER, False
     if not (out_u or out_q or out_r):
-        return False, False
+        _wrench(B, cmd, wrench)
+        return (FAST, False) if _reproduced(t0, t1, t2, wrench) else (SOLVER, False)
     for a in range(n):
         i = axis[a]
         if (out_u and i == 0) or (out_q and i == 1) or (out_r and i == 2):
             ti = t0 if i == 0 else (t1 if i == 1 else t2)
-            cmd[a] = ahi[a] if (K[a, i] > 0.0) == (ti > 0.0) else alo[a]
-    for row in range(3):
-        acc = 0.0
-        for a in range(n):
-            acc = acc + Brows[row, a] * cmd[a]
-        out[row] = acc
-    sat = (abs(t0 - out[0]) > 1e-6 * (1.0 + abs(t0)) or abs(t1 - out[1]) > 1e-6 * (1.0 + abs(t1))
-           or abs(t2 - out[2]) > 1e-6 * (1.0 + abs(t2)))
-    return True, sat
+            cmd[a] = hi[a] if (K[a, i] > 0.0) == (ti > 0.0) else lo[a]
+    _wrench(B, cmd, wrench)
+    return CLOSED, not _reproduced(t0, t1, t2, wrench)
+
+
+@njit(cache=True)
+def achieved_of(t0, t1, t2, K, B, lo, hi, axis, achieved):
+    """:func:`linear_allocate`'s result for the tick: ``achieved`` = the (X, M, N) it produces."""
+    cmd, wrench = np.empty(K.shape[0]), np.empty(6)
+    how, saturated = linear_allocate(t0, t1, t2, K, B, lo, hi, axis, cmd, wrench)
+    achieved[0], achieved[1], achieved[2] = wrench[ROW_X], wrench[ROW_M], wrench[ROW_N]
+    return how, saturated

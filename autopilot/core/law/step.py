@@ -20,7 +20,10 @@ from math import cos, exp, sin
 
 from numba import njit
 
-from .allocation import fast_allocate, saturated_allocate
+from .allocation import CLOSED as ALLOC_CLOSED  # noqa: F401 - the results of allocate_decoupled
+from .allocation import FAST as ALLOC_FAST
+from .allocation import SOLVER as ALLOC_SOLVER
+from .allocation import achieved_of
 from .numerics import wrap_angle
 from .plant import plant_rate
 from .torque import (
@@ -38,8 +41,6 @@ N_MEM = 26
 # nominal 22-vector indices the steering priority reads: m11, m33 - m11, m11 - m22
 NOM_M11, NOM_M33_M11, NOM_M11_M22 = 0, 6, 15
 
-# allocate_decoupled results
-ALLOC_FAST, ALLOC_CLOSED, ALLOC_SOLVER = 0, 1, 2
 
 
 @njit(cache=True)
@@ -174,16 +175,12 @@ def controller_begin(meas, sd, sdd, dt, gn, nom, est, nominal, mem, Y, sig, term
 
 
 @njit(cache=True)
-def allocate_decoupled(t0, t1, t2, K, Brows, alo, ahi, axis, achieved):
-    """The allocation's float paths: ``ALLOC_FAST`` (the unconstrained optimum is inside every
-    limit), ``ALLOC_CLOSED`` (a decoupled layout's saturated closed form), or ``ALLOC_SOLVER`` (the
+def allocate_decoupled(t0, t1, t2, K, B, lo, hi, axis, achieved):
+    """The allocation's float paths (:func:`.allocation.linear_allocate`): ``ALLOC_FAST``,
+    ``ALLOC_CLOSED`` (a decoupled layout's saturated closed form) or ``ALLOC_SOLVER`` (the
     active-set solver must decide); ``achieved`` = (X, M, N) for the first two."""
-    if fast_allocate(t0, t1, t2, K, Brows, alo, ahi, achieved):
-        return ALLOC_FAST
-    if axis[0] < 0:
-        return ALLOC_SOLVER
-    solved, _ = saturated_allocate(t0, t1, t2, K, Brows, alo, ahi, axis, achieved)
-    return ALLOC_CLOSED if solved else ALLOC_SOLVER
+    how, _ = achieved_of(t0, t1, t2, K, B, lo, hi, axis, achieved)
+    return how
 
 
 @njit(cache=True)

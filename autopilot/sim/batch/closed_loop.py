@@ -20,7 +20,6 @@ from math import sqrt
 import numpy as np
 from numba import njit
 
-from autopilot.core.law.allocation import fast_allocate, saturated_allocate
 from autopilot.core.law.numerics import py_pow
 from autopilot.core.law.plant import (
     W_AWARE, W_CONV, W_DT, W_LIMITS, W_NAV, W_NP, W_THRUST, W_TLAG, W_TRATE, current_ned, plant_step, plant_step_thrusters,

@@ -104,14 +104,11 @@ class Batch:
         if any((o.K, o.B, o.lo, o.hi) != (lin.K, lin.B, lin.lo, lin.hi) for o in allocating):
             raise ValueError("batch: every run that allocates must have the same actuator layout")
         if lin is None:
-            self.K, self.Brows, self.alo, self.ahi = np.zeros((1, 3)), np.zeros((3, 1)), np.zeros(1), np.zeros(1)
+            self.K, self.Brows, self.alo, self.ahi = np.zeros((1, 3)), np.zeros((6, 1)), np.zeros(1), np.zeros(1)
             self.axis = np.full(1, -1, dtype=np.int64)
             return
-        self.K = np.array(lin.K, dtype=float)
-        self.Brows = np.array([lin.B[0], lin.B[4], lin.B[5]], dtype=float)
-        self.alo, self.ahi = np.array(lin.lo, dtype=float), np.array(lin.hi, dtype=float)
-        # a decoupled layout's saturated steps stay in the kernels (closed form); -1: Python solves them
-        self.axis = np.array(lin.axis if lin.axis is not None else [-1] * len(lin.lo), dtype=np.int64)
+        # a decoupled layout's saturated steps stay in the compiled loop (closed form); -1: Python solves them
+        self.K, self.Brows, self.alo, self.ahi, self.axis = lin.arrays
 
     def _navigation(self, setups: list[RunSetup]) -> None:
         n = len(setups)
