@@ -25,7 +25,7 @@ SWITCH_INTERVAL_S = 2e-4
 # The config key each command-line flag sets: an error in the value names the flag the user typed.
 FLAG_KEYS = {"mavlink": "mavlink.connect", "can_interface": "can.interface", "can_channel": "can.channel",
              "can_host": "can.host", "can_port": "can.port", "state_dir": "state_dir", "clock": "loop.clock",
-             "can_log": "can.log"}
+             "can_log": "can.log", "can_protocol": "can.actuator_protocol"}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -39,6 +39,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--state-dir", help="where the mission and parameters persist")
     p.add_argument("--clock", choices=("wall", "lockstep"), help="override loop.clock")
     p.add_argument("--can-log", help="write a bus log (.log / .asc / .blf)")
+    p.add_argument("--can-protocol", choices=("dbc", "dronecan"),
+                   help="override can.actuator_protocol: the actuators on DBC frames or on DroneCAN")
     p.add_argument("--flight-log", help="write a per-tick CSV of mode, reference and demanded forces")
     p.add_argument("--stats-out", help="write the loop statistics (JSON) here at shutdown")
     p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
@@ -138,8 +140,6 @@ def open_daemon(config, flight_log=None):
     """Build the links and the daemon from a validated configuration."""
     from mission.model import Origin
 
-    from autopilot.links.can.bus import validate_bus_config
-    from autopilot.links.can.link import CanVehicleLink
     from autopilot.links.mavlink.server import MavlinkServer, ServerConfig
     from autopilot.parameters import ParameterStore
 
@@ -152,8 +152,7 @@ def open_daemon(config, flight_log=None):
     key = config.mavlink.get("signing_key")
     signing_key = read_signing_key(key) if key else None
     params = ParameterStore(state_dir, parameter_table(config))
-    bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
-    link = CanVehicleLink(bus_config, log_path=bus_log_path(config.can.get("log"), state_dir))
+    link = open_vehicle_link(config, bus_log_path(config.can.get("log"), state_dir))
     vehicle = DaemonVehicle(has_builtin_reference=config.reference_scenario is not None)
     server_config = ServerConfig(
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
@@ -172,6 +171,25 @@ def open_daemon(config, flight_log=None):
             mcap_log.close()
         raise
     return Daemon(config, link, server, vehicle, params, flight_log, mcap_log)
+
+
+def open_vehicle_link(config, log_path):
+    """The vehicle link ``can.actuator_protocol`` names: the DBC commands, or DroneCAN actuators."""
+    from autopilot import __version__
+    from autopilot.links.can.bus import validate_bus_config
+    from autopilot.links.can.link import CanVehicleLink
+
+    from .config import bus_config
+
+    bus = validate_bus_config(bus_config(config.can), "can")
+    if config.can.get("actuator_protocol", "dbc") == "dbc":
+        return CanVehicleLink(bus, log_path=log_path)
+    from autopilot.links.can.dronecan.link import DroneCanVehicleLink
+
+    major, minor = (int(part) for part in __version__.split(".")[:2])
+    return DroneCanVehicleLink(bus, profile=config.can["dronecan"], rate_hz=config.loop.rate_hz,
+                               telemetry_rate_hz=config.loop.telemetry_rate_hz, log_path=log_path,
+                               software_version=(major, minor))
 
 
 def open_flight_mcap(config, state_dir: Path, link):

@@ -63,6 +63,8 @@ class FailsafeConfig:
     limit_exceeded: str = "surface"
     controller_error: str = "zero"
     overrun: str = "hold"
+    #: an ESC silent beyond ``can.dronecan.esc_timeout_s`` or reporting errors (DroneCAN actuators)
+    actuator_fault: str = "surface"
     #: a geofence breach: back towards the origin (inside the fence), climbing to the surface on the
     #: way; ``surface``/``hold`` would keep a vehicle a current pushed out where it is, outside
     fence_action: str = "return"
@@ -178,7 +180,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
         acceptance_radius_m=acceptance,
         actuators=layout,
         loop=_loop(_section(data, "loop", {f for f in LoopConfig.__dataclass_fields__})),
-        can=_can(_section(data, "can", None)),
+        can=_can(_section(data, "can", None), layout),
         mavlink=_mavlink(_section(data, "mavlink", {"connect", "system_id", "signing_key"})),
         origin=_origin(_section(data, "origin", {"lat_deg", "lon_deg"})),
         limits=_limits(_section(data, "limits", {f for f in LimitsConfig.__dataclass_fields__})),
@@ -249,14 +251,27 @@ def _loop(s: Mapping) -> LoopConfig:
     )
 
 
-def _can(s: Mapping) -> dict[str, Any]:
+#: ``can.`` keys that are not the bus's (the bus keys: autopilot.links.can.bus)
+CAN_LINK_KEYS = ("log", "actuator_protocol", "dronecan")
+ACTUATOR_PROTOCOLS = ("dbc", "dronecan")
+
+
+def bus_config(can: Mapping[str, Any]) -> dict[str, Any]:
+    """The bus keys of a ``can`` section (what :func:`autopilot.links.can.bus.open_bus` takes)."""
+    return {k: v for k, v in can.items() if k not in CAN_LINK_KEYS}
+
+
+def _can(s: Mapping, layout) -> dict[str, Any]:
     from autopilot.links.can.bus import validate_bus_config
+    from autopilot.links.can.dronecan.profile import parse_profile
 
     log = s.get("log")
     if log is not None and not isinstance(log, str):
         raise ConfigError(f"can.log: expected a path or null, got {log!r}")
-    out = validate_bus_config({k: v for k, v in s.items() if k != "log"}, "can")
+    out = validate_bus_config(bus_config(s), "can")
     out["log"] = log
+    out["actuator_protocol"] = _choice(s.get("actuator_protocol", "dbc"), "can.actuator_protocol", ACTUATOR_PROTOCOLS)
+    out["dronecan"] = parse_profile(s.get("dronecan"), layout)  # checked with either protocol: no surprise later
     return out
 
 
@@ -317,7 +332,7 @@ def _failsafe(s: Mapping) -> FailsafeConfig:
                                      "failsafe.ascent_pitch_rad", 0.0, 1.0, strict=True)
     kw["nav_reject_rate_hz"] = _number(s.get("nav_reject_rate_hz", FailsafeConfig.nav_reject_rate_hz),
                                        "failsafe.nav_reject_rate_hz", 0.0, 10000.0, strict=True)
-    for key in ("setpoint_lost", "limit_exceeded", "controller_error", "overrun", "fence_action"):
+    for key in ("setpoint_lost", "limit_exceeded", "controller_error", "overrun", "fence_action", "actuator_fault"):
         kw[key] = _choice(s.get(key, getattr(FailsafeConfig, key)), f"failsafe.{key}", FAILSAFE_ACTIONS)
     kw["gcs_lost"] = _choice(s.get("gcs_lost", "continue"), "failsafe.gcs_lost", ("continue", *FAILSAFE_ACTIONS))
     return FailsafeConfig(**kw)

@@ -83,6 +83,18 @@ can:
   fd: false
   log: auto                # bus log of every run: auto = <state_dir>/logs/can-<UTC start time>.log;
                            # or a path (.log candump, .asc, .blf); null = no log
+  actuator_protocol: dbc   # dbc (this project's command frames) | dronecan (stock DroneCAN ESCs and
+                           # servos; nav stays on the DBC frames of the same bus): docs/guides/dronecan.md
+  dronecan:                # used with actuator_protocol: dronecan
+    node_id: 10            # the autopilot's static DroneCAN node ID, 1-125
+    node_name: org.auv.autopilot  # GetNodeInfo name
+    fin_rate_hz: 50.0      # ArrayCommand rate [Hz]; RawCommand goes every control tick
+    esc_timeout_s: 0.5     # an ESC silent (no esc.Status) this long: failsafe.actuator_fault
+    esc_max_errors: 0      # new errors an ESC may report (esc.Status error_count) before the failsafe
+    thrusters: null        # per thruster, layout order: {esc_index, reversible, deadband_n, curve:
+                           # [[thrust_N, command -1..1], ...]}; null: ESC index = position, reversible
+                           # if min_thrust < 0, linear curve over [min_thrust, max_thrust]
+    fins: null             # per fin, layout order: {actuator_id}; null: position + 1 (UNITLESS)
 
 logging:
   mcap: auto               # live MCAP flight log (nav, reference, wrench, actuators, estimates, mode,
@@ -120,6 +132,8 @@ failsafe:                  # actions: zero (actuators off; the plant has no net 
   limit_exceeded: surface  # depth or pitch limit
   controller_error: zero   # the controller refused its input
   overrun: hold
+  actuator_fault: surface  # DroneCAN: an ESC silent beyond can.dronecan.esc_timeout_s or reporting
+                           # errors; the operator is told which ESC
   fence_action: return     # the vehicle left the stored fence (MAVLink FS_FENCE_ACT): return heads
                            # back inside and up; hold or surface would leave it drifting where a
                            # current pushed it

@@ -21,8 +21,8 @@ FAILSAFE              actuators at zero, armed, until the operator disarms or ch
 Failsafes, in priority order, each with its configured action (``zero``, ``surface``, ``hold``,
 ``return``; ``continue`` for the ground link): nav state stale or missing; the controller refusing
 its input; depth or pitch limit exceeded; geofence breached (:meth:`Pilot.set_fence`); repeated
-loop overruns; ground link lost; setpoint
-stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite and
+loop overruns; an actuator fault (DroneCAN ESC silent or
+reporting errors); ground link lost; setpoint stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite and
 inside the actuator limits, whatever happened upstream.
 """
 
@@ -67,6 +67,7 @@ FAULT_CONTROLLER = 0x0100
 FAULT_LIMIT = 0x0200
 FAULT_GCS_LOST = 0x0400
 FAULT_SETPOINT_LOST = 0x0800
+FAULT_ACTUATOR = 0x1000  #: an actuator reports a fault or is silent (DroneCAN feedback)
 
 
 @dataclass(frozen=True)
@@ -80,6 +81,8 @@ class GroundInputs:
     gcs_age_s: float | None = None
     #: the active mission compiled for the executor (mission.executor.MissionPlan); None: ``waypoints``
     plan: Any = None
+    #: which actuator is faulty and how (e.g. "ESC 2 (bow_lateral) silent 0.62 s"), from the vehicle link
+    actuator_fault: str | None = None
 
 
 def with_mission_plan(inputs: GroundInputs, server) -> GroundInputs:
@@ -248,6 +251,11 @@ class Pilot:
         if self._overruns_in_a_row >= self.config.loop.overrun_limit:
             faults |= FAULT_LOOP_OVERRUN
             self._trigger("overrun", fs.overrun, state, events)
+        if inputs.actuator_fault is not None:
+            faults |= FAULT_ACTUATOR
+            if self.failsafe is None:
+                events.append(f"actuator fault: {inputs.actuator_fault}")
+            self._trigger("actuator_fault", fs.actuator_fault, state, events)
         gcs_tmo = self._param("FS_GCS_TMO", fs.gcs_timeout_s)
         gcs_action = self._action("FS_GCS_ACTION", GCS_ACTIONS, fs.gcs_lost)
         if inputs.gcs_age_s is not None and inputs.gcs_age_s > gcs_tmo:

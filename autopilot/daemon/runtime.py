@@ -19,6 +19,7 @@ import logging
 import math
 import threading
 import time
+from dataclasses import replace
 
 from autopilot.links.mavlink.vehicle import LoopStats as MavLoopStats
 
@@ -60,6 +61,7 @@ class Daemon:
         self.mcap_enqueue_s: collections.deque[float] = collections.deque(maxlen=self.stats.exec_s.maxlen)
         self._rejections = RejectionRate(NAV_REJECT_WINDOW_S)
         self._corrupt_reported = False
+        self._actuator_fault = getattr(link, "actuator_fault", None)
 
     # --- one iteration -------------------------------------------------------------------------------
     def iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
@@ -79,8 +81,10 @@ class Daemon:
         if self.server is not None:  # the stored fence: a new object only when one is accepted
             self.pilot.set_fence(self.server.fence())
         requests = self.vehicle.take_requests()  # before the plan: a start's plan is set before its request
-        out = self.pilot.tick(now_s, state, age, with_mission_plan(self._ground.read(), self.server), requests,
-                              overrun)
+        inputs = with_mission_plan(self._ground.read(), self.server)
+        if self._actuator_fault is not None:  # DroneCAN feedback: an ESC silent or reporting errors
+            inputs = replace(inputs, actuator_fault=self._actuator_fault())
+        out = self.pilot.tick(now_s, state, age, inputs, requests, overrun)
         tick = nav.tick if nav is not None else 0
         # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)
         controlling = out.armed and (out.mode != Mode.FAILSAFE or any(out.tau))

@@ -91,9 +91,9 @@ class BusLogger:
         """Received ``(id, data, is_extended, is_error, timestamp)`` tuples."""
         self._log_frames(((f[0], f[1], f[2], f[3]) for f in frames), True)
 
-    def log_tx_frames(self, frames) -> None:
-        """Transmitted ``(id, data)`` pairs (standard identifiers)."""
-        self._log_frames(((fid, data, False, False) for fid, data in frames), False)
+    def log_tx_frames(self, frames, extended: bool = False) -> None:
+        """Transmitted ``(id, data)`` pairs (standard identifiers, or 29-bit ones with ``extended``)."""
+        self._log_frames(((fid, data, extended, False) for fid, data in frames), False)
 
     def _log_frames(self, frames, rx: bool) -> None:
         ts = max(time.time(), self._last_ts)  # candump logs are non-decreasing in time

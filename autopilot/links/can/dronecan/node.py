@@ -1,0 +1,193 @@
+"""The autopilot as a DroneCAN node, without I/O: the frames it sends and what it makes of what it receives.
+
+:class:`AutopilotNode` numbers the transfers (a 5-bit transfer ID per data type), builds the frames of
+RawCommand, ArrayCommand, ArmingStatus, SafetyState and NodeStatus, answers GetNodeInfo, and keeps
+:class:`ActuatorFeedback`: the last esc.Status per ESC index, actuator.Status per actuator ID and
+NodeStatus per node. Time is counted in control ticks (:meth:`AutopilotNode.tick`), never read from
+a clock, so lock-step simulation stays deterministic.
+
+Priorities are ArduPilot's (libcanard's scale, 0 highest): RawCommand 7, ArrayCommand 8,
+ArmingStatus and SafetyState 24, NodeStatus 31; a GetNodeInfo response takes its request's.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass, field
+
+from . import messages as m
+from .codec import Reassembler, TransferId, message_id, service_id, transfer_frames
+from .profile import DroneCanProfile
+
+PRIORITY_ESC, PRIORITY_SERVO, PRIORITY_SAFETY, PRIORITY_NODE_STATUS = 7, 8, 24, 31
+#: a node whose NodeStatus has not come for this long is offline (DSDL OFFLINE_TIMEOUT_MS) [s]
+NODE_OFFLINE_S = 3.0
+
+#: types this node takes in: (dtid, is_service) -> signature
+RX_SIGNATURES = {(m.ESC_STATUS[0], False): m.ESC_STATUS[1], (m.ACTUATOR_STATUS[0], False): m.ACTUATOR_STATUS[1],
+                 (m.NODE_STATUS[0], False): m.NODE_STATUS[1], (m.GET_NODE_INFO[0], True): m.GET_NODE_INFO[1]}
+
+
+@dataclass
+class EscReport:
+    """The last esc.Status of one ESC index, when it came (control tick), its first error count."""
+
+    status: m.EscStatus
+    source_node: int
+    tick: int
+    first_error_count: int
+    count: int = 1
+
+
+@dataclass
+class ActuatorFeedback:
+    escs: dict[int, EscReport] = field(default_factory=dict)  #: by esc_index
+    actuators: dict[int, tuple[m.ActuatorStatus, int]] = field(default_factory=dict)  #: by id: (status, tick)
+    nodes: dict[int, tuple[m.NodeStatus, int]] = field(default_factory=dict)  #: by node ID: (status, tick)
+
+
+class AutopilotNode:
+    """See the module docstring. ``rate_hz`` is the control rate (one :meth:`tick` per period)."""
+
+    def __init__(self, profile: DroneCanProfile, rate_hz: float, unique_id: bytes | None = None,
+                 software_version: tuple[int, int] = (0, 0)) -> None:
+        self.profile = profile
+        self.node_id = profile.node_id
+        self.period_s = 1.0 / rate_hz
+        self.ticks = 0
+        self.unique_id = unique_id or hashlib.sha256(profile.node_name.encode()).digest()[:16]
+        self.software_version = software_version
+        self.health, self.mode = m.HEALTH_OK, m.MODE_INITIALIZATION
+        self.feedback = ActuatorFeedback()
+        self.rx = Reassembler(RX_SIGNATURES)
+        self.decode_errors = 0
+        self._tid: dict[tuple, int] = {}
+
+    # --- time ----------------------------------------------------------------------------------------
+    def tick(self) -> None:
+        """One control period has passed."""
+        self.ticks += 1
+
+    @property
+    def uptime_s(self) -> float:
+        return self.ticks * self.period_s
+
+    def age_s(self, tick: int) -> float:
+        return (self.ticks - tick) * self.period_s
+
+    # --- transmit ------------------------------------------------------------------------------------
+    def _next_tid(self, key) -> int:
+        tid = self._tid.get(key, 0)
+        self._tid[key] = (tid + 1) & 31
+        return tid
+
+    def _message(self, kind: tuple[int, int], priority: int, payload: bytes) -> list[tuple[int, bytes]]:
+        dtid, signature = kind
+        return transfer_frames(message_id(priority, dtid, self.node_id), payload, self._next_tid(dtid), signature)
+
+    def raw_command_frames(self, thrusts, enable: bool = True) -> list[tuple[int, bytes]]:
+        cmd = self.profile.raw_command(thrusts) if enable else [0] * self.profile.n_esc_slots
+        return self._message(m.RAW_COMMAND, PRIORITY_ESC, m.encode_raw_command(cmd))
+
+    def array_command_frames(self, fins, enable: bool = True) -> list[tuple[int, bytes]]:
+        fins = fins if enable else [0.0] * len(self.profile.servos)
+        return self._message(m.ARRAY_COMMAND, PRIORITY_SERVO, m.encode_array_command(self.profile.array_command(fins)))
+
+    def safety_frames(self, armed: bool, outputs_enabled: bool = True) -> list[tuple[int, bytes]]:
+        """ArmingStatus (255 armed / 0) and SafetyState (255 OFF while outputs are enabled, else 0 ON)."""
+        arming = m.ARMING_FULLY_ARMED if armed else m.ARMING_DISARMED
+        safety = m.SAFETY_OFF if outputs_enabled else m.SAFETY_ON
+        return (self._message(m.ARMING_STATUS, PRIORITY_SAFETY, m.encode_u8(arming))
+                + self._message(m.SAFETY_STATE, PRIORITY_SAFETY, m.encode_u8(safety)))
+
+    def node_status(self) -> m.NodeStatus:
+        return m.NodeStatus(int(self.uptime_s), self.health, self.mode)
+
+    def node_status_frames(self) -> list[tuple[int, bytes]]:
+        return self._message(m.NODE_STATUS, PRIORITY_NODE_STATUS, m.encode_node_status(self.node_status()))
+
+    def set_state(self, faults: int, operational: bool, offline: bool = False) -> None:
+        """Health from the daemon's fault bits (any: WARNING), mode INITIALIZATION until operational."""
+        self.health = m.HEALTH_WARNING if faults else m.HEALTH_OK
+        self.mode = m.MODE_OFFLINE if offline else (m.MODE_OPERATIONAL if operational else m.MODE_INITIALIZATION)
+
+    def node_info(self) -> m.NodeInfo:
+        return m.NodeInfo(self.node_status(), self.profile.node_name, self.unique_id, self.software_version)
+
+    # --- receive -------------------------------------------------------------------------------------
+    def feed(self, can_id: int, data: bytes) -> list[tuple[int, bytes]]:
+        """Take one extended frame in; returns the frames to send in answer (a GetNodeInfo response)."""
+        done = self.rx.feed(can_id, data, self.uptime_s)
+        if done is None:
+            return []
+        meta, payload = done
+        try:
+            return self._handle(meta, payload, data[-1] & 31)
+        except ValueError:  # a payload too short for its type: counted, nothing kept
+            self.decode_errors += 1
+            self.rx.rejected["decode_error"] += 1
+            return []
+
+    def _handle(self, meta: TransferId, payload: bytes, tid: int) -> list[tuple[int, bytes]]:
+        fb = self.feedback
+        if meta.service:
+            if meta.dtid == m.GET_NODE_INFO[0] and meta.request and meta.destination == self.node_id:
+                reply = service_id(meta.priority, meta.dtid, False, meta.source, self.node_id)
+                return transfer_frames(reply, m.encode_node_info(self.node_info()), tid, m.GET_NODE_INFO[1])
+            return []
+        if meta.dtid == m.ESC_STATUS[0]:
+            s = m.decode_esc_status(payload)
+            old = fb.escs.get(s.esc_index)
+            first = old.first_error_count if old is not None and s.error_count >= old.first_error_count \
+                else s.error_count  # a lower count: the ESC restarted, counting afresh
+            fb.escs[s.esc_index] = EscReport(s, meta.source, self.ticks, first, (old.count + 1) if old else 1)
+        elif meta.dtid == m.ACTUATOR_STATUS[0]:
+            s = m.decode_actuator_status(payload)
+            fb.actuators[s.actuator_id] = (s, self.ticks)
+        elif meta.dtid == m.NODE_STATUS[0]:
+            fb.nodes[meta.source] = (m.decode_node_status(payload), self.ticks)
+        return []
+
+    # --- faults --------------------------------------------------------------------------------------
+    def actuator_fault(self) -> str | None:
+        """The first configured ESC that is silent beyond ``esc_timeout_s`` or reports more than
+        ``esc_max_errors`` new errors, as the operator should read it; None when all are well."""
+        p = self.profile
+        for esc in p.escs:
+            rep = self.feedback.escs.get(esc.esc_index)
+            age = self.age_s(rep.tick if rep is not None else 0)
+            if age > p.esc_timeout_s:
+                heard = "never heard" if rep is None else f"silent {age:.2f} s"
+                return f"ESC {esc.esc_index} ({esc.name}) {heard}"
+            if rep is not None and rep.status.error_count - rep.first_error_count > p.esc_max_errors:
+                return f"ESC {esc.esc_index} ({esc.name}) {rep.status.error_count - rep.first_error_count} errors"
+        return None
+
+    def esc_telemetry(self) -> tuple["EscTelemetry", ...]:
+        """What the ground station and the logs show, one entry per configured ESC (layout order)."""
+        out = []
+        for esc in self.profile.escs:
+            rep = self.feedback.escs.get(esc.esc_index)
+            if rep is None:
+                out.append(EscTelemetry(esc.esc_index, False, 0, math.nan, math.nan, math.nan, 0, 0))
+                continue
+            s = rep.status
+            online = self.age_s(rep.tick) <= self.profile.esc_timeout_s
+            out.append(EscTelemetry(esc.esc_index, online, s.rpm, s.voltage_v, s.current_a, s.temperature_k,
+                                    s.error_count, rep.count))
+        return tuple(out)
+
+
+@dataclass(frozen=True)
+class EscTelemetry:
+    """One ESC as reported: online (heard within the timeout), rpm, V, A, K (NaN: not reported), errors."""
+
+    esc_index: int
+    online: bool
+    rpm: int
+    voltage_v: float
+    current_a: float
+    temperature_k: float
+    error_count: int
+    reports: int  #: esc.Status messages received
