@@ -43,11 +43,17 @@ class DaemonVehicle(VehicleInterface):
         self._armed = False  #: as published, plus accepted requests
         self._mode = Mode.IDLE
         self._nav_ok = False
+        self._escs: tuple = ()
 
     # --- called by the loop --------------------------------------------------------------------------
-    def publish(self, state, mode: Mode, armed: bool, nav_ok: bool, failsafe: bool, loop: LoopStats) -> None:
+    def publish(self, state, mode: Mode, armed: bool, nav_ok: bool, failsafe: bool, loop: LoopStats,
+                escs: tuple | None = None) -> None:
+        """``escs``: new ESC feedback (None: keep the last)."""
         with self._lock:
-            self._telemetry = TelemetrySnapshot(state, TO_MAVLINK[mode], armed, nav_ok, loop=loop, failsafe=failsafe)
+            if escs is not None:
+                self._escs = escs
+            self._telemetry = TelemetrySnapshot(state, TO_MAVLINK[mode], armed, nav_ok, loop=loop, failsafe=failsafe,
+                                                escs=self._escs)
             self._nav_ok = nav_ok
             if not self._queue:  # no request in flight: the loop's word is the truth
                 self._armed, self._mode = armed, mode

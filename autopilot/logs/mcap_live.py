@@ -26,6 +26,9 @@ Topics (the names :mod:`autopilot.logs.export` gives the same content):
 ``/daemon/mode``        mode, armed, failsafe, faults; the first tick and every change
 ``/daemon/loop``        the previous tick's ``exec_s``, ``jitter_s`` and MCAP hand-over
                         ``mcap_enqueue_s`` [s], ``overruns``, ``dropped`` (samples lost so far); every tick
+``/daemon/esc``          DroneCAN ESC feedback per thruster ``i``: ``rpm_<i>``, ``voltage_<i>`` V,
+                        ``current_<i>`` A, ``temperature_<i>`` K, ``errors_<i>``, ``online_<i>``; at the
+                        telemetry rate, only with ``can.actuator_protocol: dronecan``
 ``/events``             the pilot's transitions (level, logger, text)
 ======================  ===========================================================================
 
@@ -58,6 +61,8 @@ UNITS = "m, rad, m/s, rad/s (NED position, pitch, yaw; body surge, sway, heave v
 #: controller replaces every step and never changes in place; ``events`` a sequence of strings.
 SAMPLE_FIELDS = ("t", "tick", "mode", "armed", "failsafe", "faults", "nav", "reference", "tau", "thrusts",
                  "fins", "estimates", "events", "exec_s", "jitter_s", "enqueue_s", "overruns")
+#: an optional last field: the ESC feedback (EscTelemetry per thruster) or None
+ESC_FIELDS = ("rpm", "voltage", "current", "temperature", "errors", "online")
 
 QUEUE_CAPACITY = 20000      #: samples held before the tick drops (about 3 min at 100 Hz)
 DRAIN_PERIOD_S = 0.05       #: how often the writer thread empties the queue [s]
@@ -84,9 +89,13 @@ def mcap_log_path(setting: str | None, state_dir: Path) -> Path | None:
     return run_log_path(setting, state_dir, "flight", "mcap")
 
 
-def channels(n_thrusters: int, n_fins: int) -> list[Channel]:
+def channels(n_thrusters: int, n_fins: int, n_escs: int = 0) -> list[Channel]:
     tick = {"t": "number", "tick": "number"}
-    return [
+    esc = [Channel("/daemon/esc", "auv.daemon.esc",
+                   {**tick, **{f"{f}_{i}": ("boolean" if f == "online" else "number")
+                               for i in range(n_escs) for f in ESC_FIELDS}},
+                   "DroneCAN ESC feedback: rpm, voltage V, current A, temperature K, errors, online")] if n_escs else []
+    return esc + [
         Channel("/daemon/nav", "auv.daemon.nav", {**tick, **{c: "number" for c in STATE}},
                 f"the nav state the daemon used; {UNITS}"),
         Channel("/daemon/reference", "auv.daemon.reference", {**tick, **{f"{c}_d": "number" for c in STATE}},
@@ -114,7 +123,7 @@ class LiveMcap:
     """An MCAP file written by a background thread from samples the control tick hands over."""
 
     def __init__(self, path: Path | str, n_thrusters: int, n_fins: int, clock_offset_ns: int,
-                 capacity: int = QUEUE_CAPACITY, chunk_size: int = CHUNK_SIZE_BYTES):
+                 capacity: int = QUEUE_CAPACITY, chunk_size: int = CHUNK_SIZE_BYTES, n_escs: int = 0):
         self.path = Path(path)
         self.clock_offset_ns = int(clock_offset_ns)
         self.capacity = capacity
@@ -125,7 +134,7 @@ class LiveMcap:
         self._fh = open(self.path, "wb")
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="auv-autopilot")
-        self._ids = self._register(channels(n_thrusters, n_fins))
+        self._ids = self._register(channels(n_thrusters, n_fins, n_escs))
         self._counts = {topic: 0 for topic in self._ids}
         self._seq = 0
         self._last_mode: tuple | None = None
@@ -189,8 +198,11 @@ class LiveMcap:
 
     def _messages(self, s: tuple) -> Iterator[tuple[str, dict[str, Any]]]:
         (t, tick, mode, armed, failsafe, faults, nav, ref, tau, thrusts, fins, est, events, exec_s, jitter_s,
-         enqueue_s, overruns) = s
+         enqueue_s, overruns) = s[:17]
         head = {"t": t, "tick": tick}
+        escs = s[17] if len(s) > 17 else None
+        if escs is not None and "/daemon/esc" in self._ids:
+            yield "/daemon/esc", {**head, **esc_values(escs)}
         if nav is not None:
             yield "/daemon/nav", {**head, **dict(zip(STATE, _finite(nav)))}
         if ref is not None:
@@ -219,6 +231,16 @@ class LiveMcap:
 
             self._truth = (nominal, true_parameter_vectors(nominal))
         return [h / t for hat, truth in zip(hats, self._truth[1]) for h, t in zip(hat, truth)]
+
+
+def esc_values(escs) -> dict[str, Any]:
+    """The ``/daemon/esc`` (and flight log) fields of EscTelemetry entries, NaN as None."""
+    out: dict[str, Any] = {}
+    for i, e in enumerate(escs):
+        rpm, v, a, k = _finite((e.rpm, e.voltage_v, e.current_a, e.temperature_k))
+        out.update({f"rpm_{i}": rpm, f"voltage_{i}": v, f"current_{i}": a, f"temperature_{i}": k,
+                    f"errors_{i}": e.error_count, f"online_{i}": bool(e.online)})
+    return out
 
 
 def _finite(values) -> list[float | None]:

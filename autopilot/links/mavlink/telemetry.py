@@ -8,6 +8,7 @@ import math
 import time
 
 from autopilot import __version__
+from autopilot.links.mavlink import esc
 from autopilot.links.mavlink.peers import GROUND
 from autopilot.links.mavlink.vehicle import TelemetrySnapshot, VehicleMode
 from mission.mavlink2 import mavlink
@@ -25,6 +26,8 @@ DEFAULT_INTERVALS: dict[int, float] = {
     mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: 0.1,
     mavlink.MAVLINK_MSG_ID_HOME_POSITION: 0.0,
     mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION: 0.0,
+    esc.MSG_ID_ESC_STATUS: 0.2,  # only with DroneCAN ESC feedback (QGroundControl's ESC page)
+    esc.MSG_ID_ESC_INFO: 1.0,
 }
 MIN_INTERVAL_S = 0.01   # the timer thread runs at 100 Hz
 MAX_INTERVAL_S = 10.0   # a stream asked to be slower is sent at this rate: an interval cannot hide a stream
@@ -116,6 +119,10 @@ class TelemetryStreams:
                                                       [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0))
         elif msgid == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             self._send_autopilot_version()
+        elif msgid in (esc.MSG_ID_ESC_STATUS, esc.MSG_ID_ESC_INFO):
+            build = esc.esc_status_messages if msgid == esc.MSG_ID_ESC_STATUS else esc.esc_info_messages
+            for msg in build(tel.escs, int(time.time() * 1e6)):
+                self._send(lambda m, msg=msg: m.send(msg))
         else:
             return False
         return True

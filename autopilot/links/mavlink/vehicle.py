@@ -89,6 +89,8 @@ class TelemetrySnapshot:
     battery_remaining_pct: int | None = None
     loop: LoopStats = field(default_factory=LoopStats)
     failsafe: bool = False
+    #: DroneCAN ESC feedback (autopilot.links.can.dronecan.node.EscTelemetry, thruster order); () without
+    escs: tuple = ()
 
 
 class VehicleInterface(abc.ABC):

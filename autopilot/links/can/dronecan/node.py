@@ -170,12 +170,13 @@ class AutopilotNode:
         for esc in self.profile.escs:
             rep = self.feedback.escs.get(esc.esc_index)
             if rep is None:
-                out.append(EscTelemetry(esc.esc_index, False, 0, math.nan, math.nan, math.nan, 0, 0))
+                out.append(EscTelemetry(esc.esc_index, False, 0, math.nan, math.nan, math.nan, 0, 0, False))
                 continue
             s = rep.status
             online = self.age_s(rep.tick) <= self.profile.esc_timeout_s
+            fault = s.error_count - rep.first_error_count > self.profile.esc_max_errors
             out.append(EscTelemetry(esc.esc_index, online, s.rpm, s.voltage_v, s.current_a, s.temperature_k,
-                                    s.error_count, rep.count))
+                                    s.error_count, rep.count, fault))
         return tuple(out)
 
 
@@ -191,3 +192,4 @@ class EscTelemetry:
     temperature_k: float
     error_count: int
     reports: int  #: esc.Status messages received
+    fault: bool = False  #: more new errors than ``esc_max_errors``
