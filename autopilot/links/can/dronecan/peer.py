@@ -102,7 +102,8 @@ class FakeActuatorNodes:
         self.arrays = collections.deque(maxlen=100000)  #: Received ArrayCommands: ((id, type, value), ...)
         self.arming = collections.deque(maxlen=10000)
         self.safety = collections.deque(maxlen=10000)
-        self.others = collections.Counter()  #: other transfers by type name (NodeStatus, ...)
+        self.node_status: dict[int, collections.deque] = collections.defaultdict(
+            lambda: collections.deque(maxlen=1000))  #: NodeStatus by source: Received((uptime, health, mode))
         self.transfer_errors = 0  #: transfers ``dronecan`` refused (bad CRC, toggle, ...)
         self.error_count = [0] * n_escs
         self.silent: set[int] = set()  #: ESC indices that send no esc.Status
@@ -112,12 +113,27 @@ class FakeActuatorNodes:
                               lambda e: self.arming.append(self._received(e, e.message.status)))
         self.node.add_handler(dronecan.ardupilot.indication.SafetyState,
                               lambda e: self.safety.append(self._received(e, e.message.status)))
-        self.node.add_handler(dronecan.uavcan.protocol.NodeStatus, lambda e: self.others.update(["NodeStatus"]))
+        self.node.add_handler(dronecan.uavcan.protocol.NodeStatus, self._on_node_status)
 
     @staticmethod
     def _received(event, values) -> Received:
         t = event.transfer
         return Received(time.monotonic(), values, t.source_node_id, t.transfer_priority)
+
+    def _on_node_status(self, event) -> None:
+        s = event.message
+        self.node_status[event.transfer.source_node_id].append(
+            self._received(event, (int(s.uptime_sec), int(s.health), int(s.mode))))
+
+    def request_node_info(self, node_id: int, timeout_s: float = 2.0):
+        """GetNodeInfo of ``node_id``: the response (name, unique_id, ...), or None."""
+        got = []
+        self.node.request(dronecan.uavcan.protocol.GetNodeInfo.Request(), node_id,
+                          lambda e: got.append(e.response if e is not None else None), timeout=timeout_s)
+        deadline = time.monotonic() + timeout_s + 0.5
+        while not got and time.monotonic() < deadline:
+            self.spin(0.05)
+        return got[0] if got else None
 
     def _on_raw(self, event) -> None:
         cmd = [int(v) for v in event.message.cmd]
