@@ -111,6 +111,9 @@ def add_daemon_options(run: argparse.ArgumentParser) -> None:
     g.add_argument("--realtime", action="store_true", help="pace to the wall clock instead of lock step")
     g.add_argument("--can-interface", default=None, help="CAN bus for the run (default: the loopback hub)")
     g.add_argument("--can-channel", default="vcan0")
+    g.add_argument("--can-protocol", choices=("dbc", "dronecan"), default="dbc",
+                   help="the actuators on the DBC command frames (default) or on DroneCAN: the bridge plays "
+                        "the ESC and servo nodes, built with the dronecan package")
     g.add_argument("--can-hub", choices=("bridge", "process"), default="bridge",
                    help="where the loopback hub runs: inside the bridge (default; the bridge is on the bus "
                         "without a socket) or as its own auv-can-hub process")
@@ -145,6 +148,7 @@ def run_daemon_loop(args) -> int:
         faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
         current=args.current, nav_errors=_nav_errors_from_args(args), thrusters=thruster_dynamics(args),
         gcs_url=args.gcs, progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
+        can_protocol=args.can_protocol,
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     write_mcap_log(args)

@@ -116,7 +116,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
             daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None,
             thrusters=None, gcs_url=None, true_plant=None, initial_state=None,
-            stop_at_mission_end=True) -> SilResult:
+            stop_at_mission_end=True, can_protocol="dbc") -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
@@ -128,7 +128,9 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     a ground station of the user's the vehicle's MAVLink is forwarded to (:mod:`autopilot.sim.sil_gcs`);
     ``true_plant`` (:class:`~autopilot.core.params.VehicleParams`) and ``initial_state`` replace the
     scenario's plant FMU parameters and start (a campaign's sampled run, :mod:`autopilot.campaign.sil_sample`);
-    ``stop_at_mission_end``: a mission run ends when the mission completes (False: it flies ``duration``)."""
+    ``stop_at_mission_end``: a mission run ends when the mission completes (False: it flies ``duration``);
+    ``can_protocol``: the daemon's actuators on the DBC command frames (``dbc``) or on DroneCAN
+    (``dronecan``: the bridge plays the ESC/servo node, :mod:`autopilot.sim.sil_dronecan`)."""
     spin_s = LOCKSTEP_SPIN_S if lockstep_spin_s is None else float(lockstep_spin_s)
     from autopilot.sim.scenarios import SCENARIOS, get_scenario
 
@@ -188,7 +190,8 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep",
                  # two processes in lock step: each may poll its CPU, where there are two
                  "lockstep_spin_s": spin_s},
-        "can": bus | {"log": None},  # the bridge logs the whole bus (nav out, commands and status in)
+        # the bridge logs the whole bus (nav out, commands and status in)
+        "can": bus | {"log": None, "actuator_protocol": can_protocol},
         "mavlink": {"connect": f"udpin:127.0.0.1:{mav_port}"},
         "state_dir": str(out / "state"),
         "reference_scenario": reference_scenario,
@@ -209,8 +212,14 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     bridge = daemon = relay = None
     daemon_log = open(out / "daemon.log", "w", encoding="utf-8")
     try:
+        dronecan = None
+        if can_protocol == "dronecan":  # the ESC/servo node on its own connection to the bus
+            from .sil_dronecan import DroneCanActuators
+
+            dronecan = DroneCanActuators(hub.local_bus(can_channel) if bridge_bus is not None else bus,
+                                         daemon_cfg.can["dronecan"], dt)
         bridge = Bridge(bridge_bus or bus, plant_params, state0, dt, daemon_cfg.actuators, out / "can.log", realtime,
-                        spin_s, current=current, nav_errors=nav_errors, thrusters=thrusters)
+                        spin_s, current=current, nav_errors=nav_errors, thrusters=thrusters, dronecan=dronecan)
         prefix = os.environ.get("AUV_SIL_DAEMON_PREFIX", "").split()  # e.g. a profiler, for development
         daemon = subprocess.Popen(prefix + daemon_command() + ["--config", str(cfg_path), "--flight-log",
                                                       str(out / "flight_log.csv"), *daemon_args],
@@ -266,10 +275,12 @@ class Bridge:
     FIRST_FLIGHT_TICK = 1  # tick 0 is the handshake
 
     def __init__(self, bus, params, state0, dt, layout, log_path, realtime, spin_s=LOCKSTEP_SPIN_S, current=None,
-                 nav_errors=None, thrusters=None):
+                 nav_errors=None, thrusters=None, dronecan=None):
         """``bus``: a bus configuration mapping, or an open python-can bus (a hub's local bus);
         ``spin_s``: how long to poll for the daemon's answer before blocking [s]; ``current``: the
-        ocean current (None: still water); ``nav_errors``: applied to every flight tick's nav."""
+        ocean current (None: still water); ``nav_errors``: applied to every flight tick's nav;
+        ``dronecan``: the actuators answer over DroneCAN (:class:`~autopilot.sim.sil_dronecan.DroneCanActuators`)."""
+        self.dronecan = dronecan
         from .ocean import NO_CURRENT
 
         from autopilot.links.can.vehicle import CanNavPublisher
@@ -296,6 +307,11 @@ class Bridge:
         self.navs: dict[int, tuple] = {}  #: flight tick -> the nav solution sent (with nav errors)
 
     def handshake(self, daemon, timeout_s: float) -> None:
+        if self.dronecan is not None:
+            from .sil_dronecan import wait_for_first_answer
+
+            return wait_for_first_answer(self.dronecan, lambda: self.pub.send_nav(0, 0.0, self.plant.state), daemon,
+                                         timeout_s)
         deadline = time.monotonic() + timeout_s
         while time.monotonic() < deadline:
             if daemon.poll() is not None:
@@ -333,12 +349,16 @@ class Bridge:
         if corrupt:
             self.pub.send_frames(corrupt_checksum(self.pub.nav_frames(tick, tov, state, **kw)))
         for attempt in range(40):
+            mark = self.dronecan.mark() if self.dronecan is not None else 0
             self.pub.send_nav(tick, tov, state, **kw)
             if meanwhile is not None and attempt == 0:
                 meanwhile()
             wall0, cpu0 = time.monotonic(), time.thread_time()
-            cmd = self.pub.receive_commands(tick, timeout_s=0.01 if corrupt and attempt == 0 else 0.5,
-                                            spin_s=self.wait_policy.spin_s())
+            timeout_s = 0.01 if corrupt and attempt == 0 else 0.5
+            if self.dronecan is not None:
+                cmd = self.dronecan.wait_answer(mark, timeout_s)
+            else:
+                cmd = self.pub.receive_commands(tick, timeout_s=timeout_s, spin_s=self.wait_policy.spin_s())
             self.wait_policy.record(time.monotonic() - wall0, time.thread_time() - cpu0, cmd is not None)
             if cmd is not None:
                 return cmd
@@ -387,7 +407,7 @@ class Bridge:
                     time.sleep(0.0005)
                 self.pub.send_nav(self.FIRST_FLIGHT_TICK + k, tov, sent, nav_status=status)
                 self.pub.poll()
-                cmd = self.pub.latest_commands()
+                cmd = self.pub.latest_commands() if self.dronecan is None else self.dronecan.latest()
             else:
                 t_send = time.perf_counter()
                 cmd = self.exchange(self.FIRST_FLIGHT_TICK + k, tov, sent, corrupt, status, meanwhile=gcs.service)
@@ -402,6 +422,8 @@ class Bridge:
                                u=state[5]) if cmd is not None else (0.0, 0.0, 0.0)
             rows.append((self.FIRST_FLIGHT_TICK + k, t, state, tau, cmd.enable if cmd else False,
                          cmd.failsafe if cmd else False, sorted(kinds)))
+            if self.dronecan is not None:
+                self.dronecan.after_tick(k)
             self.plant.set_inputs(tau, self.current.ned(t))
             self.plant.step(dt)
             if progress is not None and k % 100 == 0:
@@ -424,6 +446,8 @@ class Bridge:
                 "ticks": len(self._tick_s), "spun_fraction": w["spun"] / max(w["spun"] + w["blocked"], 1)}
 
     def close(self):
+        if self.dronecan is not None:
+            self.dronecan.close()
         self.pub.close()
         self.plant.close()
 
@@ -512,6 +536,9 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
     td = bridge.thrusters
     summary["thruster_dynamics"] = None if td is None else {"time_constant_s": td.time_constant_s,
                                                             "rate_limit": list(td.rate_limit)}
+    summary["can_protocol"] = "dbc" if bridge.dronecan is None else "dronecan"
+    #: transfers the dronecan ESC/servo node refused (any: a fault of the daemon's DroneCAN codec)
+    summary["dronecan_peer_transfer_errors"] = None if bridge.dronecan is None else bridge.dronecan.transfer_errors
     failsafe_ticks = [r for r in rows if r[5]]
     summary["failsafe_first_t_s"] = failsafe_ticks[0][1] if failsafe_ticks else None
     if mission is not None:

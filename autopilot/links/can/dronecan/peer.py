@@ -99,6 +99,7 @@ class FakeActuatorNodes:
         self.n_escs = n_escs
         self.reversible = list(reversible) if reversible is not None else [True] * n_escs
         self.raw = collections.deque(maxlen=100000)  #: Received RawCommands (cmd after the one-way clamp)
+        self.raw_count = 0  #: RawCommands received in all (the deque keeps the last 100000)
         self.arrays = collections.deque(maxlen=100000)  #: Received ArrayCommands: ((id, type, value), ...)
         self.arming = collections.deque(maxlen=10000)
         self.safety = collections.deque(maxlen=10000)
@@ -139,6 +140,7 @@ class FakeActuatorNodes:
         cmd = [int(v) for v in event.message.cmd]
         cmd = [0 if v < 0 and i < len(self.reversible) and not self.reversible[i] else v for i, v in enumerate(cmd)]
         self.raw.append(self._received(event, tuple(cmd)))
+        self.raw_count += 1
 
     def _on_array(self, event) -> None:
         self.arrays.append(self._received(event, tuple((c.actuator_id, c.command_type, float(c.command_value))
@@ -154,9 +156,9 @@ class FakeActuatorNodes:
             self.transfer_errors += 1
 
     def wait_raw(self, count: int, timeout_s: float) -> bool:
-        """Spin until more than ``count`` RawCommands have arrived, or ``timeout_s`` [s] passed."""
+        """Spin until more than ``count`` RawCommands (:attr:`raw_count`) have arrived, or ``timeout_s`` [s]."""
         deadline = time.monotonic() + timeout_s
-        while len(self.raw) <= count:
+        while self.raw_count <= count:
             left = deadline - time.monotonic()
             if left <= 0:
                 return False

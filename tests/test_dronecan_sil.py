@@ -1,0 +1,33 @@
+"""Software in the loop over DroneCAN: the daemon drives the bridge's ``dronecan`` ESC node.
+
+One short flight (the paper's reference, 15 s): the trajectory stays within the wire's quantisation
+of the in-process run with the same plant, as the DBC run does (tests/test_sil.py; the box mission
+over both protocols is compared in docs/guides/dronecan.md).
+"""
+
+import csv
+import math
+
+import pytest
+
+from autopilot.sim.harness import run_scenario
+from autopilot.sim.sil import run_sil
+
+pytestmark = pytest.mark.slow
+
+DURATION_S = 15.0
+
+
+def test_paper_run_over_dronecan_matches_in_process(tmp_path):
+    res = run_sil(scenario="paper", out=tmp_path, duration=DURATION_S, plot=False, can_protocol="dronecan")
+    s = res.summary
+    assert s["can_protocol"] == "dronecan" and s["daemon_exit_code"] == 0
+    assert s["dronecan_peer_transfer_errors"] == 0
+    assert s["failsafe_first_t_s"] is None  # the simulated ESCs answer: no actuator fault
+    ref = run_scenario("paper", plant="fmu", duration=DURATION_S, record_estimates=False)
+    with open(tmp_path / "timeseries.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == len(ref.states)
+    gap = max(math.dist([float(r[k]) for k in ("x", "y", "z")], st[:3]) for r, st in zip(rows, ref.states))
+    assert gap < 0.01, gap  # int14 commands: 1.5 N steps on the main thruster, 0.24 N on the vertical ones
+    assert math.dist([float(rows[-1][k]) for k in "xyz"], [0.0, 0.0, 0.0]) > 1.0  # it flew on DroneCAN thrust
