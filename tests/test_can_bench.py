@@ -18,9 +18,14 @@ def test_bench_json_has_the_promised_keys(capsys):
     assert out["local_hub_roundtrip_lost"] == 0
     assert 0 < out["local_hub_roundtrip_p50_ms"] <= out["local_hub_roundtrip_p99_ms"] < 1000
     assert set(out["codec_us_by_group"]) == {"nav", "cmd", "status"}
+    # the DroneCAN rows: both codecs per tick, and nav in -> RawCommand out through the hub
+    assert 0 < out["dronecan_tick_us"] < 10_000 and 0 < out["dronecan_lib_tick_us"] < 100_000
+    assert out["dronecan_hub_roundtrip_lost"] == 0
+    assert 0 < out["dronecan_hub_roundtrip_p50_ms"] <= out["dronecan_hub_roundtrip_p99_ms"] < 1000
 
 
 def test_bench_table(capsys):
     assert bench.main(["-n", "50", "--codec-reps", "20", "--no-vcan"]) == 0
     text = capsys.readouterr().out
     assert "codec" in text and "round trip" in text and "hub" in text and "python-can" in text
+    assert "DroneCAN" in text and "dronecan package" in text

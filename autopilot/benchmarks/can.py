@@ -25,7 +25,10 @@ the wire work of one control tick), ``codec_us_by_group``, ``hub_roundtrip_p50_m
 ``hub_roundtrip_p99_ms``, ``hub_roundtrip_max_ms`` (spinning bridge),
 ``hub_blocking_roundtrip_p50_ms``/``_p99_ms``, ``local_hub_roundtrip_p50_ms``/``_p99_ms``/
 ``_max_ms``/``_lost`` (the hub in this process), ``floor_socketpair_p50_ms``/``_p99_ms``,
-``vcan_roundtrip_*`` (or null) and ``machine``. Otherwise a table.
+``vcan_roundtrip_*`` (or null), the DroneCAN rows (:mod:`autopilot.benchmarks.dronecan`):
+``dronecan_tick_us`` (own codec: RawCommand + ArrayCommand at 50 Hz, encode + send per tick),
+``dronecan_lib_tick_us`` (the same with the ``dronecan`` package), ``dronecan_hub_roundtrip_p50_ms``/
+``_p99_ms``/``_max_ms``/``_lost`` (nav in -> RawCommand out), and ``machine``. Otherwise a table.
 """
 
 from __future__ import annotations
@@ -201,6 +204,11 @@ def main(argv: list[str] | None = None) -> int:
         local_rt = bench_roundtrip(hub_bus_config(local.port), args.iterations, spin_s=SPIN_S, local_hub=local)
     finally:
         local.stop()
+    from autopilot.benchmarks import dronecan as dc
+
+    dc_tick = dc.bench_tick(args.codec_reps)
+    with start_hub_process("127.0.0.1", 0) as hub:
+        dc_rt = dc.bench_roundtrip(hub.bus_config("vcan0"), args.iterations)
     vcan_rt = None
     if not args.no_vcan and _vcan_available():
         vcan_rt = bench_roundtrip({"interface": "socketcan", "channel": "vcan0"}, args.iterations, spin_s=SPIN_S)
@@ -217,6 +225,10 @@ def main(argv: list[str] | None = None) -> int:
         "vcan_roundtrip_p50_ms": vcan_rt["p50_ms"] if vcan_rt else None,
         "vcan_roundtrip_p99_ms": vcan_rt["p99_ms"] if vcan_rt else None,
         "vcan_roundtrip_max_ms": vcan_rt["max_ms"] if vcan_rt else None,
+        "dronecan_tick_us": dc_tick["own_us"], "dronecan_lib_tick_us": dc_tick["dronecan_us"],
+        "dronecan_tick_p99_us": dc_tick["own_p99_us"], "dronecan_lib_tick_p99_us": dc_tick["dronecan_p99_us"],
+        "dronecan_hub_roundtrip_p50_ms": dc_rt["p50_ms"], "dronecan_hub_roundtrip_p99_ms": dc_rt["p99_ms"],
+        "dronecan_hub_roundtrip_max_ms": dc_rt["max_ms"], "dronecan_hub_roundtrip_lost": dc_rt["lost"],
         "machine": info,
     }
     if args.json:
@@ -230,6 +242,10 @@ def main(argv: list[str] | None = None) -> int:
     for g, r in codec.items():
         print(f"  {g:<8}{r['frames']:>7}{r['encode_us']:>12.1f}{r['decode_us']:>12.1f}{r['total_us']:>11.1f}")
     print(f"  one control tick (nav + cmd): {result['codec_us']:.1f} us")
+    print(f"\nDroneCAN: RawCommand x{dc.N_ESCS} every tick + ArrayCommand x{dc.N_FINS} every 2nd, encode + send "
+          f"(median / p99 of {args.codec_reps})")
+    print(f"  own codec        {dc_tick['own_us']:8.1f} us  {dc_tick['own_p99_us']:8.1f} us")
+    print(f"  dronecan package {dc_tick['dronecan_us']:8.1f} us  {dc_tick['dronecan_p99_us']:8.1f} us")
     print("\nround trip: nav group in -> command group out (bridge here, autopilot link in a 2nd process)")
     print(f"  {'bus':<38}{'n':>6}{'p50_ms':>9}{'p99_ms':>9}{'max_ms':>9}{'lost':>6}")
     mode = f"bridge spins <= {SPIN_S * 1e3:g} ms" if SPIN_S else "bridge blocks"
@@ -239,6 +255,8 @@ def main(argv: list[str] | None = None) -> int:
         rows.append((f"vcan0, {mode}", vcan_rt))
     for name, r in rows:
         print(f"  {name:<38}{r['n']:>6}{r['p50_ms']:>9.3f}{r['p99_ms']:>9.3f}{r['max_ms']:>9.3f}{r['lost']:>6}")
+    print(f"  {'DroneCAN: nav in -> RawCommand, hub':<38}{dc_rt['n']:>6}{dc_rt['p50_ms']:>9.3f}{dc_rt['p99_ms']:>9.3f}"
+          f"{dc_rt['max_ms']:>9.3f}{dc_rt['lost']:>6}")
     print(f"  {'floor: socketpair ping-pong':<38}{'':>6}{floor['p50_ms']:>9.3f}{floor['p99_ms']:>9.3f}")
     if vcan_rt is None:
         print("  vcan0: not available here (run with tools/kernel_can_run.py)")

@@ -1,7 +1,8 @@
 """A second process on the bus, for integration tests and manual checks.
 
 ``python -m autopilot.links.can.peer autopilot --bus '{"interface": "socketcan", "channel": "vcan0"}'``
-runs a :class:`~autopilot.links.can.link.CanVehicleLink` that answers every valid nav group with
+runs a :class:`~autopilot.links.can.link.CanVehicleLink` (``--protocol dronecan``: the DroneCAN
+actuator link, answering with a RawCommand) that answers every valid nav group with
 a command group echoing its tick (thrusts computed from the state by :func:`reference_thrusts`,
 so the other side can check them) and a status group (``--status-every N``: with every Nth
 answer only), and sends a status every 50 ms anyway
@@ -60,9 +61,10 @@ def _stdin_watcher(flag: threading.Event, go: threading.Event) -> None:
     go.set()
 
 
-def run_autopilot(bus_cfg: dict, stale_s: float, log_path: str | None, status_every: int = 1) -> dict:
+def run_autopilot(bus_cfg: dict, stale_s: float, log_path: str | None, status_every: int = 1,
+                  protocol: str = "dbc") -> dict:
     stop, go = threading.Event(), threading.Event()
-    link = CanVehicleLink(bus_cfg, log_path=log_path)
+    link = _link(bus_cfg, log_path, protocol)
     threading.Thread(target=_stdin_watcher, args=(stop, go), daemon=True).start()
     print("ready", flush=True)
     answered: list[int] = []
@@ -96,6 +98,19 @@ def run_autopilot(bus_cfg: dict, stale_s: float, log_path: str | None, status_ev
     finally:
         link.close()
     return {"answered": answered, "stats": link.stats.as_dict()}
+
+
+def _link(bus_cfg: dict, log_path: str | None, protocol: str) -> CanVehicleLink:
+    """The DBC link, or (``dronecan``) the DroneCAN actuator link on the default layout at 100 Hz."""
+    if protocol == "dbc":
+        return CanVehicleLink(bus_cfg, log_path=log_path)
+    from autopilot.core.allocation import default_layout
+
+    from .dronecan.link import DroneCanVehicleLink
+    from .dronecan.profile import parse_profile
+
+    return DroneCanVehicleLink(bus_cfg, profile=parse_profile(None, default_layout()), rate_hz=100.0,
+                               log_path=log_path)
 
 
 def _send(bus: can.BusABC, msg: can.Message) -> None:
@@ -142,12 +157,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--stale-s", type=float, default=0.2)
     ap.add_argument("--groups", type=int, default=300)
     ap.add_argument("--log", default=None, help="bus log file (.log/.asc/.blf)")
+    ap.add_argument("--protocol", choices=("dbc", "dronecan"), default="dbc",
+                    help="autopilot: answer with a DBC command group, or a DroneCAN RawCommand")
     ap.add_argument("--status-every", type=int, default=1,
                     help="autopilot: a status group with every Nth answer (0: only every 50 ms)")
     args = ap.parse_args(argv)
     cfg = json.loads(args.bus)
     if args.mode == "autopilot":
-        print(json.dumps(run_autopilot(cfg, args.stale_s, args.log, args.status_every)), flush=True)
+        print(json.dumps(run_autopilot(cfg, args.stale_s, args.log, args.status_every, args.protocol)), flush=True)
     else:
         run_burst(cfg, args.groups)
     return 0
