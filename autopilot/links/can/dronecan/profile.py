@@ -47,7 +47,7 @@ class EscChannel:
     def command(self, thrust_n: float) -> int:
         """The RawCommand value for ``thrust_n`` [N]: 0 inside the deadband or for NaN, never below 0 on
         a one-way ESC, within [-8191, 8191]."""
-        if not math.isfinite(thrust_n) or abs(thrust_n) < self.deadband_n:
+        if not math.isfinite(thrust_n) or abs(thrust_n) < self.deadband_n or (thrust_n < 0 and not self.reversible):
             return 0
         x = _interp(thrust_n, self.curve)
         if not self.reversible and x < 0.0:
