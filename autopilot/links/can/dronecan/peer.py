@@ -86,11 +86,12 @@ class Received:
 
 
 class FakeActuatorNodes:
-    """An ESC + servo node (node ID ``node_id``) on ``bus``; see the module docstring."""
+    """An ESC + servo node (node ID ``node_id``) on ``bus``: a python-can bus, or a ``dronecan`` driver
+    (e.g. the package's native ``dronecan.driver.socketcan.SocketCAN``); see the module docstring."""
 
-    def __init__(self, bus: can.BusABC, n_escs: int, node_id: int = ESC_NODE_ID, reversible=None,
+    def __init__(self, bus, n_escs: int, node_id: int = ESC_NODE_ID, reversible=None,
                  name: str = "org.auv.fake_esc") -> None:
-        self.driver = BusDriver(bus)
+        self.driver = bus if isinstance(bus, AbstractDriver) else BusDriver(bus)
         info = dronecan.uavcan.protocol.GetNodeInfo.Response()
         info.name = name
         info.software_version.major = 1
@@ -149,9 +150,20 @@ class FakeActuatorNodes:
     def spin(self, timeout_s: float = 0.0) -> None:
         """Handle what has arrived, waiting up to ``timeout_s`` [s] for the first frame."""
         if timeout_s > 0:
-            self.driver.wait(timeout_s)
+            wait = getattr(self.driver, "wait", None)
+            if wait is not None:
+                wait(timeout_s)
+            else:  # another dronecan driver: let the node wait (it returns after timeout_s)
+                self._spin_for(timeout_s)
+                return
         try:
             self.node.spin(0)
+        except dronecan.transport.TransferError:
+            self.transfer_errors += 1
+
+    def _spin_for(self, timeout_s: float) -> None:
+        try:
+            self.node.spin(timeout_s)
         except dronecan.transport.TransferError:
             self.transfer_errors += 1
 
