@@ -33,6 +33,7 @@ nav:
       - Running the daemon: guides/daemon.md
       - Missions: guides/missions.md
       - Software in the loop: guides/sil.md
+      - "DroneCAN actuators: stock ESCs and servos": guides/dronecan.md
       - The plant FMU: guides/fmu.md
       - "The ocean and the vehicle as they are": guides/ocean.md
       - Robustness campaigns: guides/campaigns.md

@@ -84,6 +84,33 @@ def can_page() -> str:
     for m in db.messages:
         out.append(_message_section(m))
     out.append(_crc_example(protocol))
+    out.append(_dronecan_section())
+    return "".join(out)
+
+
+def _dronecan_section() -> str:
+    """The DroneCAN transfers of ``can.actuator_protocol: dronecan`` (autopilot.links.can.dronecan)."""
+    from autopilot.links.can.dronecan import messages as dm
+    from autopilot.links.can.dronecan import node as dn
+
+    sent = [("uavcan.equipment.esc.RawCommand", dm.RAW_COMMAND, dn.PRIORITY_ESC, "every control tick"),
+            ("uavcan.equipment.actuator.ArrayCommand", dm.ARRAY_COMMAND, dn.PRIORITY_SERVO,
+             "`can.dronecan.fin_rate_hz` (50 Hz), with fins"),
+            ("uavcan.equipment.safety.ArmingStatus", dm.ARMING_STATUS, dn.PRIORITY_SAFETY, "2 Hz"),
+            ("ardupilot.indication.SafetyState", dm.SAFETY_STATE, dn.PRIORITY_SAFETY, "2 Hz"),
+            ("uavcan.protocol.NodeStatus", dm.NODE_STATUS, dn.PRIORITY_NODE_STATUS, "1 Hz"),
+            ("uavcan.protocol.GetNodeInfo (response)", dm.GET_NODE_INFO, "the request's", "on request")]
+    taken = [("uavcan.equipment.esc.Status", dm.ESC_STATUS), ("uavcan.equipment.actuator.Status", dm.ACTUATOR_STATUS),
+             ("uavcan.protocol.NodeStatus", dm.NODE_STATUS), ("uavcan.protocol.GetNodeInfo (request)", dm.GET_NODE_INFO)]
+    out = ["\n## DroneCAN actuators\n\nWith `can.actuator_protocol: dronecan` the actuators are commanded "
+           "with DroneCAN (UAVCAN v0) transfers, 29-bit identifiers on the same bus, classic CAN; the nav and "
+           "status groups above stay as they are, the command group is not sent "
+           "([DroneCAN actuators](../guides/dronecan.md)). The autopilot is node `can.dronecan.node_id` "
+           "(default 10).\n\nSent:\n\n"]
+    out.append(_table(["data type", "DTID", "signature", "priority", "rate"],
+                      [[f"`{n}`", k[0], f"0x{k[1]:016X}", p, r] for n, k, p, r in sent]))
+    out.append("\nTaken in (other extended frames are counted and dropped):\n\n")
+    out.append(_table(["data type", "DTID", "signature"], [[f"`{n}`", k[0], f"0x{k[1]:016X}"] for n, k in taken]))
     return "".join(out)
 
 
@@ -213,6 +240,16 @@ def mavlink_page() -> str:
         rate = f"{1 / interval:g} Hz (every {interval:g} s)" if interval > 0 else "on request"
         rows.append([msgid, f"`{name}`", rate])
     out.append(_table(["id", "message", "default"], rows))
+    from autopilot.links.mavlink import esc
+
+    out.append(f"\n`ESC_STATUS` ({esc.MSG_ID_ESC_STATUS}: rpm, voltage, current) and `ESC_INFO` "
+               f"({esc.MSG_ID_ESC_INFO}: online bits, failure flags, error counts, temperatures; connection type "
+               f"CAN) carry the DroneCAN ESC feedback, four ESCs a message in thruster order (`index` is the "
+               "first), and are sent only with `can.actuator_protocol: dronecan` "
+               "([DroneCAN actuators](../guides/dronecan.md)). An ESC reporting more errors than "
+               "`can.dronecan.esc_max_errors` is flagged `ESC_FAILURE_GENERIC`; one silent beyond "
+               "`can.dronecan.esc_timeout_s` has its online bit cleared. pymavlink's common dialect lacks both "
+               "messages; `autopilot/links/mavlink/esc.py` defines them from the MAVLink definition.\n")
     out.append("\n## Commands\n\nAccepted as COMMAND_LONG and COMMAND_INT; any other command is "
                "answered `MAV_RESULT_UNSUPPORTED`.\n\n")
     rows = []
