@@ -54,7 +54,8 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
     side.start()
     extra = {"can": hub.bus_config() | {"log": None, "actuator_protocol": "dronecan",
                                         "dronecan": {"esc_timeout_s": ESC_TIMEOUT_S}},
-             "actuators": layout_with_fins(), "failsafe": {"actuator_fault": "zero"}}
+             "actuators": layout_with_fins(), "failsafe": {"actuator_fault": "zero"},
+             "logging": {"mcap": str(tmp_path / "flight.mcap")}}
     proc = start_daemon(tmp_path, hub, port, extra)
     try:
         c = ground_station(port)
@@ -119,6 +120,13 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
         assert peer.safety[-1].values == 0 and peer.arming[-1].values == 0 and not _nonzero(peer.raw[-1])
         assert side.error is None, side.error
         assert peer.transfer_errors == 0  # dronecan refused nothing the daemon sent
+        # the daemon's MCAP log has the ESC feedback: all online at 48 V, then ESC 2 offline
+        from autopilot.logs.mcap_live import read_unfinished
+
+        esc_log = [msg for topic, _, msg in read_unfinished(tmp_path / "flight.mcap") if topic == "/daemon/esc"]
+        assert esc_log and any(all(e[f"online_{i}"] for i in range(N_ESCS)) and e["voltage_0"] == 48.0
+                               for e in esc_log)
+        assert not esc_log[-1]["online_2"] and esc_log[-1]["online_1"]
     finally:
         side.stop()
         if proc.poll() is None:

@@ -31,3 +31,8 @@ def test_paper_run_over_dronecan_matches_in_process(tmp_path):
     gap = max(math.dist([float(r[k]) for k in ("x", "y", "z")], st[:3]) for r, st in zip(rows, ref.states))
     assert gap < 0.01, gap  # int14 commands: 1.5 N steps on the main thruster, 0.24 N on the vertical ones
     assert math.dist([float(rows[-1][k]) for k in "xyz"], [0.0, 0.0, 0.0]) > 1.0  # it flew on DroneCAN thrust
+    # the bridge's simulated ESCs answered: their feedback is in the daemon's flight log
+    with open(tmp_path / "flight_log.csv") as fh:
+        log = [r for r in csv.DictReader(fh) if r["voltage_0"]]
+    assert log and all(r["online_4"] == "1" for r in log[-10:]) and float(log[-1]["voltage_0"]) == 48.0
+    assert any(int(r["rpm_0"]) != 0 for r in log)

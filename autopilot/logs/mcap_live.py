@@ -237,8 +237,8 @@ def esc_values(escs) -> dict[str, Any]:
     """The ``/daemon/esc`` (and flight log) fields of EscTelemetry entries, NaN as None."""
     out: dict[str, Any] = {}
     for i, e in enumerate(escs):
-        rpm, v, a, k = _finite((e.rpm, e.voltage_v, e.current_a, e.temperature_k))
-        out.update({f"rpm_{i}": rpm, f"voltage_{i}": v, f"current_{i}": a, f"temperature_{i}": k,
+        v, a, k = _finite((e.voltage_v, e.current_a, e.temperature_k))
+        out.update({f"rpm_{i}": int(e.rpm), f"voltage_{i}": v, f"current_{i}": a, f"temperature_{i}": k,
                     f"errors_{i}": e.error_count, f"online_{i}": bool(e.online)})
     return out
 
