@@ -14,6 +14,10 @@ Public API (details in each module's docstring):
 * bus logging: :class:`BusLogger`, :func:`run_log_path` -- :mod:`.buslog`
 * wire format: :mod:`.protocol` (frame groups, CRC, constants); validation rules and
   :class:`RxStats`: :mod:`.validation`; fault injection: :mod:`.faults`
+* DroneCAN actuators (``can.actuator_protocol: dronecan``): :mod:`.dronecan` -- the codec
+  (:mod:`.dronecan.codec`, :mod:`.dronecan.messages`), the autopilot's node (:mod:`.dronecan.node`),
+  :class:`~.dronecan.link.DroneCanVehicleLink`, the profile config (:mod:`.dronecan.profile`), the
+  ``dronecan``-package peer nodes (:mod:`.dronecan.peer`) and the ``auv-can`` tools (:mod:`.dronecan.tools`)
 """
 
 from .bus import open_bus, validate_bus_config
