@@ -15,7 +15,9 @@ import subprocess
 import sys
 
 import can
+import dronecan
 import pytest
+from dronecan import transport
 
 from autopilot.core.allocation import default_layout
 from autopilot.links.can.dronecan.peer import FakeActuatorNodes
@@ -51,6 +53,7 @@ def test_each_nav_group_is_answered_by_a_raw_command(route):
     try:
         assert link.stdout.readline().strip() == "ready"
         peer = FakeActuatorNodes(driver, 5)  # on the route's driver (native SocketCAN on vcan0)
+        _send_damaged_transfers(driver)
         pub = CanNavPublisher(bus_cfg)
         profile = parse_profile(None, default_layout())
         try:
@@ -65,8 +68,12 @@ def test_each_nav_group_is_answered_by_a_raw_command(route):
         finally:
             pub.close()
         out, _ = link.communicate("stop\n", timeout=30)
-        stats = json.loads(out.strip().splitlines()[-1])["stats"]
+        result = json.loads(out.strip().splitlines()[-1])
+        stats = result["stats"]
         assert stats["rejected"] == 0 and stats["groups"] == N_NAV  # DroneCAN frames are not nav rejections
+        rejected = result["dronecan_rejected"]  # the damaged transfers: counted, not taken in
+        assert rejected["bad_crc"] == 1 and rejected["bad_toggle"] >= 1 and rejected["unknown_type"] >= 1
+        assert result["escs_heard"] == [0, 1, 2, 3, 4]  # only the peer's good esc.Status (no index 17)
         assert peer.node_status[10], "no NodeStatus from the autopilot's node"
         assert peer.transfer_errors == 0
     finally:
@@ -75,3 +82,19 @@ def test_each_nav_group_is_answered_by_a_raw_command(route):
             link.wait()
         driver.close()
 
+
+
+def _send_damaged_transfers(driver) -> None:
+    """esc.Status of ESC 17 with a bad CRC, then with a wrong toggle bit, and a type the link does not
+    take (ArmingStatus from another node): the link must count all three and keep none."""
+    status = dronecan.uavcan.equipment.esc.Status(esc_index=17, rpm=1000, voltage=12.0)
+    frames = [(f.message_id, bytearray(f.bytes)) for f in
+              transport.Transfer(transfer_id=1, source_node_id=30, payload=status, transfer_priority=20).to_frames()]
+    bad_crc = [(fid, bytearray(d)) for fid, d in frames]
+    bad_crc[0][1][0] ^= 0xFF
+    bad_toggle = [(fid, bytearray(d)) for fid, d in frames]
+    bad_toggle[1][1][-1] ^= 0x20
+    other = transport.Transfer(transfer_id=0, source_node_id=30, transfer_priority=24,
+                               payload=dronecan.uavcan.equipment.safety.ArmingStatus(status=255)).to_frames()
+    for fid, data in bad_crc + bad_toggle + [(f.message_id, f.bytes) for f in other]:
+        driver.send(fid, bytes(data), extended=True)

@@ -97,7 +97,12 @@ def run_autopilot(bus_cfg: dict, stale_s: float, log_path: str | None, status_ev
                 last_rejected = link.stats.rejected
     finally:
         link.close()
-    return {"answered": answered, "stats": link.stats.as_dict()}
+    out = {"answered": answered, "stats": link.stats.as_dict()}
+    node = getattr(link, "node", None)  # the DroneCAN link: its rejected transfers and ESC feedback
+    if node is not None:
+        out["dronecan_rejected"] = dict(node.rx.rejected)
+        out["escs_heard"] = sorted(node.feedback.escs)
+    return out
 
 
 def _link(bus_cfg: dict, log_path: str | None, protocol: str) -> CanVehicleLink:
