@@ -248,3 +248,12 @@ def test_unknown_types_are_counted_not_decoded():
 def test_short_payload_is_a_decode_error():
     with pytest.raises(c.DecodeError):
         m.decode_esc_status(b"\x00\x01")
+
+
+def test_a_transfer_cut_short_by_the_next_one_is_counted_incomplete():
+    first = dc_frames(E.esc.Status(esc_index=1, rpm=11), tid=4)
+    second = dc_frames(E.esc.Status(esc_index=1, rpm=12), tid=5)
+    r = c.Reassembler({(m.ESC_STATUS[0], False): m.ESC_STATUS[1]})
+    assert r.feed(*first[0], 0.0) is None
+    done = [r.feed(fid, data, 0.0) for fid, data in second]
+    assert m.decode_esc_status(done[-1][1]).rpm == 12 and r.rejected["incomplete"] == 1

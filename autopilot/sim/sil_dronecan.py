@@ -37,7 +37,6 @@ class DroneCanActuators:
         self.profile = profile
         self.nodes = FakeActuatorNodes(bus, profile.n_esc_slots, reversible=_reversible(profile))
         self._status_every = max(1, int(round(1.0 / (STATUS_RATE_HZ * dt))))
-        self._answers = 0
 
     def mark(self) -> int:
         """The number of RawCommands so far: call before sending the nav an answer is awaited for."""
@@ -67,7 +66,6 @@ class DroneCanActuators:
             by_id = {aid: value for aid, _kind, value in self.nodes.arrays[-1].values}
             fins = tuple(s.angle(by_id.get(s.actuator_id, 0.0)) for s in self.profile.servos)
         armed = bool(self.nodes.arming) and self.nodes.arming[-1].values == 255
-        self._answers += 1
         return CommandSample(tick=0, thrusts=thrusts, fins=fins, flags=CMD_ENABLE if armed else 0)
 
     @property

@@ -212,7 +212,7 @@ def transfer_frames(can_id: int, payload: bytes, transfer_id: int, signature: in
 
 #: reasons a received DroneCAN frame or transfer is rejected (:class:`Reassembler.rejected`)
 DC_REJECT_REASONS = ("empty_frame", "unknown_type", "no_start", "bad_toggle", "bad_transfer_id", "bad_crc",
-                     "timeout", "decode_error")
+                     "incomplete", "timeout", "decode_error")
 
 
 @dataclass
@@ -224,7 +224,10 @@ class _Partial:
 
 
 class Reassembler:
-    """Rebuilds transfers from frames. ``feed`` returns ``(TransferId, payload)`` when one completes.
+    """Rebuilds transfers from frames. ``feed`` returns ``(TransferId, payload)`` when one completes;
+    every frame or transfer it drops is counted under one reason of :data:`DC_REJECT_REASONS` in
+    :attr:`rejected` (``no_start``: a middle frame with no transfer begun; ``incomplete``: a transfer
+    abandoned because the next one started; ``timeout``: one older than :data:`TRANSFER_TIMEOUT_S`).
 
     ``signatures`` maps ``(dtid, is_service)`` to the signature of each type this node takes in;
     frames of other types are counted as ``unknown_type`` and dropped (a multi-frame transfer
@@ -258,8 +261,8 @@ class Reassembler:
             del self._partial[can_id]
             part = None
         if sot:
-            if part is not None:
-                self.rejected["bad_transfer_id" if part.tid != tid else "bad_toggle"] += 1
+            if part is not None:  # a new transfer starts before the last one ended: that one is lost
+                self.rejected["incomplete"] += 1
             if toggle:
                 self.rejected["bad_toggle"] += 1
                 self._partial.pop(can_id, None)
