@@ -135,6 +135,26 @@ def test_node_reports_a_silent_esc_after_its_timeout_and_errors_beyond_the_limit
     assert node.esc_telemetry()[1].fault
 
 
+def test_an_esc_node_reporting_error_health_is_a_fault():
+    from autopilot.links.can.dronecan.codec import message_id, transfer_frames
+
+    node = AutopilotNode(parse_profile(None, LAYOUT), 100.0)
+
+    def node_status(health, source):
+        payload = m.encode_node_status(m.NodeStatus(10, health, m.MODE_OPERATIONAL))
+        for fid, data in transfer_frames(message_id(31, m.NODE_STATUS[0], source), payload, 0, m.NODE_STATUS[1]):
+            node.feed(fid, data)
+
+    for i in range(5):
+        for fid, data in _esc_status_frames(i, source=20 if i < 3 else 21):
+            node.feed(fid, data)
+    node_status(m.HEALTH_WARNING, 20)
+    node_status(m.HEALTH_OK, 21)
+    assert node.actuator_fault() is None  # a warning is not a fault
+    node_status(m.HEALTH_CRITICAL, 21)
+    assert node.actuator_fault() == "ESC 3 (bow_lateral) node 21 health CRITICAL"
+
+
 def test_actuator_fault_trips_the_configured_failsafe_and_names_the_esc():
     cfg = load_config(overrides={"failsafe.actuator_fault": "zero"})
     pilot = Pilot(cfg)

@@ -132,8 +132,8 @@ failsafe:                  # actions: zero (actuators off; the plant has no net 
   limit_exceeded: surface  # depth or pitch limit
   controller_error: zero   # the controller refused its input
   overrun: hold
-  actuator_fault: surface  # DroneCAN: an ESC silent beyond can.dronecan.esc_timeout_s or reporting
-                           # errors; the operator is told which ESC
+  actuator_fault: surface  # DroneCAN: an ESC silent beyond can.dronecan.esc_timeout_s, reporting
+                           # errors, or its node's health ERROR/CRITICAL; the operator is told which ESC
   fence_action: return     # the vehicle left the stored fence (MAVLink FS_FENCE_ACT): return heads
                            # back inside and up; hold or surface would leave it drifting where a
                            # current pushed it

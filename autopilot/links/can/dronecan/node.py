@@ -151,8 +151,9 @@ class AutopilotNode:
 
     # --- faults --------------------------------------------------------------------------------------
     def actuator_fault(self) -> str | None:
-        """The first configured ESC that is silent beyond ``esc_timeout_s`` or reports more than
-        ``esc_max_errors`` new errors, as the operator should read it; None when all are well."""
+        """The first configured ESC that is silent beyond ``esc_timeout_s``, reports more than
+        ``esc_max_errors`` new errors, or whose node reports health ERROR or CRITICAL in its NodeStatus,
+        as the operator should read it; None when all are well."""
         p = self.profile
         for esc in p.escs:
             rep = self.feedback.escs.get(esc.esc_index)
@@ -162,7 +163,18 @@ class AutopilotNode:
                 return f"ESC {esc.esc_index} ({esc.name}) {heard}"
             if rep is not None and rep.status.error_count - rep.first_error_count > p.esc_max_errors:
                 return f"ESC {esc.esc_index} ({esc.name}) {rep.status.error_count - rep.first_error_count} errors"
+            health = self._node_health(rep.source_node) if rep is not None else None
+            if health is not None and health >= m.HEALTH_ERROR:
+                word = "ERROR" if health == m.HEALTH_ERROR else "CRITICAL"
+                return f"ESC {esc.esc_index} ({esc.name}) node {rep.source_node} health {word}"
         return None
+
+    def _node_health(self, node_id: int) -> int | None:
+        """The health a node last reported in NodeStatus, if it did within :data:`NODE_OFFLINE_S`."""
+        seen = self.feedback.nodes.get(node_id)
+        if seen is None or self.age_s(seen[1]) > NODE_OFFLINE_S:
+            return None
+        return seen[0].health
 
     def esc_telemetry(self) -> tuple["EscTelemetry", ...]:
         """What the ground station and the logs show, one entry per configured ESC (layout order)."""
