@@ -221,3 +221,13 @@ def test_esc_messages_round_trip_through_pymavlink():
     assert list(st0.current) == [0.0, 1.5, 3.0, 4.5]
     assert (in0.count, in0.info, in1.info) == (5, 0b0111, 0b0001)
     assert list(in0.temperature) == [32767, 2685, 2685, 2685] and list(in1.failure_flags) == [64, 0, 0, 0]
+
+
+def test_auv_autopilot_can_protocol_flag_sets_the_key():
+    from autopilot.daemon import cli
+
+    args = cli.build_parser().parse_args(["--can-protocol", "dronecan"])
+    overrides = {key: getattr(args, flag) for flag, key in cli.FLAG_KEYS.items()}
+    assert load_config(None, overrides).can["actuator_protocol"] == "dronecan"
+    with pytest.raises(SystemExit):
+        cli.build_parser().parse_args(["--can-protocol", "uavcan"])
