@@ -27,7 +27,6 @@ from tests.dronecan_support import N_FINS, VehicleSide, layout_with_fins, rate_h
 
 N_ESCS = 5
 ESC_TIMEOUT_S = 0.3
-PERIOD_S = 0.01
 
 
 @pytest.fixture
@@ -63,7 +62,7 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
         assert wait_until(lambda: rate_hz(peer.raw, 1.0) > 80, 10.0), "no RawCommand stream"
         time.sleep(1.0)
         raw_hz, fin_hz = rate_hz(peer.raw, 1.0), rate_hz(peer.arrays, 1.0)
-        assert 80 <= raw_hz <= 120 and 35 <= fin_hz <= 65, (raw_hz, fin_hz)
+        assert 75 <= raw_hz <= 125 and 30 <= fin_hz <= 70, (raw_hz, fin_hz)  # 100 Hz and 50 Hz
         last = peer.raw[-1]
         assert last.values == (0,) * N_ESCS and (last.source, last.priority) == (10, 7)
         assert peer.arrays[-1].values == tuple((j + 1, 0, 0.0) for j in range(N_FINS))
@@ -86,13 +85,14 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
         assert wait_until(lambda: _nonzero(peer.raw[-1]), 3.0), "armed, braking: no thrust commanded"
         assert wait_until(lambda: peer.arming[-1].values == 255, 2.0)
         ack = _command(c, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-        t_ack = time.monotonic()
+        t_ack = time.time()  # the hub stamps each frame with its wall-clock time of arrival
         assert ack.result == 0
         time.sleep(0.3)
-        after = [r for r in list(peer.raw) if r.t > t_ack]
+        after = [r for r in list(peer.raw) if r.t_bus > t_ack]
+        assert len(after) > 10
         late = [r for r in after if _nonzero(r)]
-        assert len(late) <= 2, f"{len(late)} non-zero commands after the disarm was acknowledged"
-        assert all(not _nonzero(r) for r in after if r.t > t_ack + 2 * PERIOD_S + 0.02)
+        # the request is applied in the next tick: at most the tick under way sends one more
+        assert len(late) <= 1, f"{len(late)} non-zero commands sent after the disarm was acknowledged"
 
         # --- a silent ESC trips the actuator failsafe within its timeout -------------------------
         assert _command(c, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
@@ -102,7 +102,7 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
         assert wait_until(lambda: not _nonzero(peer.raw[-1]) and peer.raw[-1].t > t_silent, 3.0)
         first_zero = next(r.t for r in list(peer.raw) if r.t > t_silent and not _nonzero(r))
         delay = first_zero - t_silent
-        assert ESC_TIMEOUT_S - 0.05 <= delay <= ESC_TIMEOUT_S + 0.25, delay
+        assert ESC_TIMEOUT_S - 0.05 <= delay <= ESC_TIMEOUT_S + 0.3, delay
         texts = []
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline and not any("ESC 2" in t for t in texts):

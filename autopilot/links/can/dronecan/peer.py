@@ -62,8 +62,10 @@ class BusDriver(AbstractDriver):
         msg = self.bus.recv(timeout_s)
         if msg is None or msg.is_error_frame:
             return None
+        # the bus's own time stamp where it has one (the hub's: when the sender's frame reached it), so
+        # a test can order frames by when they were sent even if this thread takes them in late
         return CANFrame(msg.arbitration_id, bytearray(msg.data), msg.is_extended_id, ts_monotonic=time.monotonic(),
-                        ts_real=time.time())
+                        ts_real=msg.timestamp or time.time())
 
     def receive(self, timeout=None):
         frame = self._ahead.popleft() if self._ahead else self._recv(timeout)
@@ -77,12 +79,14 @@ class BusDriver(AbstractDriver):
 
 @dataclass(frozen=True)
 class Received:
-    """A command as the peer decoded it: arrival (monotonic) time, values, source node, priority."""
+    """A command as the peer decoded it: when it was handled (monotonic), values, source node, priority,
+    and the bus's wall-clock stamp of its first frame (``time.time()`` scale)."""
 
     t: float
     values: tuple
     source: int
     priority: int
+    t_bus: float = 0.0
 
 
 class FakeActuatorNodes:
@@ -120,7 +124,7 @@ class FakeActuatorNodes:
     @staticmethod
     def _received(event, values) -> Received:
         t = event.transfer
-        return Received(time.monotonic(), values, t.source_node_id, t.transfer_priority)
+        return Received(time.monotonic(), values, t.source_node_id, t.transfer_priority, t.ts_real or 0.0)
 
     def _on_node_status(self, event) -> None:
         s = event.message
