@@ -36,3 +36,11 @@ def test_paper_run_over_dronecan_matches_in_process(tmp_path):
         log = [r for r in csv.DictReader(fh) if r["voltage_0"]]
     assert log and all(r["online_4"] == "1" for r in log[-10:]) and float(log[-1]["voltage_0"]) == 48.0
     assert any(int(r["rpm_0"]) != 0 for r in log)
+    # the bus log has the DroneCAN side, and auv-log's export decodes it
+    from autopilot.logs.export import RunClock, can_source
+
+    _, recs = can_source(tmp_path / "can.log", RunClock([0.0, 1.0], [0.0, 1.0]))
+    raw = [r.data for r in recs if r.topic == "/can/dronecan/esc.RawCommand"]
+    assert len(raw) >= len(rows) and all(r["source"] == 10 and len(r["cmd"]) == 5 for r in raw)
+    assert any(r.topic == "/can/dronecan/esc.Status" and r.data["voltage_v"] == 48.0 for r in recs)
+    assert not [r for r in recs if r.topic == "/can/undecodable"]

@@ -188,11 +188,18 @@ def can_source(path: Path, clock: RunClock) -> tuple[list[Channel], list[Record]
              for m in db.messages}
     bad = Channel("/can/undecodable", "auv.can.undecodable",
                   {"t": "number", "id": "number", "data_hex": "string", "reason": "string"},
-                  "frames the DBC does not decode (unknown id, wrong length, out of range)")
+                  "frames the DBC does not decode (unknown id, wrong length, out of range), and DroneCAN "
+                  "frames rejected (reason: the reassembler's)")
+    dronecan = DroneCanFrames()
     recs = []
     for seq, (w, fid, data) in enumerate(_candump_frames(path)):
         t = clock.run_time(w)
         m = by_id.get(fid)
+        if m is None and fid > 0x7FF:  # a 29-bit identifier: DroneCAN (actuator_protocol: dronecan)
+            topic, values = dronecan.feed(fid, data, w)
+            if topic is not None:
+                recs.append(Record(clock.ns(t), seq, topic, {"t": t, **values}))
+            continue
         try:
             if m is None:
                 raise ValueError("unknown frame id")
@@ -202,7 +209,42 @@ def can_source(path: Path, clock: RunClock) -> tuple[list[Channel], list[Record]
         except Exception as exc:   # cantools raises several types for a frame it cannot decode
             recs.append(Record(clock.ns(t), seq, bad.topic, {"t": t, "id": fid, "data_hex": data.hex(),
                                                               "reason": str(exc)[:200]}))
-    return list(chans.values()) + [bad], recs
+    return list(chans.values()) + [bad] + dronecan.channels(), recs
+
+
+class DroneCanFrames:
+    """Decodes the DroneCAN transfers of a bus log into ``/can/dronecan/<type>`` records."""
+
+    def __init__(self) -> None:
+        from autopilot.links.can.dronecan.codec import Reassembler
+        from autopilot.links.can.dronecan.messages import LOG_TYPES
+
+        self.types = LOG_TYPES
+        self.rx = Reassembler({key: sig for key, (_, sig, _, _) in LOG_TYPES.items()})
+
+    def channels(self) -> list[Channel]:
+        return [Channel(f"/can/dronecan/{name}", f"auv.can.dronecan.{name}",
+                        {"t": "number", "source": "number", **fields},
+                        f"DroneCAN uavcan.equipment/protocol {name} transfers (source: the sending node ID)")
+                for name, _, _, fields in self.types.values()]
+
+    def feed(self, fid: int, data: bytes, wall_s: float) -> tuple[str | None, dict]:
+        """The topic and values of a transfer this frame completes; ``/can/undecodable`` for a frame
+        the reassembler rejects; (None, {}) for a frame inside a transfer."""
+        before = dict(self.rx.rejected)
+        done = self.rx.feed(fid, data, wall_s)
+        if done is None:
+            reason = next((k for k, v in self.rx.rejected.items() if v != before[k]), None)
+            if reason is None:
+                return None, {}
+            return "/can/undecodable", {"id": fid, "data_hex": data.hex(), "reason": f"DroneCAN {reason}"}
+        meta, payload = done
+        name, _, decode, _ = self.types[(meta.dtid, meta.service)]
+        try:
+            values = {k: _json_value(v) for k, v in decode(payload).items()}
+        except ValueError as exc:  # a payload too short for its type
+            return "/can/undecodable", {"id": fid, "data_hex": payload.hex(), "reason": f"DroneCAN {exc}"}
+        return f"/can/dronecan/{name}", {"source": meta.source, **values}
 
 
 def _json_value(v: Any) -> Any:

@@ -290,6 +290,8 @@ class Bridge:
             self.pub = CanNavPublisher(bus, log_path=log_path)
         else:
             self.pub = CanNavPublisher(bus=bus, log_path=log_path)
+        if dronecan is not None and self.pub.logger is not None:
+            dronecan.log_to(self.pub.logger)
         self.plant = FmuPlant(params, state0, max_step=0.0025, thrusters=thrusters)
         self.thrusters = thrusters
         self.dt = dt

@@ -38,6 +38,17 @@ class DroneCanActuators:
         self.nodes = FakeActuatorNodes(bus, profile.n_esc_slots, reversible=_reversible(profile))
         self._status_every = max(1, int(round(1.0 / (STATUS_RATE_HZ * dt))))
 
+    def log_to(self, logger) -> None:
+        """Write the node's frames, both ways, into the bridge's bus log (a
+        :class:`~autopilot.links.can.buslog.BusLogger`), so the run's log has the DroneCAN side too."""
+        def hook(direction, frame):
+            if direction == "rx":
+                logger.log_rx_frames([(frame.id, bytes(frame.data), frame.extended, False, 0.0)])
+            else:
+                logger.log_tx_frames([(frame.id, bytes(frame.data))], extended=True)
+
+        self.nodes.driver.add_io_hook(hook)
+
     def mark(self) -> int:
         """The number of RawCommands so far: call before sending the nav an answer is awaited for."""
         return self.nodes.raw_count

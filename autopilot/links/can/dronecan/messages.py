@@ -178,3 +178,33 @@ def decode_actuator_status(payload: bytes) -> ActuatorStatus:
     aid, pos, force, speed = r.uint(8), r.float16(), r.float16(), r.float16()
     r.void(1)
     return ActuatorStatus(aid, pos, force, speed, r.uint(7))
+
+
+def _array_command_fields(payload: bytes) -> dict:
+    cmds = decode_array_command(payload)
+    return {"actuator_id": [c[0] for c in cmds], "command_type": [c[1] for c in cmds],
+            "command_value": [c[2] for c in cmds]}
+
+
+def _fields(decode):
+    return lambda payload: dict(vars(decode(payload)))
+
+
+#: What a bus log shows of each message type: (dtid, is_service) -> (name, signature, the payload's
+#: fields as plain values, the fields' JSON types). GetNodeInfo (a service) is left out.
+LOG_TYPES = {
+    (RAW_COMMAND[0], False): ("esc.RawCommand", RAW_COMMAND[1], lambda p: {"cmd": decode_raw_command(p)},
+                              {"cmd": "array"}),
+    (ARRAY_COMMAND[0], False): ("actuator.ArrayCommand", ARRAY_COMMAND[1], _array_command_fields,
+                                {"actuator_id": "array", "command_type": "array", "command_value": "array"}),
+    (ESC_STATUS[0], False): ("esc.Status", ESC_STATUS[1], _fields(decode_esc_status),
+                             {f: "number" for f in EscStatus.__dataclass_fields__}),
+    (ACTUATOR_STATUS[0], False): ("actuator.Status", ACTUATOR_STATUS[1], _fields(decode_actuator_status),
+                                  {f: "number" for f in ActuatorStatus.__dataclass_fields__}),
+    (ARMING_STATUS[0], False): ("safety.ArmingStatus", ARMING_STATUS[1], lambda p: {"status": decode_u8(p)},
+                                {"status": "number"}),
+    (SAFETY_STATE[0], False): ("indication.SafetyState", SAFETY_STATE[1], lambda p: {"status": decode_u8(p)},
+                               {"status": "number"}),
+    (NODE_STATUS[0], False): ("protocol.NodeStatus", NODE_STATUS[1], _fields(decode_node_status),
+                              {f: "number" for f in NodeStatus.__dataclass_fields__}),
+}
