@@ -21,9 +21,9 @@ FAILSAFE              actuators at zero, armed, until the operator disarms or ch
 Failsafes, in priority order, each with its configured action (``zero``, ``surface``, ``hold``,
 ``return``; ``continue`` for the ground link): nav state stale or missing; the controller refusing
 its input; depth or pitch limit exceeded; geofence breached (:meth:`Pilot.set_fence`); repeated
-loop overruns; an actuator fault (DroneCAN ESC silent or
-reporting errors); ground link lost; setpoint stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite and
-inside the actuator limits, whatever happened upstream.
+loop overruns; an actuator fault (a DroneCAN ESC silent or reporting errors); ground link lost;
+setpoint stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite
+and inside the actuator limits, whatever happened upstream.
 """
 
 from __future__ import annotations
