@@ -102,8 +102,9 @@ def watch(bench: Bench, seconds: float, out=print) -> int:
             return
         if meta.dtid == m.ESC_STATUS[0]:
             s = m.decode_esc_status(payload)
-            out(f"esc {s.esc_index:>2} node {meta.source:>3}  rpm {s.rpm:>7}  {s.voltage_v:6.2f} V  {s.current_a:7.2f} A"
-                f"  {s.temperature_k - 273.15:6.1f} C  power {s.power_rating_pct:>3} %  errors {s.error_count}")
+            out(f"esc {s.esc_index:>2} node {meta.source:>3}  rpm {s.rpm:>7}  {s.voltage_v:6.2f} V"
+                f"  {s.current_a:7.2f} A  {s.temperature_k - 273.15:6.1f} C  power {s.power_rating_pct:>3} %"
+                f"  errors {s.error_count}")
             seen[0] += 1
         elif meta.dtid == m.ACTUATOR_STATUS[0]:
             s = m.decode_actuator_status(payload)
