@@ -231,3 +231,12 @@ def test_auv_autopilot_can_protocol_flag_sets_the_key():
     assert load_config(None, overrides).can["actuator_protocol"] == "dronecan"
     with pytest.raises(SystemExit):
         cli.build_parser().parse_args(["--can-protocol", "uavcan"])
+
+
+def test_arming_is_refused_while_an_actuator_is_faulty():
+    pilot = Pilot(load_config())
+    state = (0.0,) * 10
+    out = pilot.tick(0.0, state, 0.0, GroundInputs(actuator_fault="ESC 0 (main) never heard"), [Request("arm")])
+    assert not out.armed and out.mode == Mode.IDLE
+    assert "arm refused: actuator fault: ESC 0 (main) never heard" in out.events
+    assert pilot.tick(0.01, state, 0.0, GroundInputs(), [Request("arm")]).armed

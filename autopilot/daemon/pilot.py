@@ -159,7 +159,9 @@ class Pilot:
             self.armed, self.failsafe = False, None
             self._set_mode(Mode.IDLE, events)
         elif req.kind == "arm":
-            if not self.armed and state is not None:
+            if not self.armed and state is not None and inputs.actuator_fault is not None:
+                events.append(f"arm refused: actuator fault: {inputs.actuator_fault}")
+            elif not self.armed and state is not None:
                 self.armed = True
                 self._start_flight(state)
                 events.append("armed")
