@@ -52,6 +52,7 @@ class VehicleSide(threading.Thread):
                     next_nav += self.nav_period
                 if now >= next_status:
                     self.peer.send_esc_status()
+                    self.peer.send_actuator_status()
                     next_status += self.status_period
                 self.peer.spin(max(0.0, min(next_nav, next_status) - time.monotonic()))
         except BaseException as exc:  # noqa: BLE001 - reported by the test that reads .error

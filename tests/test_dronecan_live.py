@@ -127,6 +127,9 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
         assert esc_log and any(all(e[f"online_{i}"] for i in range(N_ESCS)) and e["voltage_0"] == 48.0
                                for e in esc_log)
         assert not esc_log[-1]["online_2"] and esc_log[-1]["online_1"]
+        servo_log = [msg for topic, _, msg in read_unfinished(tmp_path / "flight.mcap") if topic == "/daemon/servos"]
+        assert servo_log and all(servo_log[-1][f"servo_online_{j}"] for j in range(N_FINS))
+        assert servo_log[-1]["servo_position_0"] == 0.0  # fins at zero: the failsafe zeroed them
     finally:
         side.stop()
         if proc.poll() is None:

@@ -125,14 +125,14 @@ def test_node_reports_a_silent_esc_after_its_timeout_and_errors_beyond_the_limit
         node.tick()
         silent_ticks += 1
     assert silent_ticks == 20 and node.actuator_fault() == "ESC 3 (bow_lateral) silent 0.21 s"
-    assert [e.online for e in node.esc_telemetry()] == [True, True, True, False, True]
+    assert [e.online for e in node.actuator_telemetry().escs] == [True, True, True, False, True]
     node = AutopilotNode(p, 100.0)
     for errors in (7, 9, 10):  # first seen 7: 3 new errors > 2
         for i in range(5):
             for fid, data in _esc_status_frames(i, errors=errors if i == 1 else 0):
                 node.feed(fid, data)
     assert node.actuator_fault() == "ESC 1 (bow_vertical) 3 errors"
-    assert node.esc_telemetry()[1].fault
+    assert node.actuator_telemetry().escs[1].fault
 
 
 def test_an_esc_node_reporting_error_health_is_a_fault():

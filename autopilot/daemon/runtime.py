@@ -56,14 +56,15 @@ class Daemon:
         self.last_output = None
         self._ground = GroundReader(server)
         self._bus_errors_logged = 0
-        n_escs = config.actuators.n_thrusters if getattr(link, "esc_telemetry", None) is not None else 0
-        self.flight_log = FlightLog(flight_log, n_escs) if flight_log else None
+        self._actuator_telemetry = getattr(link, "actuator_telemetry", None)  #: DroneCAN feedback
+        feedback = self._actuator_telemetry is not None
+        self.flight_log = (FlightLog(flight_log, config.actuators.n_thrusters if feedback else 0,
+                                     config.actuators.n_fins if feedback else 0) if flight_log else None)
         self.mcap_log = mcap_log  #: a started :class:`~autopilot.logs.mcap_live.LiveMcap` (open_mcap_log) or None
         self.mcap_enqueue_s: collections.deque[float] = collections.deque(maxlen=self.stats.exec_s.maxlen)
         self._rejections = RejectionRate(NAV_REJECT_WINDOW_S)
         self._corrupt_reported = False
         self._actuator_fault = getattr(link, "actuator_fault", None)
-        self._esc_telemetry = getattr(link, "esc_telemetry", None)
 
     # --- one iteration -------------------------------------------------------------------------------
     def iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
@@ -96,11 +97,11 @@ class Daemon:
         self.link.send_commands(tick, out.thrusts, out.fins, **self._last_cmd[2])
         self._iterations += 1
         status_tick = self._iterations % self._status_every == 0
-        escs = self._esc_telemetry() if status_tick and self._esc_telemetry is not None else None
+        feedback = self._actuator_telemetry() if status_tick and self._actuator_telemetry is not None else None
         if self.flight_log is not None:
-            self.flight_log.write(tick, now_s, out, self.pilot.controller, escs)
+            self.flight_log.write(tick, now_s, out, self.pilot.controller, feedback)
         if self.mcap_log is not None:
-            self._log_mcap(tick, now_s, nav, out, escs)
+            self._log_mcap(tick, now_s, nav, out, feedback)
         if status_tick:
             s = self.stats
             self.link.send_status(mode=out.mode.value, armed=out.armed, faults=out.faults,
@@ -123,10 +124,10 @@ class Daemon:
                              out.failsafe is not None,
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
                                           (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0),
-                             escs=escs)
+                             escs=feedback.escs if feedback is not None else None)
         self.last_output = out
 
-    def _log_mcap(self, tick: int, now_s: float, nav, out, escs=None) -> None:
+    def _log_mcap(self, tick: int, now_s: float, nav, out, feedback=None) -> None:
         """Hand this tick to the MCAP writer thread (a tuple and a deque append; timed, it is the
         log's whole cost to the tick). The estimates go as references: the controller replaces its
         lists each step, never changes one. Loop timing is the previous tick's: this one is not over."""
@@ -138,7 +139,7 @@ class Daemon:
                            if ctl is not None and out.reference is not None else None,
                            out.events, s.exec_s[-1] if s.exec_s else 0.0, s.jitter_s[-1] if s.jitter_s else 0.0,
                            self.mcap_enqueue_s[-1] if self.mcap_enqueue_s else 0.0, s.overruns)
-                          + ((escs,) if escs is not None else ()))
+                          + ((feedback,) if feedback is not None else ()))
         self.mcap_enqueue_s.append(time.perf_counter() - start)
 
     def mcap_summary(self) -> dict[str, float | int]:
@@ -260,8 +261,10 @@ def open_mcap_log(path, config: DaemonConfig):
         return None
 
     offset_ns = time.time_ns() - (time.monotonic_ns() if config.loop.clock == "wall" else 0)
-    n_escs = config.actuators.n_thrusters if config.can.get("actuator_protocol") == "dronecan" else 0
-    return LiveMcap(path, config.actuators.n_thrusters, config.actuators.n_fins, offset_ns, n_escs=n_escs)
+    dronecan = config.can.get("actuator_protocol") == "dronecan"  # its feedback has topics of its own
+    a = config.actuators
+    return LiveMcap(path, a.n_thrusters, a.n_fins, offset_ns, n_escs=a.n_thrusters if dronecan else 0,
+                    n_servos=a.n_fins if dronecan else 0)
 
 
 class RejectionRate:
@@ -286,16 +289,17 @@ class FlightLog:
                *(f"{n}_d" for n in ("x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r")),
                "tau_u", "tau_q", "tau_r", "estimate_ratio_min", "estimate_ratio_max"]
 
-    def __init__(self, path, n_escs: int = 0):
-        """``n_escs``: DroneCAN ESC feedback columns (``rpm_<i>`` ... ``online_<i>``, filled at the
-        telemetry rate, empty between)."""
-        from autopilot.logs.mcap_live import ESC_FIELDS
+    def __init__(self, path, n_escs: int = 0, n_servos: int = 0):
+        """``n_escs`` / ``n_servos``: DroneCAN feedback columns (``rpm_<i>`` ... ``online_<i>``,
+        ``servo_position_<j>`` ... ``servo_online_<j>``), filled at the telemetry rate, empty between."""
+        from autopilot.logs.mcap_live import ESC_FIELDS, SERVO_FIELDS
 
-        self._esc_columns = [f"{f}_{i}" for i in range(n_escs) for f in ESC_FIELDS]
+        self._feedback_columns = ([f"{f}_{i}" for i in range(n_escs) for f in ESC_FIELDS]
+                                  + [f"{f}_{j}" for j in range(n_servos) for f in SERVO_FIELDS])
         self._fh = open(path, "w", encoding="utf-8", buffering=1 << 16)
-        self._fh.write(",".join(self.COLUMNS + self._esc_columns) + "\n")
+        self._fh.write(",".join(self.COLUMNS + self._feedback_columns) + "\n")
 
-    def write(self, tick: int, t: float, out, controller=None, escs=None) -> None:
+    def write(self, tick: int, t: float, out, controller=None, feedback=None) -> None:
         ref = out.reference if out.reference is not None else ("",) * 10
         est = ("", "")
         if out.reference is not None and controller is not None:  # logging only: not on the control path
@@ -303,12 +307,12 @@ class FlightLog:
             est = (repr(min(ratios)), repr(max(ratios)))
         row = (tick, repr(t), out.mode.value, int(out.armed), out.failsafe or "", out.faults,
                *(repr(v) if v != "" else "" for v in ref), *(repr(v) for v in out.tau), *est)
-        if self._esc_columns:
-            from autopilot.logs.mcap_live import esc_values
+        if self._feedback_columns:
+            from autopilot.logs.mcap_live import esc_values, servo_values
 
-            values = esc_values(escs) if escs is not None else {}
+            values = {**esc_values(feedback.escs), **servo_values(feedback.servos)} if feedback is not None else {}
             row += tuple("" if values.get(c) is None else int(values[c]) if isinstance(values[c], bool)
-                         else values[c] for c in self._esc_columns)
+                         else values[c] for c in self._feedback_columns)
         self._fh.write(",".join(str(v) for v in row) + "\n")
 
     def close(self) -> None:

@@ -29,6 +29,8 @@ Topics (the names :mod:`autopilot.logs.export` gives the same content):
 ``/daemon/esc``          DroneCAN ESC feedback per thruster ``i``: ``rpm_<i>``, ``voltage_<i>`` V,
                         ``current_<i>`` A, ``temperature_<i>`` K, ``errors_<i>``, ``online_<i>``; at the
                         telemetry rate, only with ``can.actuator_protocol: dronecan``
+``/daemon/servos``      DroneCAN servo feedback per fin ``j``: ``servo_position_<j>`` rad,
+                        ``servo_force_<j>``, ``servo_speed_<j>``, ``servo_online_<j>``; the same, with fins
 ``/events``             the pilot's transitions (level, logger, text)
 ======================  ===========================================================================
 
@@ -61,8 +63,9 @@ UNITS = "m, rad, m/s, rad/s (NED position, pitch, yaw; body surge, sway, heave v
 #: controller replaces every step and never changes in place; ``events`` a sequence of strings.
 SAMPLE_FIELDS = ("t", "tick", "mode", "armed", "failsafe", "faults", "nav", "reference", "tau", "thrusts",
                  "fins", "estimates", "events", "exec_s", "jitter_s", "enqueue_s", "overruns")
-#: an optional last field: the ESC feedback (EscTelemetry per thruster) or None
+#: an optional last field: the DroneCAN feedback (autopilot.links.can.dronecan.node.ActuatorTelemetry) or None
 ESC_FIELDS = ("rpm", "voltage", "current", "temperature", "errors", "online")
+SERVO_FIELDS = ("servo_position", "servo_force", "servo_speed", "servo_online")
 
 QUEUE_CAPACITY = 20000      #: samples held before the tick drops (about 3 min at 100 Hz)
 DRAIN_PERIOD_S = 0.05       #: how often the writer thread empties the queue [s]
@@ -89,12 +92,18 @@ def mcap_log_path(setting: str | None, state_dir: Path) -> Path | None:
     return run_log_path(setting, state_dir, "flight", "mcap")
 
 
-def channels(n_thrusters: int, n_fins: int, n_escs: int = 0) -> list[Channel]:
+def channels(n_thrusters: int, n_fins: int, n_escs: int = 0, n_servos: int = 0) -> list[Channel]:
     tick = {"t": "number", "tick": "number"}
+
+    def kind(f: str) -> str:
+        return "boolean" if f.endswith("online") else "number"
+
     esc = [Channel("/daemon/esc", "auv.daemon.esc",
-                   {**tick, **{f"{f}_{i}": ("boolean" if f == "online" else "number")
-                               for i in range(n_escs) for f in ESC_FIELDS}},
+                   {**tick, **{f"{f}_{i}": kind(f) for i in range(n_escs) for f in ESC_FIELDS}},
                    "DroneCAN ESC feedback: rpm, voltage V, current A, temperature K, errors, online")] if n_escs else []
+    esc += [Channel("/daemon/servos", "auv.daemon.servos",
+                    {**tick, **{f"{f}_{j}": kind(f) for j in range(n_servos) for f in SERVO_FIELDS}},
+                    "DroneCAN servo feedback: position rad, force, speed, online")] if n_servos else []
     return esc + [
         Channel("/daemon/nav", "auv.daemon.nav", {**tick, **{c: "number" for c in STATE}},
                 f"the nav state the daemon used; {UNITS}"),
@@ -123,7 +132,8 @@ class LiveMcap:
     """An MCAP file written by a background thread from samples the control tick hands over."""
 
     def __init__(self, path: Path | str, n_thrusters: int, n_fins: int, clock_offset_ns: int,
-                 capacity: int = QUEUE_CAPACITY, chunk_size: int = CHUNK_SIZE_BYTES, n_escs: int = 0):
+                 capacity: int = QUEUE_CAPACITY, chunk_size: int = CHUNK_SIZE_BYTES, n_escs: int = 0,
+                 n_servos: int = 0):
         self.path = Path(path)
         self.clock_offset_ns = int(clock_offset_ns)
         self.capacity = capacity
@@ -134,7 +144,7 @@ class LiveMcap:
         self._fh = open(self.path, "wb")
         self._writer = Writer(self._fh, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         self._writer.start(profile="", library="auv-autopilot")
-        self._ids = self._register(channels(n_thrusters, n_fins, n_escs))
+        self._ids = self._register(channels(n_thrusters, n_fins, n_escs, n_servos))
         self._counts = {topic: 0 for topic in self._ids}
         self._seq = 0
         self._last_mode: tuple | None = None
@@ -200,9 +210,11 @@ class LiveMcap:
         (t, tick, mode, armed, failsafe, faults, nav, ref, tau, thrusts, fins, est, events, exec_s, jitter_s,
          enqueue_s, overruns) = s[:17]
         head = {"t": t, "tick": tick}
-        escs = s[17] if len(s) > 17 else None
-        if escs is not None and "/daemon/esc" in self._ids:
-            yield "/daemon/esc", {**head, **esc_values(escs)}
+        actuators = s[17] if len(s) > 17 else None
+        if actuators is not None and "/daemon/esc" in self._ids:
+            yield "/daemon/esc", {**head, **esc_values(actuators.escs)}
+        if actuators is not None and "/daemon/servos" in self._ids:
+            yield "/daemon/servos", {**head, **servo_values(actuators.servos)}
         if nav is not None:
             yield "/daemon/nav", {**head, **dict(zip(STATE, _finite(nav)))}
         if ref is not None:
@@ -240,6 +252,16 @@ def esc_values(escs) -> dict[str, Any]:
         v, a, k = _finite((e.voltage_v, e.current_a, e.temperature_k))
         out.update({f"rpm_{i}": int(e.rpm), f"voltage_{i}": v, f"current_{i}": a, f"temperature_{i}": k,
                     f"errors_{i}": e.error_count, f"online_{i}": bool(e.online)})
+    return out
+
+
+def servo_values(servos) -> dict[str, Any]:
+    """The ``/daemon/servos`` (and flight log) fields of ServoTelemetry entries, NaN as None."""
+    out: dict[str, Any] = {}
+    for j, s in enumerate(servos):
+        pos, force, speed = _finite((s.position, s.force, s.speed))
+        out.update({f"servo_position_{j}": pos, f"servo_force_{j}": force, f"servo_speed_{j}": speed,
+                    f"servo_online_{j}": bool(s.online)})
     return out
 
 

@@ -121,8 +121,9 @@ class DroneCanVehicleLink(CanVehicleLink):
         """An ESC silent beyond its timeout or reporting errors (the failsafe's cause), or None."""
         return self.node.actuator_fault()
 
-    def esc_telemetry(self):
-        return self.node.esc_telemetry()
+    def actuator_telemetry(self):
+        """:class:`~autopilot.links.can.dronecan.node.ActuatorTelemetry`: ESC and servo feedback."""
+        return self.node.actuator_telemetry()
 
     def close(self) -> None:
         if self._closed:

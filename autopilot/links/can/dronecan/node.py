@@ -23,6 +23,8 @@ from .profile import DroneCanProfile
 PRIORITY_ESC, PRIORITY_SERVO, PRIORITY_SAFETY, PRIORITY_NODE_STATUS = 7, 8, 24, 31
 #: a node whose NodeStatus has not come for this long is offline (DSDL OFFLINE_TIMEOUT_MS) [s]
 NODE_OFFLINE_S = 3.0
+#: a servo whose actuator.Status has not come for this long is shown offline (display only) [s]
+SERVO_STALE_S = 1.0
 
 #: types this node takes in: (dtid, is_service) -> signature
 RX_SIGNATURES = {(m.ESC_STATUS[0], False): m.ESC_STATUS[1], (m.ACTUATOR_STATUS[0], False): m.ACTUATOR_STATUS[1],
@@ -190,6 +192,42 @@ class AutopilotNode:
             out.append(EscTelemetry(esc.esc_index, online, s.rpm, s.voltage_v, s.current_a, s.temperature_k,
                                     s.error_count, rep.count, fault))
         return tuple(out)
+
+
+    def servo_telemetry(self) -> tuple["ServoTelemetry", ...]:
+        """The servos' actuator.Status, one entry per configured fin (layout order)."""
+        out = []
+        for servo in self.profile.servos:
+            seen = self.feedback.actuators.get(servo.actuator_id)
+            if seen is None:
+                out.append(ServoTelemetry(servo.actuator_id, False, math.nan, math.nan, math.nan))
+                continue
+            s, tick = seen
+            out.append(ServoTelemetry(servo.actuator_id, self.age_s(tick) <= SERVO_STALE_S, s.position, s.force,
+                                      s.speed))
+        return tuple(out)
+
+    def actuator_telemetry(self) -> "ActuatorTelemetry":
+        return ActuatorTelemetry(self.esc_telemetry(), self.servo_telemetry())
+
+
+@dataclass(frozen=True)
+class ServoTelemetry:
+    """One servo as reported: online (heard within SERVO_STALE_S), position [rad], force, speed (NaN: not)."""
+
+    actuator_id: int
+    online: bool
+    position: float
+    force: float
+    speed: float
+
+
+@dataclass(frozen=True)
+class ActuatorTelemetry:
+    """The DroneCAN feedback of all configured actuators (thruster and fin order)."""
+
+    escs: tuple
+    servos: tuple
 
 
 @dataclass(frozen=True)

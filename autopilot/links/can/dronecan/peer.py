@@ -193,5 +193,15 @@ class FakeActuatorNodes:
                 rpm=int(cmd * rpm_per_count), power_rating_pct=min(127, abs(cmd) * 100 // 8191), esc_index=i)
             self.node.broadcast(msg, priority=20)
 
+    def send_actuator_status(self, rad_per_unit: float = 0.4) -> None:
+        """actuator.Status per actuator of the last ArrayCommand: position = command x ``rad_per_unit``
+        (AP_Periph's simulated servos report theirs the same way, at 45 degrees a unit)."""
+        if not self.arrays:
+            return
+        for aid, _kind, value in self.arrays[-1].values:
+            self.node.broadcast(dronecan.uavcan.equipment.actuator.Status(
+                actuator_id=aid, position=value * rad_per_unit, force=float("nan"), speed=float("nan"),
+                power_rating_pct=127), priority=24)
+
     def close(self) -> None:
         self.node.close()
