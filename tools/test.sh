@@ -22,4 +22,5 @@ if [ "${AUV_KERNEL_CAN_ROUTE:-}" = "none" ]; then
     exit 0
 fi
 echo "== vcan tests on a kernel SocketCAN vcan0 =="
-"$PY" tools/kernel_can_run.py --timeout 400 -- "$PY" -m pytest -m vcan -p no:cacheprovider -rA tests/test_can_vcan.py tests/test_sil.py
+"$PY" tools/kernel_can_run.py --timeout 400 -- "$PY" -m pytest -m vcan -p no:cacheprovider -rA tests/test_can_vcan.py tests/test_sil.py \
+    tests/test_dronecan_vcan.py
