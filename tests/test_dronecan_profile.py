@@ -240,3 +240,27 @@ def test_arming_is_refused_while_an_actuator_is_faulty():
     assert not out.armed and out.mode == Mode.IDLE
     assert "arm refused: actuator fault: ESC 0 (main) never heard" in out.events
     assert pilot.tick(0.01, state, 0.0, GroundInputs(), [Request("arm")]).armed
+
+
+def test_another_node_with_our_id_is_reported_once(caplog):
+    import can
+
+    from autopilot.links.can.dronecan.codec import message_id, transfer_frames
+    from autopilot.links.can.dronecan.link import DroneCanVehicleLink
+
+    a, b = can.Bus(interface="virtual", channel="dc-conflict"), can.Bus(interface="virtual", channel="dc-conflict")
+    link = DroneCanVehicleLink(bus=a, profile=parse_profile(None, LAYOUT), rate_hz=100.0)
+    try:
+        payload = m.encode_node_status(m.NodeStatus(3))
+        for k in range(3):
+            for fid, data in transfer_frames(message_id(31, m.NODE_STATUS[0], 10), payload, k, m.NODE_STATUS[1]):
+                b.send(can.Message(arbitration_id=fid, data=data, is_extended_id=True))
+        with caplog.at_level("ERROR", logger="autopilot"):
+            link.poll(0.0)
+            link.poll(0.01)
+        assert link.node.id_conflicts == 3 and 10 not in link.node.feedback.nodes
+        assert [r.getMessage() for r in caplog.records].count(
+            "another DroneCAN node sends with node ID 10 (can.dronecan.node_id): give one of them another ID") == 1
+    finally:
+        link.close()
+        b.shutdown()

@@ -17,6 +17,7 @@ RawCommands, ArmingStatus 0, SafetyState 0 (ON), NodeStatus OFFLINE.
 
 from __future__ import annotations
 
+import logging
 from typing import Any, Mapping, Sequence
 
 import can
@@ -30,6 +31,8 @@ from .profile import DroneCanProfile
 #: python-can filter passing every extended frame (DroneCAN) beside the nav group's filter
 EXTENDED_FILTER = {"can_id": 0, "can_mask": 0, "extended": True}
 SHUTDOWN_ZERO_COMMANDS = 3
+
+log = logging.getLogger("autopilot")
 
 
 class _Dispatch:
@@ -63,6 +66,7 @@ class DroneCanVehicleLink(CanVehicleLink):
         self._telemetry_rate_hz = telemetry_rate_hz
         self._pending: list[tuple[int, bytes]] = []  #: answers to send after the poll
         self._ticks_sent = 0
+        self._conflict_reported = False
 
     # --- receive -------------------------------------------------------------------------------------
     def _dronecan_frame(self, fid: int, data: bytes) -> None:
@@ -70,6 +74,10 @@ class DroneCanVehicleLink(CanVehicleLink):
 
     def poll(self, now_s: float, timeout_s: float = 0.0) -> int:
         taken = super().poll(now_s, timeout_s)
+        if self.node.id_conflicts and not self._conflict_reported:
+            self._conflict_reported = True
+            log.error("another DroneCAN node sends with node ID %d (can.dronecan.node_id): give one of them "
+                      "another ID", self.node.node_id)
         if self._pending:
             frames, self._pending = self._pending, []
             self._send_extended(frames)

@@ -64,6 +64,7 @@ class AutopilotNode:
         self.feedback = ActuatorFeedback()
         self.rx = Reassembler(RX_SIGNATURES)
         self.decode_errors = 0
+        self.id_conflicts = 0  #: transfers from another node with this node's ID (a configuration error)
         self._tid: dict[tuple, int] = {}
 
     # --- time ----------------------------------------------------------------------------------------
@@ -124,6 +125,9 @@ class AutopilotNode:
         if done is None:
             return []
         meta, payload = done
+        if meta.source == self.node_id:  # our own frames never come back: another node has our ID
+            self.id_conflicts += 1
+            return []
         try:
             return self._handle(meta, payload, data[-1] & 31)
         except ValueError:  # a payload too short for its type: counted, nothing kept
