@@ -97,12 +97,14 @@ def test_daemon_drives_a_dronecan_esc_and_servo_node(tmp_path, hub):
         # --- a silent ESC trips the actuator failsafe within its timeout -------------------------
         assert _command(c, mavutil.mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == 0
         assert wait_until(lambda: _nonzero(peer.raw[-1]), 3.0)
-        t_silent = time.monotonic()
+        t_silent = time.time()
         peer.silent.add(2)
-        assert wait_until(lambda: not _nonzero(peer.raw[-1]) and peer.raw[-1].t > t_silent, 3.0)
-        first_zero = next(r.t for r in list(peer.raw) if r.t > t_silent and not _nonzero(r))
+        assert wait_until(lambda: not _nonzero(peer.raw[-1]) and peer.raw[-1].t_bus > t_silent, 3.0)
+        first_zero = next(r.t_bus for r in list(peer.raw) if r.t_bus > t_silent and not _nonzero(r))
         delay = first_zero - t_silent
-        assert ESC_TIMEOUT_S - 0.05 <= delay <= ESC_TIMEOUT_S + 0.3, delay
+        # never before the timeout (less the last status's age, one 50 Hz period); after it, at most the
+        # bus hops and a late tick or two of a loaded machine
+        assert ESC_TIMEOUT_S - 0.05 <= delay <= ESC_TIMEOUT_S + 0.5, delay
         texts = []
         deadline = time.monotonic() + 3.0
         while time.monotonic() < deadline and not any("ESC 2" in t for t in texts):

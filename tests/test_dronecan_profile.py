@@ -111,20 +111,23 @@ def _esc_status_frames(esc_index, errors=0, source=20):
 def test_node_reports_a_silent_esc_after_its_timeout_and_errors_beyond_the_limit():
     p = parse_profile({"esc_timeout_s": 0.2, "esc_max_errors": 2}, LAYOUT)
     node = AutopilotNode(p, 100.0)
-    for _ in range(10):
+    node.clock(1000.0)  # the daemon's time [s]; ages count from here
+    assert node.actuator_fault() is None  # nothing heard yet, but not for 0.2 s
+    node.clock(1000.25)
+    assert node.actuator_fault() == "ESC 0 (main) never heard"
+    for k in range(10):
+        node.clock(1000.3 + 0.01 * k)
         for i in range(5):
             for fid, data in _esc_status_frames(i, errors=7):
                 node.feed(fid, data)
-        node.tick()
-    assert node.actuator_fault() is None
-    silent_ticks = 0  # ESC 3 goes silent: reported once more than 0.2 s have passed since it was heard
-    while node.actuator_fault() is None and silent_ticks < 100:
-        for i in (0, 1, 2, 4):
-            for fid, data in _esc_status_frames(i, errors=7):
-                node.feed(fid, data)
-        node.tick()
-        silent_ticks += 1
-    assert silent_ticks == 20 and node.actuator_fault() == "ESC 3 (bow_lateral) silent 0.21 s"
+    assert node.actuator_fault() is None  # last heard at 1000.39
+    node.clock(1000.58)
+    assert node.actuator_fault() is None  # 0.19 s: within the timeout
+    for i in (0, 1, 2, 4):  # ESC 3 stays silent
+        for fid, data in _esc_status_frames(i, errors=7):
+            node.feed(fid, data)
+    node.clock(1000.6)
+    assert node.actuator_fault() == "ESC 3 (bow_lateral) silent 0.21 s"
     assert [e.online for e in node.actuator_telemetry().escs] == [True, True, True, False, True]
     node = AutopilotNode(p, 100.0)
     for errors in (7, 9, 10):  # first seen 7: 3 new errors > 2

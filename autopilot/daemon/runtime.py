@@ -86,7 +86,7 @@ class Daemon:
         requests = self.vehicle.take_requests()  # before the plan: a start's plan is set before its request
         inputs = with_mission_plan(self._ground.read(), self.server)
         if self._actuator_fault is not None:  # DroneCAN feedback: an ESC silent or reporting errors
-            inputs = replace(inputs, actuator_fault=self._actuator_fault())
+            inputs = replace(inputs, actuator_fault=self._actuator_fault(now_s))
         out = self.pilot.tick(now_s, state, age, inputs, requests, overrun)
         tick = nav.tick if nav is not None else 0
         # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)

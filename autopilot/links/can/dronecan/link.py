@@ -125,8 +125,10 @@ class DroneCanVehicleLink(CanVehicleLink):
         return (self._send_extended(frames) if frames else True) and ok
 
     # --- feedback ------------------------------------------------------------------------------------
-    def actuator_fault(self) -> str | None:
-        """An ESC silent beyond its timeout or reporting errors (the failsafe's cause), or None."""
+    def actuator_fault(self, now_s: float) -> str | None:
+        """An ESC silent beyond its timeout or reporting errors (the failsafe's cause), or None. ``now_s``:
+        the daemon's time (the tick's), which the feedback received since is stamped with."""
+        self.node.clock(now_s)
         return self.node.actuator_fault()
 
     def actuator_telemetry(self):

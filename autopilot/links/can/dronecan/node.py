@@ -3,8 +3,10 @@
 :class:`AutopilotNode` numbers the transfers (a 5-bit transfer ID per data type), builds the frames of
 RawCommand, ArrayCommand, ArmingStatus, SafetyState and NodeStatus, answers GetNodeInfo, and keeps
 :class:`ActuatorFeedback`: the last esc.Status per ESC index, actuator.Status per actuator ID and
-NodeStatus per node. Time is counted in control ticks (:meth:`AutopilotNode.tick`), never read from
-a clock, so lock-step simulation stays deterministic.
+NodeStatus per node. It reads no clock: the uptime is counted in control ticks
+(:meth:`AutopilotNode.tick`), and the feedback's ages are on the daemon's own time, handed over with
+:meth:`AutopilotNode.clock` (the monotonic clock on a vehicle, simulation time in lock step), so a
+loaded loop does not stretch a timeout and lock-step simulation stays deterministic.
 
 Priorities are ArduPilot's (libcanard's scale, 0 highest): RawCommand 7, ArrayCommand 8,
 ArmingStatus and SafetyState 24, NodeStatus 31; a GetNodeInfo response takes its request's.
@@ -33,11 +35,11 @@ RX_SIGNATURES = {(m.ESC_STATUS[0], False): m.ESC_STATUS[1], (m.ACTUATOR_STATUS[0
 
 @dataclass
 class EscReport:
-    """The last esc.Status of one ESC index, when it came (control tick), its first error count."""
+    """The last esc.Status of one ESC index, when it came (daemon time [s]), its first error count."""
 
     status: m.EscStatus
     source_node: int
-    tick: int
+    t_s: float
     first_error_count: int
     count: int = 1
 
@@ -45,8 +47,8 @@ class EscReport:
 @dataclass
 class ActuatorFeedback:
     escs: dict[int, EscReport] = field(default_factory=dict)  #: by esc_index
-    actuators: dict[int, tuple[m.ActuatorStatus, int]] = field(default_factory=dict)  #: by id: (status, tick)
-    nodes: dict[int, tuple[m.NodeStatus, int]] = field(default_factory=dict)  #: by node ID: (status, tick)
+    actuators: dict[int, tuple[m.ActuatorStatus, float]] = field(default_factory=dict)  #: by id: (status, t_s)
+    nodes: dict[int, tuple[m.NodeStatus, float]] = field(default_factory=dict)  #: by node ID: (status, t_s)
 
 
 class AutopilotNode:
@@ -58,6 +60,8 @@ class AutopilotNode:
         self.node_id = profile.node_id
         self.period_s = 1.0 / rate_hz
         self.ticks = 0
+        self.now_s = 0.0  #: the daemon's time of the latest :meth:`clock` [s]
+        self._start_s: float | None = None  #: the first one: an ESC never heard is silent since then
         self.unique_id = unique_id or hashlib.sha256(profile.node_name.encode()).digest()[:16]
         self.software_version = software_version
         self.health, self.mode = m.HEALTH_OK, m.MODE_INITIALIZATION
@@ -76,8 +80,16 @@ class AutopilotNode:
     def uptime_s(self) -> float:
         return self.ticks * self.period_s
 
-    def age_s(self, tick: int) -> float:
-        return (self.ticks - tick) * self.period_s
+    def clock(self, now_s: float) -> None:
+        """The daemon's time now [s]: what the feedback received from here on is stamped with."""
+        if self._start_s is None:
+            self._start_s = now_s
+        self.now_s = now_s
+
+    def age_s(self, t_s: float | None) -> float:
+        """How long ago ``t_s`` was (None: since the first :meth:`clock`) [s]."""
+        start = self._start_s if self._start_s is not None else self.now_s
+        return self.now_s - (start if t_s is None else t_s)
 
     # --- transmit ------------------------------------------------------------------------------------
     def _next_tid(self, key) -> int:
@@ -147,12 +159,12 @@ class AutopilotNode:
             old = fb.escs.get(s.esc_index)
             first = old.first_error_count if old is not None and s.error_count >= old.first_error_count \
                 else s.error_count  # a lower count: the ESC restarted, counting afresh
-            fb.escs[s.esc_index] = EscReport(s, meta.source, self.ticks, first, (old.count + 1) if old else 1)
+            fb.escs[s.esc_index] = EscReport(s, meta.source, self.now_s, first, (old.count + 1) if old else 1)
         elif meta.dtid == m.ACTUATOR_STATUS[0]:
             s = m.decode_actuator_status(payload)
-            fb.actuators[s.actuator_id] = (s, self.ticks)
+            fb.actuators[s.actuator_id] = (s, self.now_s)
         elif meta.dtid == m.NODE_STATUS[0]:
-            fb.nodes[meta.source] = (m.decode_node_status(payload), self.ticks)
+            fb.nodes[meta.source] = (m.decode_node_status(payload), self.now_s)
         return []
 
     # --- faults --------------------------------------------------------------------------------------
@@ -163,7 +175,7 @@ class AutopilotNode:
         p = self.profile
         for esc in p.escs:
             rep = self.feedback.escs.get(esc.esc_index)
-            age = self.age_s(rep.tick if rep is not None else 0)
+            age = self.age_s(rep.t_s if rep is not None else None)
             if age > p.esc_timeout_s:
                 heard = "never heard" if rep is None else f"silent {age:.2f} s"
                 return f"ESC {esc.esc_index} ({esc.name}) {heard}"
@@ -191,7 +203,7 @@ class AutopilotNode:
                 out.append(EscTelemetry(esc.esc_index, False, 0, math.nan, math.nan, math.nan, 0, 0, False))
                 continue
             s = rep.status
-            online = self.age_s(rep.tick) <= self.profile.esc_timeout_s
+            online = self.age_s(rep.t_s) <= self.profile.esc_timeout_s
             fault = s.error_count - rep.first_error_count > self.profile.esc_max_errors
             out.append(EscTelemetry(esc.esc_index, online, s.rpm, s.voltage_v, s.current_a, s.temperature_k,
                                     s.error_count, rep.count, fault))
@@ -206,8 +218,8 @@ class AutopilotNode:
             if seen is None:
                 out.append(ServoTelemetry(servo.actuator_id, False, math.nan, math.nan, math.nan))
                 continue
-            s, tick = seen
-            out.append(ServoTelemetry(servo.actuator_id, self.age_s(tick) <= SERVO_STALE_S, s.position, s.force,
+            s, t_s = seen
+            out.append(ServoTelemetry(servo.actuator_id, self.age_s(t_s) <= SERVO_STALE_S, s.position, s.force,
                                       s.speed))
         return tuple(out)
 
