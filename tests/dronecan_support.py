@@ -73,7 +73,8 @@ def wait_until(predicate, timeout_s: float, step_s: float = 0.01) -> bool:
     return predicate()
 
 
-def rate_hz(received, window_s: float) -> float:
-    """Messages per second over the last ``window_s`` of ``received`` (a deque of Received)."""
-    now = time.monotonic()
-    return sum(1 for r in list(received) if r.t > now - window_s) / window_s
+def rate_hz(received, window_s: float, settle_s: float = 0.2) -> float:
+    """Messages per second of ``received`` (a deque of Received) sent in a ``window_s`` window that ended
+    ``settle_s`` ago, by the bus's time stamps: a peer thread that takes frames in late does not bias it."""
+    end = time.time() - settle_s
+    return sum(1 for r in list(received) if end - window_s < r.t_bus <= end) / window_s
