@@ -204,6 +204,12 @@ def main(argv: list[str] | None = None) -> int:
         local_rt = bench_roundtrip(hub_bus_config(local.port), args.iterations, spin_s=SPIN_S, local_hub=local)
     finally:
         local.stop()
+    import importlib.util
+
+    if importlib.util.find_spec("dronecan") is None:  # the peer of the DroneCAN rows
+        print("auv-bench can: the DroneCAN rows need the dronecan package: pip install 'auv-autopilot[dronecan]'",
+              file=sys.stderr)
+        return 2
     from autopilot.benchmarks import dronecan as dc
 
     dc_tick = dc.bench_tick(args.codec_reps)
