@@ -193,6 +193,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--no-vcan", action="store_true", help="skip vcan0 even if it exists")
     args = ap.parse_args(argv if argv is not None else sys.argv[1:])
 
+    import importlib.util
+
+    if importlib.util.find_spec("dronecan") is None:  # the peer of the DroneCAN rows
+        print("auv-bench can: the DroneCAN rows need the dronecan package: pip install 'auv-autopilot[dronecan]'",
+              file=sys.stderr)
+        return 2
+
     info = machine_info()
     codec = bench_codec(args.codec_reps)
     floor = bench_floor()
@@ -204,12 +211,6 @@ def main(argv: list[str] | None = None) -> int:
         local_rt = bench_roundtrip(hub_bus_config(local.port), args.iterations, spin_s=SPIN_S, local_hub=local)
     finally:
         local.stop()
-    import importlib.util
-
-    if importlib.util.find_spec("dronecan") is None:  # the peer of the DroneCAN rows
-        print("auv-bench can: the DroneCAN rows need the dronecan package: pip install 'auv-autopilot[dronecan]'",
-              file=sys.stderr)
-        return 2
     from autopilot.benchmarks import dronecan as dc
 
     dc_tick = dc.bench_tick(args.codec_reps)
