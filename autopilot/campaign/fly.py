@@ -11,6 +11,7 @@ says which one flew it (``batch`` or ``scalar``).
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import replace
 from typing import Any
@@ -116,7 +117,7 @@ def run_current(scenario_current: Current, inputs: dict[str, Any], variation=Non
 
 def run_nav_errors(spec: CampaignSpec, inputs: dict[str, Any], seed: int) -> NavigationErrors | None:
     """The base model with each sampled white-noise sigma in place of its signal's ``noise``."""
-    model = navigation_errors.load_model(spec.nav_model)
+    model = _base_nav_model(spec.nav_model)
     prefix = GROUP_INPUTS["nav_sigma"][1]
     sigmas = {k[len(prefix):]: v for k, v in inputs.items() if k.startswith(prefix)}
     if model is None and not sigmas:
@@ -128,6 +129,13 @@ def run_nav_errors(spec: CampaignSpec, inputs: dict[str, Any], seed: int) -> Nav
     if any(not (s.noise >= 0) for s in signals):
         raise ValueError(f"nav_sigma: a sigma must be >= 0, got {sigmas}")
     return NavigationErrors(NavErrorModel(signals, model.name if model else "campaign"), seed)
+
+
+@functools.lru_cache(maxsize=8)
+def _base_nav_model(choice: str) -> NavErrorModel | None:
+    """The campaign's base navigation model, read once per process (a frozen model; reading the
+    YAML took 56 ms, as long as a third of a 200 s run's flight)."""
+    return navigation_errors.load_model(choice)
 
 
 def row_metrics(summary: dict[str, Any], spec: CampaignSpec | None = None) -> dict[str, Any]:
