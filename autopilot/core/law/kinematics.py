@@ -52,6 +52,18 @@ def reference_velocity_body(cth, sth, thd, pse, ud, vd, wd):
 
 
 @njit(cache=True)
+def rate_virtual_controls(ude, z1, z2, A1, B1, A2, B2, C2, F1, F2, c1, c2, k1, k2, xe, ye, ze, the, ye2, ze2, Wsq):
+    """D.1's yaw- and pitch-rate virtual controls from the transformed errors ``z1, z2``, their
+    coefficients and drifts, and the flat tuple :data:`VC_FIELDS` (``k1 = d1 / W1``, ``k2 = d2 / W2``:
+    the drifts' slopes, whose v/w partials close the tuple)."""
+    rde = (-c1 * z1 - B1 * ude - F1) / A1
+    qde = (-c2 * z2 - C2 * rde - B2 * ude - F2) / A2
+    yz = ye * ze / Wsq
+    return (ude, rde, qde, xe, ye, ze, the, z1, z2, A1, B1, A2, B2, C2,
+            k1 * (1.0 - ye2 / Wsq), -k1 * yz, k2 * yz, -k2 * (1.0 - ze2 / Wsq))
+
+
+@njit(cache=True)
 def virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd, rd, pse, d0, d1, d2, c1, c2):
     """Spec C.3, C.4, D.1: the virtual controls ``ude`` [m/s], ``rde``, ``qde`` [rad/s] and the
     terms they come from (:data:`VC_FIELDS`)."""
@@ -85,11 +97,7 @@ def virtual_controls(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd, wd, qd
         - cth * d1 * vd * ye
         - (d2 * ze - cth * sthd * W1mW) * wd
     ) / W
-    rde = (-c1 * z1 - B1 * ude - F1) / A1
-    qde = (-c2 * z2 - C2 * rde - B2 * ude - F2) / A2
-    yz = ye * ze / Wsq
-    return (ude, rde, qde, xe, ye, ze, the, z1, z2, A1, B1, A2, B2, C2,
-            k1 * (1.0 - ye2 / Wsq), -k1 * yz, k2 * yz, -k2 * (1.0 - ze2 / Wsq))
+    return rate_virtual_controls(ude, z1, z2, A1, B1, A2, B2, C2, F1, F2, c1, c2, k1, k2, xe, ye, ze, the, ye2, ze2, Wsq)
 
 
 @njit(cache=True)
@@ -153,11 +161,8 @@ def virtual_controls_current(x, y, z, th, ps, v, w, xd, yd, zd, thd, psd, ud, vd
         - cth * W * s1 * vd
         - (W * s2 - cth * sthd * W1mW) * wd
     ) / W - bx
-    rde = (-c1 * z1 - B1 * ude - F1) / A1
-    qde = (-c2 * z2 - C2 * rde - B2 * ude - F2) / A2
-    yz = ye * ze / Wsq
-    return (ude, rde, qde, xe, ye, ze, the, z1, z2, A1, B1, A2, B2, C2,
-            kw1 * (1.0 - ye2 / Wsq), -kw1 * yz, kw2 * yz, -kw2 * (1.0 - ze2 / Wsq))
+    return rate_virtual_controls(ude, z1, z2, A1, B1, A2, B2, C2, F1, F2, c1, c2, kw1, kw2, xe, ye, ze, the, ye2, ze2,
+                                 Wsq)
 
 
 @njit(cache=True)
