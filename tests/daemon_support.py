@@ -39,3 +39,33 @@ def ground_station(port: int, timeout_s: float = 20.0):
             c.first_heartbeat = hb
             return c
     raise AssertionError("the daemon never sent a HEARTBEAT")
+
+
+class LockstepNav:
+    """The navigation computer of a lock-step daemon (``loop.clock: lockstep``): nav group ``k`` at
+    ``k x period`` with the state ``state_at(k)``, then the daemon's command group echoing ``k``
+    before group ``k + 1`` (a slow answer: the group is sent again, as the SIL bridge does)."""
+
+    def __init__(self, bus_config, period_s: float = 0.01):
+        from autopilot.links.can.vehicle import CanNavPublisher
+
+        self.pub = CanNavPublisher(bus_config)
+        self.period_s = period_s
+        self.tick = 0
+        self.commands = []  #: the command group answering each tick
+
+    def fly(self, n_ticks: int, state_at, timeout_s: float = 10.0) -> None:
+        """``n_ticks`` lock-step periods; AssertionError when the daemon stops answering."""
+        for _ in range(n_ticks):
+            k = self.tick
+            deadline = time.monotonic() + timeout_s
+            cmd = None
+            while cmd is None:
+                assert time.monotonic() < deadline, f"the daemon stopped answering at tick {k}"
+                self.pub.send_nav(k, k * self.period_s, state_at(k))
+                cmd = self.pub.receive_commands(k, timeout_s=0.5)
+            self.commands.append(cmd)
+            self.tick += 1
+
+    def close(self) -> None:
+        self.pub.close()

@@ -41,6 +41,27 @@ BRAKE_FRACTION = 0.8          #: braking surge force, as a fraction of the surge
 SPEED_FRACTION = 0.6          #: ascent speed as a fraction of the critical speed
 PITCH_PD_OMEGA_RADPS = 0.15   #: natural frequency of the PD on the dead-reckoned pitch [rad/s]
 SURGE_GAIN_PER_S = 0.5        #: surge-speed feedback on the dead-reckoned speed [1/s]
+#: Largest |pitch| [rad] the dead reckoning integrates from or to. The model's kinematics divide by
+#: cos(theta) (``psi' = r / cos(theta)``): near 90 degrees one step throws psi to infinity and the next
+#: ``cos(psi)`` raises (issue 20, defect 1). A prediction is worthless long before that.
+MODEL_PITCH_DOMAIN_RAD = 1.4
+
+
+def in_model_domain(state: Sequence[float]) -> bool:
+    """``state`` is one the model may be integrated from: every entry finite, |pitch| inside the domain."""
+    return all(math.isfinite(v) for v in state) and abs(state[3]) < MODEL_PITCH_DOMAIN_RAD
+
+
+def predict(p: VehicleParams, state: Sequence[float], tau: Sequence[float], dt_s: float) -> tuple[float, ...]:
+    """``state`` carried forward by ``dt_s`` [s] under the forces ``tau`` with the model; ``state`` itself
+    when the inputs or the result leave the model's domain (:func:`in_model_domain`): a prediction that
+    cannot be made is not made, and the best guess stays the last one that could."""
+    state = tuple(state)
+    if not in_model_domain(state) or not all(math.isfinite(v) for v in tau):
+        return state
+    tu, tq, tr = tau
+    nxt = rk4_step(lambda _t, s: derivatives(s, tu, tq, tr, p), 0.0, state, dt_s)
+    return nxt if in_model_domain(nxt) else state
 
 
 def pitch_heave_matrix(p: VehicleParams, u_mps: float, theta_rad: float) -> np.ndarray:
@@ -91,7 +112,7 @@ class BlindAscent:
             self.surfaced = True
             return 0.0, 0.0, 0.0
         tau = self._forces(x)
-        self.predicted = rk4_step(lambda _t, s: derivatives(s, *tau, self.p), 0.0, x, self.dt)
+        self.predicted = predict(self.p, x, tau, self.dt)
         return tau
 
     def _forces(self, x) -> tuple[float, float, float]:

@@ -42,8 +42,7 @@ from mission import executor as mex
 from .config import DaemonConfig
 from mission import fence as geofence
 from mission import model as mission_model
-from .navloss import BlindAscent, critical_speed
-from autopilot.core.dynamics import derivatives, rk4_step
+from .navloss import BlindAscent, critical_speed, predict
 
 
 class Mode(enum.Enum):
@@ -189,7 +188,7 @@ class Pilot:
         faults = 0 if nav_ok else FAULT_NAV_STALE
         self._dead_reckon(state)
         if nav_ok:
-            if self._ascent is not None and self.mode == Mode.FAILSAFE:
+            if self._ascent is not None and self.mode == Mode.FAILSAFE and self.failsafe == "nav_lost":
                 # nav is back during a blind ascent: surface under control, with the real state
                 self._ascent = None
                 events.append("nav back: surfacing under control")
@@ -223,6 +222,33 @@ class Pilot:
             faults |= FAULT_ALLOCATION_SATURATED
         return TickOutput(thrusts, fins, tau, self.mode, self.armed, faults, self.failsafe, events, reached,
                           self._current_seq, reference, nav_ok, self._progress)
+
+    def recover(self, time_s: float) -> TickOutput:
+        """The output of a tick that raised an unexpected exception (the daemon calls it instead):
+        a defined failsafe, whatever the failed tick left half done. Disarmed, nothing is driven.
+        Armed, the failsafe ``internal_error`` runs the nav-loss action (``failsafe.nav_lost``): the
+        blind ascent from the dead-reckoned state, or the actuators at zero. It calls neither the
+        controller nor the guidance (either may be what failed), and it does not raise."""
+        events: list[str] = []
+        self._time = time_s
+        tau = (0.0, 0.0, 0.0)
+        try:
+            if self.armed and self.failsafe != "internal_error":
+                self.failsafe = "internal_error"
+                events.append(f"failsafe internal_error: {self.config.failsafe.nav_lost}")
+                self._set_mode(Mode.FAILSAFE, events)
+                self._start_ascent(self.config.failsafe.nav_lost, events)
+            if self.armed and self._ascent is not None:
+                tau = self._ascent.step()
+        except Exception:  # noqa: BLE001 - the fallback of the fallback: nothing driven
+            self._ascent, tau = None, (0.0, 0.0, 0.0)
+        self._last_tau = tau
+        thrusts, fins = (0.0,) * self._n_thrusters, (0.0,) * self._n_fins
+        if tau != (0.0, 0.0, 0.0):
+            res = allocate(self.config.actuators, tau, self._ascent.predicted[5])
+            thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
+        return TickOutput(thrusts, fins, tau, self.mode, self.armed, FAULT_CONTROLLER if self.armed else 0,
+                          self.failsafe, events, [], self._current_seq, None, False, self._progress)
 
     # --- failsafes ---------------------------------------------------------------------------------
     def _check_failsafes(self, state, inputs: GroundInputs, events: list[str]) -> int:
@@ -311,9 +337,9 @@ class Pilot:
         if state is not None and tuple(state) != self._last_seen:
             self._last_seen = self._last_state = tuple(state)
         elif self._last_state is not None:
-            tau = self._last_tau
-            self._last_state = rk4_step(lambda _t, s: derivatives(s, *tau, self.config.vehicle), 0.0,
-                                        self._last_state, self.dt)
+            # guarded (navloss.predict): a repeated sample under saturated forces for seconds drove
+            # the prediction through 90 degrees of pitch and the model raised (issue 20, defect 1)
+            self._last_state = predict(self.config.vehicle, self._last_state, self._last_tau, self.dt)
 
     def _start_ascent(self, action: str, events: list[str]) -> None:
         if action != "ascend" or self._last_state is None:

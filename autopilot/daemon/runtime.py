@@ -31,6 +31,8 @@ log = logging.getLogger("autopilot")
 
 from autopilot.links.can.protocol import NAV_ALL_VALID  # noqa: E402
 
+MAV_SEVERITY_CRITICAL = 2  #: MAVLink MAV_SEVERITY_CRITICAL (the ground link's STATUSTEXT severity)
+
 
 class Daemon:
     """The autopilot process core. ``link``: a :class:`~autopilot.links.can.link.VehicleLink`;
@@ -60,6 +62,8 @@ class Daemon:
         self.mcap_enqueue_s: collections.deque[float] = collections.deque(maxlen=self.stats.exec_s.maxlen)
         self._rejections = RejectionRate(NAV_REJECT_WINDOW_S)
         self._corrupt_reported = False
+        self.crashes = 0  #: unexpected exceptions caught in the loop (each reported: _report_crash)
+        self._crash_keys: set[tuple] = set()
 
     # --- one iteration -------------------------------------------------------------------------------
     def iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
@@ -79,8 +83,7 @@ class Daemon:
         if self.server is not None:  # the stored fence: a new object only when one is accepted
             self.pilot.set_fence(self.server.fence())
         requests = self.vehicle.take_requests()  # before the plan: a start's plan is set before its request
-        out = self.pilot.tick(now_s, state, age, with_mission_plan(self._ground.read(), self.server), requests,
-                              overrun)
+        out = self._pilot_tick(now_s, state, age, requests, overrun)
         tick = nav.tick if nav is not None else 0
         # enable: the actuators are driven (a blind ascent drives them in FAILSAFE too)
         controlling = out.armed and (out.mode != Mode.FAILSAFE or any(out.tau))
@@ -116,6 +119,49 @@ class Daemon:
                              MavLoopStats(self.config.loop.rate_hz, self.stats.overruns, self.stats.exec_max_s,
                                           (self.stats.exec_s[-1] / self.period) if self.stats.exec_s else 0.0))
         self.last_output = out
+
+    def guarded_iterate(self, now_s: float, overrun: bool = False, lockstep: bool = False) -> None:
+        """``iterate``; an unexpected exception outside the pilot's tick (a log, a link) is reported and
+        the pilot's failsafe output is sent: the loop and the MAVLink threads go on."""
+        try:
+            self.iterate(now_s, overrun, lockstep)
+        except Exception as exc:  # noqa: BLE001 - reported; the vehicle is put in a failsafe
+            self._report_crash("loop", exc)
+            try:
+                out = self.pilot.recover(now_s)
+                nav = self.link.latest_nav()
+                self.link.send_commands(nav.tick if nav is not None else 0, out.thrusts, out.fins,
+                                        enable=out.armed and any(out.tau), failsafe=out.failsafe is not None)
+            except Exception as again:  # noqa: BLE001 - the link itself fails: the next tick retries
+                self._report_crash("failsafe output", again)
+
+    def _pilot_tick(self, now_s: float, state, age: float, requests, overrun: bool):
+        """``Pilot.tick``, or after an unexpected exception in it ``Pilot.recover`` (a defined failsafe):
+        an autopilot must not die from what it computes (issue 20, defect 1)."""
+        try:
+            inputs = with_mission_plan(self._ground.read(), self.server)
+            return self.pilot.tick(now_s, state, age, inputs, requests, overrun)
+        except Exception as exc:  # noqa: BLE001 - reported, and the vehicle is put in a failsafe
+            self._report_crash("control tick", exc)
+            return self.pilot.recover(now_s)
+
+    def _report_crash(self, where: str, exc: Exception) -> None:
+        """The traceback once per distinct failure (type and place), then a count at 10, 100, ...;
+        each distinct failure as one CRITICAL STATUSTEXT to the ground stations."""
+        self.crashes += 1
+        tb = exc.__traceback__
+        while tb is not None and tb.tb_next is not None:
+            tb = tb.tb_next
+        key = (where, type(exc).__name__, tb.tb_frame.f_code.co_filename if tb else "", tb.tb_lineno if tb else 0)
+        if key not in self._crash_keys:
+            self._crash_keys.add(key)
+            log.critical("unexpected error in the %s (the loop goes on, in a failsafe)", where, exc_info=exc)
+            if self.server is not None:
+                self.server.statustext(f"CRASH in {where}: {type(exc).__name__}; failsafe"[:50],
+                                       MAV_SEVERITY_CRITICAL)
+        elif self.crashes in (10, 100, 1000) or self.crashes % 10000 == 0:
+            log.critical("unexpected errors in the loop: %d so far (last: %s: %s)", self.crashes,
+                         type(exc).__name__, exc)
 
     def _log_mcap(self, tick: int, now_s: float, nav, out) -> None:
         """Hand this tick to the MCAP writer thread (a tuple and a deque append; timed, it is the
@@ -168,7 +214,7 @@ class Daemon:
             _, jitter = sched.wait()
             start = time.monotonic()
             self.link.poll(start)
-            self.iterate(start, overrun)
+            self.guarded_iterate(start, overrun)
             exec_s = time.monotonic() - start
             overrun = sched.finish()
             self.stats.record(jitter, exec_s, overrun)
@@ -209,7 +255,7 @@ class Daemon:
                 continue
             self._last_tick = nav.tick
             start = time.monotonic()
-            self.iterate(nav.tick * self.period, lockstep=True)
+            self.guarded_iterate(nav.tick * self.period, lockstep=True)
             self.stats.record(0.0, time.monotonic() - start, False)
         log.info("lock-step waits: %s", policy.summary())  # how often it spun (uncontended) or blocked
 
