@@ -18,12 +18,16 @@ FAILSAFE              actuators at zero, armed, until the operator disarms or ch
                       once the cause has cleared.
 ====================  ========================================================================
 
-Failsafes, in priority order, each with its configured action (``zero``, ``surface``, ``hold``,
-``return``; ``continue`` for the ground link): nav state stale or missing; the controller refusing
-its input; depth or pitch limit exceeded; geofence breached (:meth:`Pilot.set_fence`); repeated
-loop overruns; ground link lost; setpoint
-stream lost (GUIDED only). Every command that leaves passes :func:`safe_commands`: finite and
-inside the actuator limits, whatever happened upstream.
+Failsafes, each with its configured action (``zero``, ``surface``, ``hold``, ``return``;
+``continue`` for the ground link), are checked every tick in every armed mode, a running failsafe
+included. :data:`FAILSAFE_PRECEDENCE` orders them: one that trips while another runs replaces it
+when it ranks higher, and is reported but does not act otherwise; two that trip in the same tick
+end in the higher one. Highest first: nav state stale or missing; an unexpected error in the tick
+(:meth:`Pilot.recover`); the controller refusing its input; depth or pitch limit exceeded; geofence
+breached (:meth:`Pilot.set_fence`); the controlled surfacing once nav is back after a nav loss;
+repeated loop overruns; ground link lost; setpoint stream lost (GUIDED only). Every command that
+leaves passes :func:`safe_commands`: finite and inside the actuator limits, whatever happened
+upstream.
 """
 
 from __future__ import annotations
@@ -43,6 +47,13 @@ from .config import DaemonConfig
 from mission import fence as geofence
 from mission import model as mission_model
 from .navloss import BlindAscent, critical_speed, predict
+
+
+#: Failsafe causes, lowest precedence first (see the module docstring; docs/guides/daemon.md has the
+#: table of every pair). ``nav_back``: the ``nav_lost`` failsafe once nav has returned and the vehicle
+#: surfaces under control; the limits, the fence and the chain's own failures then come first again.
+FAILSAFE_PRECEDENCE = ("setpoint_lost", "gcs_lost", "overrun", "nav_back", "fence", "limit_exceeded",
+                       "controller_error", "internal_error", "nav_lost")
 
 
 class Mode(enum.Enum):
@@ -145,6 +156,9 @@ class Pilot:
         self._fence_list = None  #: the fence list last given to set_fence (rebuilt only when it changes)
         self._fence: geofence.Geofence | None = None
         self._fence_tripped = False  #: the fence failsafe ran and the vehicle has not been back inside since
+        self._fence_reported = False  #: this breach was reported (once per time outside)
+        self._nav_ok = False  #: this tick has a fresh, valid nav state
+        self._nav_lost_over: str | None = None  #: the failsafe the last nav loss overrode
         self._rally: tuple = ()  #: the stored rally points (north, east, 0) a RETURN picks from
 
     # --- requests (validated by the ground link's vehicle adapter) ---------------------------------
@@ -182,14 +196,18 @@ class Pilot:
         self._time = time_s
         self._rally = inputs.plan.rally if inputs.plan is not None else ()  # before a request enters RETURN
         nav_ok = state is not None and nav_age_s <= self._param("FS_NAV_TMO", self.config.failsafe.nav_timeout_s)
+        self._nav_ok = nav_ok
         for req in requests:
             self.apply(req, state if nav_ok else None, inputs, events)
         self._overruns_in_a_row = self._overruns_in_a_row + 1 if overrun else 0
         faults = 0 if nav_ok else FAULT_NAV_STALE
         self._dead_reckon(state)
-        if nav_ok:
-            if self._ascent is not None and self.mode == Mode.FAILSAFE and self.failsafe == "nav_lost":
-                # nav is back during a blind ascent: surface under control, with the real state
+        if nav_ok and self._ascent is not None and self.mode == Mode.FAILSAFE and self.failsafe == "nav_lost":
+            if self._nav_lost_over == "internal_error":
+                # the control chain itself failed before the nav did: the blind ascent goes on
+                self.failsafe = "internal_error"
+                events.append("nav back: the internal_error failsafe goes on")
+            else:  # nav is back during a blind ascent: surface under control, with the real state
                 self._ascent = None
                 events.append("nav back: surfacing under control")
                 self._enter(Mode.SURFACE, state, events)
@@ -233,8 +251,9 @@ class Pilot:
         self._time = time_s
         tau = (0.0, 0.0, 0.0)
         try:
-            if self.armed and self.failsafe != "internal_error":
-                self.failsafe = "internal_error"
+            blind = self.failsafe == "nav_lost" and self.mode == Mode.FAILSAFE  # outranks it: goes on
+            if self.armed and self.failsafe != "internal_error" and not blind:
+                self.failsafe, self._fence_tripped = "internal_error", False
                 events.append(f"failsafe internal_error: {self.config.failsafe.nav_lost}")
                 self._set_mode(Mode.FAILSAFE, events)
                 self._start_ascent(self.config.failsafe.nav_lost, events)
@@ -260,10 +279,13 @@ class Pilot:
             # any other action puts the actuators at zero until nav returns and the operator acts.
             # Nav loss overrides a running failsafe: no other action can run without nav.
             if self.failsafe != "nav_lost" or self.mode != Mode.FAILSAFE:
-                self.failsafe = None
+                if self.failsafe == "nav_lost":  # lost again while surfacing on the nav that came back
+                    self.failsafe = None
+                self._nav_lost_over = self.failsafe  #: the failsafe the nav loss overrides (or None)
                 self._trigger("nav_lost", fs.nav_lost, None, events)
                 self._start_ascent(fs.nav_lost, events)
-            return FAULT_NAV_STALE
+            guess = self._ascent.predicted if self._ascent is not None else self._last_state
+            return FAULT_NAV_STALE | (self._check_fence(guess, events, act=False) if guess is not None else 0)
         faults = 0
         depth_max = self._param("LIM_DEPTH_MAX", self.config.limits.max_depth_m)
         pitch_max = self._param("LIM_PITCH_MAX", self.config.limits.max_pitch_rad)
@@ -302,25 +324,38 @@ class Pilot:
             g = None  # a broken fence is refused at upload; never stored
         self._fence = None if g is None or g.empty else g
 
-    def _check_fence(self, state, events: list[str]) -> int:
-        """A breach (a current, a bad reference) runs ``failsafe.fence_action`` in this tick. Once the
-        operator takes over outside (a mode change clears the failsafe), the fence is waived until
-        the vehicle is back inside: otherwise no command could bring it back."""
+    def _check_fence(self, state, events: list[str], act: bool = True) -> int:
+        """A breach (a current, a bad reference) runs ``failsafe.fence_action`` in this tick, over a
+        running failsafe of lower precedence too (a fence holds in every mode). Once the operator
+        takes over outside (a mode change clears the failsafe), the fence is waived until the vehicle
+        is back inside: otherwise no command could bring it back. ``act`` False (the blind ascent,
+        ``state`` the dead-reckoned one): reported only, nothing can be steered without nav."""
         why = self._fence.breach(state[0], state[1], state[2]) if self._fence is not None else None
         if why is None:
-            self._fence_tripped = False
+            self._fence_tripped = self._fence_reported = False
             return 0
-        if not self._fence_tripped and self.failsafe is None:
-            events.append(f"fence breach: {why}")
+        if not self._fence_reported:
+            self._fence_reported = True
+            events.append(f"fence breach: {why}" + ("" if act else " (dead-reckoned)"))
+        if act and not self._fence_tripped and self.failsafe != "fence":
             self._trigger("fence", self._action("FS_FENCE_ACT", FENCE_ACTIONS, self.config.failsafe.fence_action),
                           state, events)
             self._fence_tripped = self.failsafe == "fence"
         return FAULT_LIMIT  # the CAN status has no fence bit: the fence is a limit
 
+    def _rank(self, cause: str) -> int:
+        if cause == "nav_lost" and self._nav_ok:
+            cause = "nav_back"
+        return FAILSAFE_PRECEDENCE.index(cause)
+
     def _trigger(self, cause: str, action: str, state, events: list[str]) -> None:
-        """Enter the failsafe ``action`` for ``cause``, once (a running failsafe is not re-entered)."""
+        """Enter the failsafe ``action`` for ``cause``, once; over a running failsafe only when ``cause``
+        ranks higher (:data:`FAILSAFE_PRECEDENCE`): a running failsafe is not re-entered."""
         if self.failsafe is not None:
-            return
+            if self._rank(cause) <= self._rank(self.failsafe):
+                return
+            events.append(f"failsafe {cause} overrides {self.failsafe}")
+            self._fence_tripped = False  # overridden, not waived: the fence acts again once it may
         self.failsafe = cause
         mode = ACTION_MODE.get(action, Mode.FAILSAFE) if state is not None else Mode.FAILSAFE
         blind = " (no nav: blind ascent)" if action == "ascend" else " (no nav: actuators off)"

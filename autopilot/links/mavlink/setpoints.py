@@ -8,6 +8,8 @@ import math
 import time
 from dataclasses import dataclass
 
+from mission import fence as geofence
+from mission import model as mm
 from mission.mavlink2 import mavlink
 
 
@@ -39,6 +41,8 @@ class Setpoint:
 class SetpointProtocol:
     """The latest accepted setpoint, for the daemon (lock-free read)."""
 
+    _setpoint_fence: tuple = (None, None)  #: (the fence list, its Geofence) the last check used
+
     def latest_setpoint(self) -> Setpoint | None:
         return self._setpoint
 
@@ -66,10 +70,31 @@ class SetpointProtocol:
             if d > self.params.get("LIM_DEPTH_MAX"):
                 return self._reject_setpoint(f"setpoint depth {d:g} m below the limit")
             d = max(0.0, d)
+        if n is not None and e is not None:
+            why = self._position_refusal(n, e, d if d is not None else 0.0)
+            if why is not None:
+                return self._reject_setpoint(why)
         vmax = self.params.get("GUI_SPD_MAX")
         if math.sqrt(sum((v or 0.0) ** 2 for v in (vn, ve, vd))) > vmax + 1e-6:
             return self._reject_setpoint(f"setpoint speed above {vmax:g} m/s")
         self._setpoint = Setpoint(n, e, d, vn, ve, vd, yaw, yr, tm, msg.time_boot_ms, time.monotonic(), src)
+
+    def _position_refusal(self, north_m: float, east_m: float, depth_m: float) -> str | None:
+        """Why a position target may not be flown to: beyond LIM_RANGE_MAX from the origin, or where
+        the stored fence forbids (the fence failsafe would only turn the vehicle back)."""
+        range_max = self.params.get("LIM_RANGE_MAX")
+        if math.hypot(north_m, east_m) > range_max:
+            return f"setpoint {math.hypot(north_m, east_m):.3g} m out: LIM_RANGE_MAX {range_max:g} m"
+        fence_list = self.fence()
+        if self._setpoint_fence[0] is not fence_list:  # rebuilt only when a new fence is stored
+            try:
+                g = geofence.from_mission(fence_list, self.config.origin)
+            except mm.ValidationError:
+                g = None  # a stored fence is valid (checked at upload); never refuse on a broken one
+            self._setpoint_fence = (fence_list, g)
+        g = self._setpoint_fence[1]
+        why = g.breach(north_m, east_m, depth_m) if g is not None and not g.empty else None
+        return None if why is None else f"setpoint refused: fence {geofence._short(why)}"
 
     def _reject_setpoint(self, text: str) -> None:
         now = time.monotonic()
