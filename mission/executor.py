@@ -232,7 +232,8 @@ class MissionExecutor:
     def update(self, time_s: float, position: Sequence[float]) -> Update:
         """One tick at ``time_s`` [s] with the vehicle at ``position`` (north, east, depth) [m]."""
         out = Update()
-        for _ in range(4 * len(self.plan.steps) + 4):  # DO items and completions chain within a tick
+        completed = False
+        for _ in range(4 * len(self.plan.steps) + 4):  # DO items chain within a tick
             if self.index >= len(self.plan.steps):
                 self.finished = True
                 break
@@ -240,9 +241,13 @@ class MissionExecutor:
             if step.command not in mm.NAV_COMMANDS:
                 self._do(step, out)
                 continue
-            if not self._fly(step, time_s, position, out):
+            # At most one navigation item completes per tick; the next begins on the next tick. A
+            # DO_JUMP loop over a point already reached then takes a tick per pass instead of
+            # spinning inside one (issue 20, defect 5: 6 passes per tick, ticks of 224 ms).
+            if completed or not self._fly(step, time_s, position, out):
                 break
             self._next(step)
+            completed = True
         out.current_seq = self.current_seq
         out.finished = self.finished
         return out

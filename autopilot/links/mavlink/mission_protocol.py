@@ -25,7 +25,7 @@ from typing import Any
 from dataclasses import replace
 
 from autopilot.links.mavlink import storage
-from autopilot.links.mavlink.peers import DEFAULT
+from autopilot.links.mavlink.peers import DEFAULT, REACHED_BURST, REACHED_RATE_PER_S
 from mission import executor as mex
 from mission import fence as geofence
 from mission import model as mm
@@ -150,9 +150,11 @@ class MissionProtocol:
         return None
 
     def item_reached(self, seq: int) -> None:
-        """Daemon: item ``seq`` reached. Sends MISSION_ITEM_REACHED."""
+        """Daemon: item ``seq`` reached. Sends MISSION_ITEM_REACHED, at most REACHED_RATE_PER_S (a
+        DO_JUMP loop over a point already reached passes it every other tick)."""
         self._reached = int(seq)
-        self._outbox.append(lambda: self._send(lambda m: m.mission_item_reached_send(int(seq))))
+        if self._allowed(self._status_buckets, "reached", REACHED_RATE_PER_S, REACHED_BURST):
+            self._outbox.append(lambda: self._send(lambda m: m.mission_item_reached_send(int(seq))))
 
     def limits(self) -> mm.MissionLimits:
         p = self.params

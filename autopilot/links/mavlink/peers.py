@@ -21,6 +21,8 @@ PEER_TIMEOUT_S = 15.0  # udpin: a ground station silent this long no longer gets
 # STATUSTEXTs that explain a refusal, so that a stream of bad requests cannot turn into a flood.
 REPLY_RATE_PER_S, REPLY_BURST = 3000.0, 5000.0
 STATUS_RATE_PER_S, STATUS_BURST = 2.0, 5.0
+# MISSION_ITEM_REACHED to the ground stations (the rest are dropped; MISSION_CURRENT carries on).
+REACHED_RATE_PER_S, REACHED_BURST = 10.0, 10.0
 
 
 class _Bucket:
