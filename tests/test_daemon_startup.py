@@ -96,3 +96,25 @@ def test_no_plot_does_not_claim_plots(tmp_path):
                        timeout=120)
     assert p.returncode == 0, p.stderr
     assert "summary.json" in p.stdout and "plots" not in p.stdout, p.stdout
+
+
+# Links that cannot be opened (issue 20, defect 6): an unknown CAN interface exited 1 with a traceback,
+# an unresolvable host or a refused connection exited 3 without naming the flag.
+@pytest.mark.parametrize("flags,named", [
+    (["--can-interface", "nosuch"], "--can-interface"),
+    (["--can-interface", "socketcand", "--can-host", "nosuch.invalid", "--can-port", "29536"], "--can-host"),
+    (["--can-interface", "socketcand", "--can-host", "127.0.0.1", "--can-port", "1"], "--can-port"),
+    (["--can-port", "-5"], "--can-port"),
+    (["--mavlink", "udpin:127.0.0.1:-5"], "negative"),
+])
+def test_a_can_link_that_cannot_be_opened_names_the_flag(tmp_path, flags, named):
+    assert_refused(run_daemon(["--state-dir", str(tmp_path / "state"), *flags]), named)
+
+
+@pytest.mark.parametrize("url", ["tcp:nosuch.invalid:5760", "tcp:127.0.0.1:1"])
+def test_a_mavlink_link_that_cannot_be_opened_names_the_flag(tmp_path, url):
+    from autopilot.links.can.hub import start_hub_process
+
+    with start_hub_process() as hub:
+        path = config_file(tmp_path, {"can": hub.bus_config(), "state_dir": str(tmp_path / "state")})
+        assert_refused(run_daemon(["--config", path, "--mavlink", url]), "--mavlink (mavlink.connect)", url)

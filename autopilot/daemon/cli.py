@@ -2,7 +2,9 @@
 
 Starts with no vehicle on the bus (missing nav data keeps it disarmed and is reported), serves
 MAVLink from the first second, and on SIGTERM / SIGINT sends zero commands and exits 0.
-Exit codes: 0 clean shutdown, 2 invalid configuration or arguments, 3 a link could not be opened.
+Exit codes: 0 clean shutdown; 2 a start error: invalid configuration or arguments, or a link that
+cannot be opened (unknown CAN interface, unresolvable host, refused connection), the message naming
+the flag or the config key; 3 any other operating-system error at start.
 """
 
 from __future__ import annotations
@@ -138,6 +140,8 @@ def open_daemon(config, flight_log=None):
     """Build the links and the daemon from a validated configuration."""
     from mission.model import Origin
 
+    import can
+
     from autopilot.links.can.bus import validate_bus_config
     from autopilot.links.can.link import CanVehicleLink
     from autopilot.links.mavlink.server import MavlinkServer, ServerConfig
@@ -153,7 +157,10 @@ def open_daemon(config, flight_log=None):
     signing_key = read_signing_key(key) if key else None
     params = ParameterStore(state_dir, parameter_table(config))
     bus_config = validate_bus_config({k: v for k, v in config.can.items() if k != "log"}, "can")
-    link = CanVehicleLink(bus_config, log_path=bus_log_path(config.can.get("log"), state_dir))
+    try:
+        link = CanVehicleLink(bus_config, log_path=bus_log_path(config.can.get("log"), state_dir))
+    except (can.CanError, OSError) as exc:
+        raise can_open_error(exc, bus_config) from None
     vehicle = DaemonVehicle(has_builtin_reference=config.reference_scenario is not None)
     server_config = ServerConfig(
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
@@ -166,12 +173,38 @@ def open_daemon(config, flight_log=None):
     report_state_warnings(server)
     try:
         server.start()
-    except Exception:
+    except Exception as exc:
         link.close()
         if mcap_log is not None:
             mcap_log.close()
+        if isinstance(exc, OSError):  # unresolvable host, refused connection, address in use, ...
+            raise ConfigError(f"mavlink.connect: cannot open {config.mavlink['connect']!r} "
+                              f"({exc.strerror or exc})") from None
         raise
     return Daemon(config, link, server, vehicle, params, flight_log, mcap_log)
+
+
+def can_open_error(exc: Exception, bus: dict) -> ConfigError:
+    """The bus could not be opened: the error, naming the key (and so the flag) most likely at fault:
+    an unknown interface, a host that does not resolve, a port where nothing listens, a channel."""
+    import socket
+
+    import can
+
+    cause = exc.__cause__ if exc.__cause__ is not None else exc
+    if isinstance(exc, can.CanInterfaceNotImplementedError):
+        key = "can.interface"
+    elif isinstance(cause, socket.gaierror):
+        key = "can.host"
+    elif isinstance(cause, ConnectionRefusedError):
+        key = "can.port"
+    elif bus.get("interface") == "socketcand" and isinstance(cause, OSError):
+        key = "can.host"
+    else:
+        key = "can.channel"
+    where = (f"{bus.get('host')}:{bus.get('port')}" if bus.get("interface") == "socketcand"
+             else f"{bus['interface']} {bus['channel']}")
+    return ConfigError(f"{key}: cannot open the CAN bus ({where}): {exc}")
 
 
 def open_flight_mcap(config, state_dir: Path, link):

@@ -288,6 +288,8 @@ def check_connection_string(url: str, key: str) -> None:
     form = f"expected {transport}:HOST:PORT, got {url!r}"
     if not sep or not host:
         raise ConfigError(f"{key}: {form} (no host)" if sep else f"{key}: {form} (no port)")
+    if port.startswith("-") and port[1:].isdigit():
+        raise ConfigError(f"{key}: {form} (port {port} is negative: 0-65535)")
     if not port.isdigit():
         raise ConfigError(f"{key}: {form} (port {port!r} is not a number)")
     lo = 1 if NETWORK_TRANSPORTS[transport] else 0
