@@ -49,6 +49,7 @@ class MissionClient:
         self.connect_timeout_s = connect_timeout_s
         self.vehicle_heartbeat = None
         self._last_status: tuple[float, str] | None = None
+        self._last_heartbeat = -math.inf
 
     def _reason(self) -> str:
         """The vehicle's last STATUSTEXT if it came within the last second (it explains a refusal)."""
@@ -74,6 +75,13 @@ class MissionClient:
     def heartbeat(self) -> None:
         self.conn.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0,
                                      mavlink.MAV_STATE_ACTIVE)
+        self._last_heartbeat = time.monotonic()
+
+    def _keepalive(self) -> None:
+        """A heartbeat when the last is over a second old: the vehicle takes state changes only from a
+        ground station it heard within FS_GCS_TMO (autopilot/links/mavlink/access.py)."""
+        if time.monotonic() - self._last_heartbeat > 1.0:
+            self.heartbeat()
 
     def connect(self) -> None:
         """Send our heartbeat until the vehicle answers."""
@@ -118,6 +126,7 @@ class MissionClient:
 
     # -- mission protocol ------------------------------------------------------------------------
     def upload(self, mission: mm.Mission, progress: Progress | None = None) -> None:
+        self._keepalive()
         mt = mission.mission_type
         items = mission.items
         n = len(items)
@@ -217,6 +226,7 @@ class MissionClient:
         return mm.Mission(tuple(items), mission_type)
 
     def clear(self, mission_type: int = mm.MISSION_TYPE_MISSION) -> None:
+        self._keepalive()
         for _ in range(self.retries + 1):
             self.conn.mav.mission_clear_all_send(self.ts, self.tc, mission_type)
             m = self._recv(["MISSION_ACK"], self.timeout_s,
@@ -235,6 +245,7 @@ class MissionClient:
     # -- commands --------------------------------------------------------------------------------
     def command(self, command: int, *params: float, check: bool = True) -> int:
         """COMMAND_LONG with retries; returns the MAV_RESULT (raises unless ACCEPTED when ``check``)."""
+        self._keepalive()
         p = list(params) + [0.0] * (7 - len(params))
         for attempt in range(self.retries + 1):
             self.conn.mav.command_long_send(self.ts, self.tc, command, attempt, *p)
@@ -263,6 +274,7 @@ class MissionClient:
 
     def set_param(self, name: str, value: float) -> float:
         """PARAM_SET; returns the value the vehicle reports. Raises if it kept another value."""
+        self._keepalive()
         for _ in range(self.retries + 1):
             self.conn.mav.param_set_send(self.ts, self.tc, name.encode(), value, mavlink.MAV_PARAM_TYPE_REAL32)
             m = self._recv(["PARAM_VALUE"], self.timeout_s, lambda m: _pname(m.param_id) == name)

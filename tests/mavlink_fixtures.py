@@ -102,9 +102,11 @@ class Gcs:
         self.mav = self.conn.mav
         if signing_key is not None:
             self.conn.setup_signing(signing_key, sign_outgoing=True, allow_unsigned_callback=None)
+        self.last_heartbeat = None  #: a station that never connected sends none (a stranger)
 
     def heartbeat(self) -> None:
         self.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+        self.last_heartbeat = time.monotonic()
 
     def connect(self, timeout: float = 5.0):
         end = time.monotonic() + timeout
@@ -141,6 +143,8 @@ class Gcs:
 
     def command(self, cmd: int, *params: float, timeout: float = 2.0):
         p = list(params) + [0.0] * (7 - len(params))
+        if self.last_heartbeat is not None and time.monotonic() - self.last_heartbeat > 1.0:
+            self.heartbeat()  # a ground station stays one (the vehicle obeys those heard within FS_GCS_TMO)
         self.mav.command_long_send(1, 1, cmd, 0, *p)
         me = self.mav.srcSystem
         return self.recv("COMMAND_ACK", timeout, lambda m: m.command == cmd and m.target_system in (0, me))

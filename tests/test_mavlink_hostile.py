@@ -62,7 +62,8 @@ def test_heartbeat_interval_cannot_be_stretched_and_streams_are_clamped(server):
 def test_a_stranger_cannot_hold_the_upload_slot_against_a_ground_station(server):
     stranger = Gcs(server.url, sysid=77)  # never sends a GCS heartbeat
     stranger.mav.mission_count_send(1, 1, 5, 0)
-    assert stranger.recv("MISSION_REQUEST_INT", 2) is not None  # it has the slot
+    ack = stranger.recv("MISSION_ACK", 2)  # not even the slot (issue 20: only ground stations write)
+    assert ack is not None and ack.type == mavlink.MAV_MISSION_DENIED
     box = mm.Mission((mm.waypoint(1, 1, 1), mm.waypoint(2, 2, 2), mm.waypoint(3, 3, 3)))
     with MissionClient(server.url, timeout_s=0.5, retries=1) as c:  # a ground station (heartbeat)
         c.upload(box)

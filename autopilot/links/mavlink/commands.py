@@ -6,11 +6,15 @@ from __future__ import annotations
 
 import math
 
+from autopilot.links.mavlink.access import STATE_COMMANDS
 from autopilot.links.mavlink.telemetry import (DEFAULT_INTERVALS, HEARTBEAT_INTERVAL_MAX_S,
                                                 HEARTBEAT_INTERVAL_MIN_S, MAX_INTERVAL_S, MIN_INTERVAL_S)
 from autopilot.links.mavlink.vehicle import (MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED,
                                              MAV_RESULT_UNSUPPORTED, VehicleMode)
 from mission.mavlink2 import mavlink
+
+
+MAX_PEERS_WITH_OWN_INTERVALS = 64  # udpin: peers with their own stream intervals (the oldest goes)
 
 
 class CommandProtocol:
@@ -30,7 +34,9 @@ class CommandProtocol:
         result = M.MAV_RESULT_UNSUPPORTED
         after = None
         try:
-            if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            if cmd in STATE_COMMANDS and not self._may_command(src, STATE_COMMANDS[cmd]):
+                result = M.MAV_RESULT_DENIED  # only ground stations change the state (access.py)
+            elif cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
                 if p[0] not in (0.0, 1.0):
                     result = M.MAV_RESULT_DENIED
                 else:
@@ -65,7 +71,7 @@ class CommandProtocol:
             elif cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
                 msgid = int(p[0]) if math.isfinite(p[0]) else -1
                 if msgid in self._intervals:
-                    iv = self._intervals[msgid]
+                    iv = self._peer_intervals.get(self._rx_address, self._intervals).get(msgid, self._intervals[msgid])
                     us = int(iv * 1e6) if iv > 0 else -1
                     after = lambda: self._send(lambda m: m.message_interval_send(msgid, us))  # noqa: E731
                     result = M.MAV_RESULT_ACCEPTED
@@ -118,6 +124,15 @@ class CommandProtocol:
         if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and interval_us != 0 and not (
                 HEARTBEAT_INTERVAL_MIN_S <= interval_us * 1e-6 <= HEARTBEAT_INTERVAL_MAX_S):
             return MAV_RESULT_DENIED  # the heartbeat is not optional, nor a flood
+        if self._udpin and self._rx_address is not None:  # many peers: only the requester's streams
+            own = self._peer_intervals.get(self._rx_address)
+            if own is None:
+                if len(self._peer_intervals) >= MAX_PEERS_WITH_OWN_INTERVALS:
+                    self._peer_intervals.pop(next(iter(self._peer_intervals)))
+                own = self._peer_intervals[self._rx_address] = {}
+            own[msgid] = iv
+            self._peer_due[(self._rx_address, msgid)] = 0.0
+            return MAV_RESULT_ACCEPTED
         self._intervals[msgid] = iv
         self._next_due[msgid] = 0.0
         return MAV_RESULT_ACCEPTED

@@ -11,6 +11,7 @@ from __future__ import annotations
 import threading
 import time
 
+from autopilot.links.mavlink.access import SIGNING_OFF_WARNING
 from mission.mavlink2 import mavlink
 
 
@@ -106,9 +107,13 @@ class PeerRouting:
         return [a for a, t in heard if now - t <= PEER_TIMEOUT_S]
 
     def _destinations(self, to) -> tuple:
+        """``to`` (DEFAULT, GROUND, one address, or a frozenset of addresses) as a tuple of addresses;
+        DEFAULT from the timer thread while a stream is sent is that stream's (``_stream_to``)."""
         replying = threading.get_ident() == self._rx_ident
         if to == DEFAULT:
-            to = self._rx_address if replying else GROUND
+            to = self._rx_address if replying else (GROUND if self._stream_to is None else self._stream_to)
+        if isinstance(to, frozenset):
+            return tuple(to)
         if to != GROUND:
             return (to,) if to is not None else ()
         addresses = self._ground_addresses()
@@ -127,6 +132,8 @@ class PeerRouting:
         return bucket.take()
 
     def _on_heartbeat(self, msg, src) -> None:
+        if not self._listed(src[0]):
+            return  # mavlink.gcs_sysids is set and this system is not in it: not a ground station
         if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
             now = time.monotonic()
             self._gcs_heartbeat = now
@@ -141,6 +148,8 @@ class PeerRouting:
             if last is None or now - last > 3.0:
                 for problem in self.state_problems:
                     self._status(problem.short(), mavlink.MAV_SEVERITY_CRITICAL)
+                if self.config.signing_key is None:
+                    self._status(SIGNING_OFF_WARNING, mavlink.MAV_SEVERITY_WARNING)
 
     def _is_ground_station(self, src: tuple[int, int]) -> bool:
         """``src`` sent a GCS HEARTBEAT within PEER_TIMEOUT_S."""

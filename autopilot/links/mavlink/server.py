@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.links.mavlink import signing, storage
+from autopilot.links.mavlink.access import STATE_MESSAGES, AccessControl
 from autopilot.links.mavlink.commands import ARDUSUB_MODES, CommandProtocol, decode_mode  # noqa: F401
 from autopilot.links.mavlink.ftp import FtpProtocol
 from autopilot.links.mavlink.mission_protocol import STORE_FILES, ActiveMission, MissionProtocol, _Upload  # noqa: F401
@@ -84,6 +85,7 @@ class ServerConfig:
     intervals: dict[int, float] = field(default_factory=lambda: dict(DEFAULT_INTERVALS))
     heartbeat_on_new_peer: bool = True
     allow_non_loopback: bool = False  # a vehicle on a real network sets this; tests never do
+    gcs_sysids: tuple[int, ...] = ()  # the system IDs that may be ground stations (empty: any; access.py)
 
 
 def _config_from_mapping(cls, d: dict) -> "ServerConfig":
@@ -92,11 +94,13 @@ def _config_from_mapping(cls, d: dict) -> "ServerConfig":
     Keys: connect, state_dir, system_id, component_id, origin {lat, lon, alt}, max_items,
     mission_timeout_s, mission_retries, signing_key_file. Unknown keys are refused."""
     known = {"connect", "state_dir", "system_id", "component_id", "origin", "max_items", "mission_timeout_s",
-             "mission_retries", "signing_key_file", "acceptance_max_m", "allow_non_loopback"}
+             "mission_retries", "signing_key_file", "acceptance_max_m", "allow_non_loopback", "gcs_sysids"}
     unknown = set(d) - known
     if unknown:
         raise ValueError(f"mavlink config: unknown keys {sorted(unknown)}")
-    kw = {k: d[k] for k in known - {"origin", "signing_key_file"} if k in d}
+    kw = {k: d[k] for k in known - {"origin", "signing_key_file", "gcs_sysids"} if k in d}
+    if d.get("gcs_sysids"):
+        kw["gcs_sysids"] = tuple(int(v) for v in d["gcs_sysids"])
     if "origin" in d:
         o = d["origin"]
         kw["origin"] = mm.Origin(float(o.get("lat", 0.0)), float(o.get("lon", 0.0)), float(o.get("alt", 0.0)))
@@ -111,7 +115,7 @@ def _config_from_mapping(cls, d: dict) -> "ServerConfig":
 ServerConfig.from_mapping = classmethod(_config_from_mapping)
 
 
-class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProtocol, SetpointProtocol,
+class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtocol, CommandProtocol, SetpointProtocol,
                     TelemetryStreams, FtpProtocol):
     """The vehicle side of MAVLink for one link (see module docstring)."""
 
@@ -167,7 +171,11 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         self._status_buckets: dict[Any, _Bucket] = {}
         self._intervals = dict(config.intervals)
         self._next_due: dict[int, float] = {}
+        self._peer_intervals: dict[Any, dict[int, float]] = {}  # udpin: address -> its own stream intervals
+        self._peer_due: dict[tuple, float] = {}                  # (address, msgid) -> when next due
+        self._stream_to: frozenset | None = None                 # where the stream being sent goes
         self._last_statustext_reject = 0.0
+        self._denial_told: dict = {}  # peer -> when it was last told why it was denied (access.py)
         self.stats = {"rx": 0, "bad": 0, "tx": 0}
         self._unsub = self.params.subscribe(self._on_param_change)
 
@@ -363,6 +371,8 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
             return
         if t != "HEARTBEAT" and hasattr(msg, "target_system") and not self._for_me(msg):
             return
+        if t in STATE_MESSAGES and not self._may_command(src, t.lower()):
+            return self._deny_message(msg, src)  # only ground stations change the state (access.py)
         h(self, msg, src)
 
     #: message type -> handler (each in its microservice's module)

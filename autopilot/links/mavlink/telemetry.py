@@ -47,21 +47,39 @@ class TelemetryStreams:
         return int((time.monotonic() - self._t0) * 1000) & 0xFFFFFFFF
 
     def _periodic(self, now: float) -> None:
-        tel = None
+        """Each stream when due: at the link's interval to the ground stations that set none of their
+        own, and at its own interval to each one that did (udpin: SET_MESSAGE_INTERVAL changes only
+        the requester's streams, so one peer cannot flood the others)."""
+        own = self._peer_intervals
+        ground = self._ground_addresses() if own else ()
+        tel = [None]
         for msgid, interval in list(self._intervals.items()):
-            if interval <= 0:
-                continue
-            due = self._next_due.get(msgid, 0.0)
-            if now < due:
-                continue
-            self._next_due[msgid] = max(due + interval, now) if due > 0 else now + interval
-            if msgid == mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
-                age = self.setpoint_age()
-                if age is None or age > self.params.get("FS_SP_TMO"):
-                    continue
-            if tel is None:
-                tel = self.vehicle.telemetry()
-            self._send_message(msgid, tel)
+            others = frozenset(a for a in ground if msgid not in own.get(a, {})) if own else None
+            self._stream_if_due(now, msgid, interval, self._next_due, msgid, others, tel)
+        for address in ground:
+            for msgid, interval in list(own.get(address, {}).items()):
+                self._stream_if_due(now, msgid, interval, self._peer_due, (address, msgid), frozenset((address,)),
+                                    tel)
+
+    def _stream_if_due(self, now: float, msgid: int, interval: float, dues: dict, key, to, tel: list) -> None:
+        """Send stream ``msgid`` to ``to`` (None: the ground stations) when ``dues[key]`` has come."""
+        if interval <= 0 or (to is not None and not to):
+            return
+        due = dues.get(key, 0.0)
+        if now < due:
+            return
+        dues[key] = max(due + interval, now) if due > 0 else now + interval
+        if msgid == mavlink.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED:
+            age = self.setpoint_age()
+            if age is None or age > self.params.get("FS_SP_TMO"):
+                return
+        if tel[0] is None:
+            tel[0] = self.vehicle.telemetry()
+        self._stream_to = to
+        try:
+            self._send_message(msgid, tel[0])
+        finally:
+            self._stream_to = None
 
     # ------------------------------------------------------------------------------ telemetry
     def _send_message(self, msgid: int, tel: TelemetrySnapshot | None = None) -> bool:
@@ -175,7 +193,8 @@ class TelemetryStreams:
             state = mavlink.MISSION_STATE_NOT_STARTED
         mode = 1 if running or tel.mode == VehicleMode.MISSION else 2
         seq = prog.seq if prog is not None and n > 0 else self._current_seq
-        self._send(lambda m: m.mission_current_send(seq, n, state, mode), GROUND)  # state: for everyone
+        to = GROUND if self._stream_to is None else self._stream_to  # state: for every ground station
+        self._send(lambda m: m.mission_current_send(seq, n, state, mode), to)
 
     def _send_autopilot_version(self) -> None:
         parts = [int(p) for p in (__version__.split(".") + ["0", "0"])[:3]]
