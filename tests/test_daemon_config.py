@@ -64,3 +64,18 @@ def test_daemon_refuses_an_invalid_file_at_start(tmp_path):
                        timeout=60)
     assert p.returncode == 2
     assert "failsafe.overrun" in p.stderr and "expected one of" in p.stderr
+
+
+def test_gcs_sysids_is_a_list_of_system_ids(tmp_path):
+    import yaml
+
+    from autopilot.daemon.config import load_config as load
+
+    path = tmp_path / "c.yaml"
+    path.write_text(yaml.safe_dump({"mavlink": {"connect": "udpin:127.0.0.1:14550", "gcs_sysids": [255, 250]}}))
+    assert load(str(path)).mavlink["gcs_sysids"] == (255, 250)
+    assert load().mavlink["gcs_sysids"] == ()  # the default: any system may be a ground station
+    for bad in (255, [0], ["x"], [256]):
+        path.write_text(yaml.safe_dump({"mavlink": {"connect": "udpin:127.0.0.1:14550", "gcs_sysids": bad}}))
+        with pytest.raises(ConfigError, match="mavlink.gcs_sysids"):
+            load(str(path))

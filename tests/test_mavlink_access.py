@@ -46,7 +46,7 @@ def test_a_peer_without_a_gcs_heartbeat_changes_nothing_and_is_told_once(server)
     stranger.mav.set_position_target_local_ned_send(0, 1, 1, M.MAV_FRAME_LOCAL_NED, 0b110111111000, 5, 6, 7,
                                                     0, 0, 0, 0, 0, 0, 0, 0)
     stranger.mav.command_long_send(1, 1, M.MAV_CMD_DO_SET_MODE, 0, 1, 4, 0, 0, 0, 0, 0)
-    got = stranger.collect(["STATUSTEXT", "COMMAND_ACK", "MISSION_ACK", "PARAM_VALUE"], 1.5)
+    got = stranger.collect(["STATUSTEXT", "COMMAND_ACK", "MISSION_ACK", "PARAM_VALUE"], 2.5)  # the last: 1.5 s
     by = {t: [m for m in got if m.get_type() == t] for t in ("STATUSTEXT", "COMMAND_ACK", "MISSION_ACK", "PARAM_VALUE")}
     assert [m.result for m in by["COMMAND_ACK"]] == [M.MAV_RESULT_DENIED] * 2
     assert [m.type for m in by["MISSION_ACK"]] == [M.MAV_MISSION_DENIED]
@@ -119,3 +119,13 @@ def test_gcs_sysids_limits_the_ground_stations(tmp_path):
         assert listed.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1).result == M.MAV_RESULT_ACCEPTED
     finally:
         srv.stop()
+
+
+def test_a_state_change_just_before_the_first_heartbeat_waits_for_it(server):
+    """MAVProxy's ``--cmd`` runs as soon as it hears the vehicle, about a second before its own first
+    heartbeat: the request waits for that heartbeat (HEARTBEAT_GRACE_S) instead of being denied."""
+    g = Gcs(server.url, sysid=214)
+    g.mav.command_long_send(1, 1, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 0, 0, 0, 0, 0, 0, 0)
+    assert g.recv("COMMAND_ACK", 0.5) is None  # held
+    g.heartbeat()
+    assert g.recv("COMMAND_ACK", 2).result == M.MAV_RESULT_ACCEPTED

@@ -97,8 +97,10 @@ def test_replayed_signed_packet_is_rejected(signed):
 
     g = Gcs(signed.url, sysid=98, signing_key=KEY)
     g.connect()
+    heartbeat = _heartbeat(g)  # encoded first: a stream's timestamps only go up
     raw = g.mav.param_set_encode(1, 1, b"CTL_D2", 0.7, mavlink.MAV_PARAM_TYPE_REAL32).pack(g.mav)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.sendto(heartbeat, ("127.0.0.1", signed.port))  # commands come from ground stations only
     sock.sendto(raw, ("127.0.0.1", signed.port))  # a genuine signed packet: accepted
     assert g.recv("PARAM_VALUE", 2, lambda m: m.param_id == "CTL_D2").param_value == pytest.approx(0.7)
     with MissionClient(signed.url, signing_key=KEY, timeout_s=0.5) as c:
@@ -110,15 +112,20 @@ def test_replayed_signed_packet_is_rejected(signed):
     g.close()
 
 
+def _heartbeat(g) -> bytes:
+    """A signed GCS HEARTBEAT of ``g``'s stream (commands are taken from ground stations only)."""
+    return g.mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(g.mav)
+
+
 def _captured_param_set(port: int, value: float, sysid: int) -> bytes:
     """A genuine signed PARAM_SET CTL_D2=value, sent once (accepted) and returned for a replay."""
     import socket
 
     g = Gcs(f"udpout:127.0.0.1:{port}", sysid=sysid, signing_key=KEY)
     g.connect()
-    raw = g.mav.param_set_encode(1, 1, b"CTL_D2", value, mavlink.MAV_PARAM_TYPE_REAL32).pack(g.mav)
+    raw = _heartbeat(g) + g.mav.param_set_encode(1, 1, b"CTL_D2", value, mavlink.MAV_PARAM_TYPE_REAL32).pack(g.mav)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
-        sock.sendto(raw, ("127.0.0.1", port))
+        sock.sendto(raw, ("127.0.0.1", port))  # both in one datagram: the replay repeats both
     assert g.recv("PARAM_VALUE", 2, lambda m: m.param_id == "CTL_D2").param_value == pytest.approx(value)
     g.close()
     return raw
@@ -153,3 +160,87 @@ def test_signed_packet_from_before_a_restart_is_not_accepted_after_it(tmp_path, 
             assert c.set_param("CTL_D2", 0.4) == pytest.approx(0.4)
     finally:
         srv.stop()
+
+
+def test_new_signing_key_prints_the_steps_and_a_ground_station_with_the_passphrase_commands(tmp_path):
+    """``auv-autopilot --new-signing-key PATH``: the file the daemon reads, the config line, and the
+    passphrase MAVProxy / QGroundControl take (their key is its SHA-256, MAVProxy's passphrase_to_key)."""
+    import hashlib
+    import os
+    import re
+
+    from autopilot.sim.sil import daemon_command
+
+    path = tmp_path / "vehicle.key"
+    r = subprocess.run(daemon_command() + ["--new-signing-key", str(path)], capture_output=True, text=True, timeout=30)
+    assert r.returncode == 0, r.stderr
+    assert f"signing_key: {path}" in r.stdout and os.stat(path).st_mode & 0o777 == 0o600
+    passphrase = re.search(r"signing setup (\S+)", r.stdout).group(1)
+    assert f"signing key {passphrase}" in r.stdout and "QGroundControl" in r.stdout
+    again = subprocess.run(daemon_command() + ["--new-signing-key", str(path)], capture_output=True, text=True,
+                           timeout=30)
+    assert again.returncode == 2 and "kept" in again.stderr and passphrase in path.read_text()  # not replaced
+    with ServerProcess(tmp_path / "state", extra=["--signing-key", str(path)]) as s:
+        key = hashlib.sha256(passphrase.encode()).digest()
+        with MissionClient(s.url, signing_key=key, timeout_s=0.5) as c:
+            assert c.set_param("CTL_D1", 0.45) == pytest.approx(0.45)
+
+
+KILL_AFTER_S = (2.0, 1.0, 0.5)  # how long each trial's stream has run when the vehicle is killed
+ROUNDS = 10
+
+
+def _open_stream(port: int, sysid: int, value: float):
+    """A new signed stream: a GCS HEARTBEAT and a PARAM_SET CTL_D2=value from a socket of its own;
+    returns the captured datagrams (for the replay) after the vehicle took them."""
+    import socket
+
+    mav = Gcs(f"udpout:127.0.0.1:{port}", sysid=sysid, signing_key=KEY).mav
+    raw = [mav.heartbeat_encode(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0).pack(mav),
+           mav.param_set_encode(1, 1, b"CTL_D2", value, mavlink.MAV_PARAM_TYPE_REAL32).pack(mav)]
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+        for datagram in raw:
+            sock.sendto(datagram, ("127.0.0.1", port))
+            time.sleep(0.02)
+    return raw
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_a_stream_killed_in_its_first_seconds_cannot_be_replayed(tmp_path):
+    """Issue 20, defect 4: a signed stream not yet in signing.json when the vehicle was killed -9 was
+    replayable after the restart (5 of 10 at 1 s). Each round opens three streams, 2 s, 1 s and 0.5 s
+    before a kill -9, then replays each one's captured bytes to the restarted vehicle: ROUNDS trials
+    per delay, each replay refused (the parameter it sets stays as a ground station set it)."""
+    import socket
+
+    keyfile = tmp_path / "key.hex"
+    keyfile.write_text(KEY.hex())
+    extra = ["--signing-key", str(keyfile)]
+    srv = ServerProcess(tmp_path / "state", extra=extra).start()
+    replayed = {d: 0 for d in KILL_AFTER_S}
+    try:
+        for r in range(ROUNDS):
+            t0 = time.monotonic()
+            streams = {}
+            for i, delay in enumerate(KILL_AFTER_S):
+                time.sleep(max(0.0, t0 + KILL_AFTER_S[0] - delay - time.monotonic()))
+                streams[delay] = _open_stream(srv.port, 100 + 3 * r + i, 0.5 + 0.01 * (3 * r + i))
+            time.sleep(max(0.0, t0 + KILL_AFTER_S[0] - time.monotonic()))
+            srv.kill9()
+            srv = ServerProcess(tmp_path / "state", port=srv.port, extra=extra).start()
+            with MissionClient(srv.url, signing_key=KEY, timeout_s=0.5) as c:
+                # every stream was taken before the kill: the last one's value is in force
+                assert c.get_param("CTL_D2") == pytest.approx(0.5 + 0.01 * (3 * r + 2))
+                c.set_param("CTL_D2", 0.3)
+                for delay, raw in streams.items():
+                    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as sock:
+                        for datagram in raw:
+                            sock.sendto(datagram, ("127.0.0.1", srv.port))
+                    time.sleep(0.1)
+                    if c.get_param("CTL_D2") != pytest.approx(0.3):
+                        replayed[delay] += 1
+                        c.set_param("CTL_D2", 0.3)
+    finally:
+        srv.stop()
+    assert replayed == {d: 0 for d in KILL_AFTER_S}, replayed

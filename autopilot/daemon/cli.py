@@ -46,6 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
     p.add_argument("--precompile", action="store_true",
                    help="compile the control law into numba's cache (or load it), say what it cost, and exit")
+    p.add_argument("--new-signing-key", metavar="PATH",
+                   help="write a new MAVLink 2 signing key (a passphrase) to PATH, print how to use it, and exit")
     p.add_argument("--log-level", default="INFO", type=str.upper, choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return p
 
@@ -66,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
 
         print(default_config_text(), end="")
         return 0
+    if args.new_signing_key:
+        return write_signing_key(Path(args.new_signing_key))
     overrides = {key: getattr(args, flag) for flag, key in FLAG_KEYS.items()}
     try:
         config = load_config(args.config, overrides)
@@ -103,6 +107,43 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.stats_out).write_text(json.dumps({**daemon.stats.summary_ms(), **daemon.mcap_summary()}),
                                             encoding="utf-8")
     return 0
+
+
+def write_signing_key(path: Path) -> int:
+    """``--new-signing-key PATH``: a random passphrase (the key is its SHA-256, as MAVProxy and
+    QGroundControl derive it) in a new file readable by its owner only; an existing file is kept."""
+    import os
+    import secrets
+
+    passphrase = secrets.token_urlsafe(24)  # 32 characters, 192 bits
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        print(f"auv-autopilot: --new-signing-key: {path}: {exc.strerror or exc}"
+              + (" (kept; remove it first to replace the key)" if isinstance(exc, FileExistsError) else ""),
+              file=sys.stderr)
+        return 2
+    with os.fdopen(fd, "w", encoding="ascii") as fh:
+        fh.write(passphrase + "\n")
+    print(SIGNING_KEY_STEPS.format(path=path.resolve(), passphrase=passphrase))
+    return 0
+
+
+SIGNING_KEY_STEPS = """wrote a new MAVLink 2 signing key to {path} (keep it secret: anyone with it commands the vehicle)
+
+daemon config (YAML):
+  mavlink:
+    signing_key: {path}
+
+MAVProxy (its console, once connected):
+  signing setup {passphrase}
+  (or, to sign without sending the key to the vehicle again: signing key {passphrase})
+
+QGroundControl: Application Settings > MAVLink > MAVLink 2 Signing: enter the key
+  {passphrase}
+  then send it to the vehicle or, when the vehicle already has it, just connect.
+
+auv-mission: --signing-key {path}"""
 
 
 def name_the_flag(message: str, args) -> str:
@@ -165,10 +206,13 @@ def open_daemon(config, flight_log=None):
     server_config = ServerConfig(
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
         origin=Origin(config.origin[0], config.origin[1]), max_items=config.limits.max_mission_items,
-        signing_key=signing_key,
+        signing_key=signing_key, gcs_sysids=config.mavlink["gcs_sysids"],
         allow_non_loopback=True,  # the operator's config says where to serve; tests use 127.0.0.1
     )
     mcap_log = open_flight_mcap(config, state_dir, link)
+    if signing_key is None:
+        log.warning("MAVLink signing is off: any station on the link that sends a GCS heartbeat can command "
+                    "the vehicle (auv-autopilot --new-signing-key PATH makes a key)")
     server = MavlinkServer(vehicle, server_config, params)
     report_state_warnings(server)
     try:

@@ -179,7 +179,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
         actuators=layout,
         loop=_loop(_section(data, "loop", {f for f in LoopConfig.__dataclass_fields__})),
         can=_can(_section(data, "can", None)),
-        mavlink=_mavlink(_section(data, "mavlink", {"connect", "system_id", "signing_key"})),
+        mavlink=_mavlink(_section(data, "mavlink", {"connect", "system_id", "signing_key", "gcs_sysids"})),
         origin=_origin(_section(data, "origin", {"lat_deg", "lon_deg"})),
         limits=_limits(_section(data, "limits", {f for f in LimitsConfig.__dataclass_fields__})),
         failsafe=_failsafe(_section(data, "failsafe", {f for f in FailsafeConfig.__dataclass_fields__})),
@@ -275,6 +275,10 @@ def _mavlink(s: Mapping) -> dict[str, Any]:
     key = out.get("signing_key")
     if key is not None and not isinstance(key, str):
         raise ConfigError(f"mavlink.signing_key: expected a path or null, got {key!r}")
+    ids = out.get("gcs_sysids")
+    if ids is not None and not isinstance(ids, list):
+        raise ConfigError(f"mavlink.gcs_sysids: expected a list of system IDs 1-255 or null, got {ids!r}")
+    out["gcs_sysids"] = tuple(_integer(v, "mavlink.gcs_sysids", 1, 255) for v in ids or ())
     return out
 
 

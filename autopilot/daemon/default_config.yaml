@@ -92,7 +92,10 @@ logging:
 mavlink:
   connect: udpin:127.0.0.1:14550   # pymavlink connection string
   system_id: 1
-  signing_key: null        # path of a 32-byte key file, or null (no signing)
+  signing_key: null        # path of a 32-byte key file, or null (no signing; auv-autopilot
+                           # --new-signing-key PATH writes one)
+  gcs_sysids: null         # system IDs that may be ground stations, e.g. [255]; null: any. Only
+                           # ground stations (a GCS heartbeat within FS_GCS_TMO) command the vehicle
 
 origin:                    # local NED origin of missions (x north, y east, z depth from here)
   lat_deg: 0.0

@@ -24,6 +24,10 @@ import time
 from mission.mavlink2 import mavlink
 
 DENIAL_PERIOD_S = 5.0  #: at most one denial STATUSTEXT per peer this often [s]
+#: A state change from a peer never heard at all waits this long for its first GCS heartbeat before it
+#: is denied [s]: MAVProxy runs ``--cmd`` as soon as it hears the vehicle, a second before it sends its
+#: own first heartbeat. One message per peer waits (the latest), for at most MAX_HELD peers.
+HEARTBEAT_GRACE_S, MAX_HELD = 1.5, 64
 SIGNING_OFF_WARNING = "signing off: any station on the link can command"
 
 #: messages that change the vehicle's state; the commands among COMMAND_LONG / COMMAND_INT that do
@@ -58,11 +62,44 @@ class AccessControl:
                 return "no GCS heartbeat from this address"
         return None
 
-    def _may_command(self, src: tuple[int, int], what: str) -> bool:
-        """True when ``src`` may; otherwise counts the denial and explains it (rate limited)."""
+    def _state_change(self, msg) -> str | None:
+        """What ``msg`` would change (for the denial), or None when it only reads."""
+        t = msg.get_type()
+        if t in STATE_MESSAGES:
+            return t.lower()
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            return STATE_COMMANDS.get(msg.command)
+        return None
+
+    def _may_command(self, msg, src: tuple[int, int], what: str) -> bool:
+        """True when ``src`` may; otherwise the message waits for a first heartbeat (HEARTBEAT_GRACE_S)
+        or is denied: the protocol's denial and a STATUSTEXT saying why (rate limited)."""
         why = self._command_refusal(src)
         if why is None:
             return True
+        if src not in self._gcs_peers and self._listed(src[0]) and not self._releasing:
+            if src in self._held or len(self._held) < MAX_HELD:
+                previous = self._held.get(src)
+                self._held[src] = (msg, time.monotonic() + HEARTBEAT_GRACE_S, self._rx_address)
+                if previous is not None:  # one waits per peer: the one before it is denied now
+                    self._deny(previous[0], src, self._state_change(previous[0]), why)
+                return False
+        self._deny(msg, src, what, why)
+        return False
+
+    def _release_held(self, src=None) -> None:
+        """Receive thread: the held message of ``src`` (its heartbeat came: handled now), and every
+        held message whose grace is over (denied now, to the address it came from)."""
+        now = time.monotonic()
+        for key in [k for k, (_m, until, _a) in list(self._held.items()) if k == src or until <= now]:
+            msg, _until, address = self._held.pop(key)
+            here, self._rx_address, self._releasing = self._rx_address, address, True
+            try:
+                self._dispatch(msg)
+            finally:
+                self._rx_address, self._releasing = here, False
+
+    def _deny(self, msg, src, what: str, why: str) -> None:
         self.stats["denied"] = self.stats.get("denied", 0) + 1
         key = self._rx_address if self._rx_address is not None else src
         now = time.monotonic()
@@ -71,12 +108,14 @@ class AccessControl:
                 self._denial_told.clear()
             self._denial_told[key] = now
             self._status(f"denied {what}: {why}"[:50], mavlink.MAV_SEVERITY_WARNING)
-        return False
+        self._deny_message(msg, src)
 
     def _deny_message(self, msg, src) -> None:
         """The protocol's answer to a state-changing message from a peer that may not send it."""
         t = msg.get_type()
-        if t.startswith("MISSION_"):
+        if t in ("COMMAND_LONG", "COMMAND_INT"):
+            self._send(lambda m: m.command_ack_send(msg.command, mavlink.MAV_RESULT_DENIED, 0, 0, src[0], src[1]))
+        elif t.startswith("MISSION_"):
             self._ack(src, mavlink.MAV_MISSION_DENIED, getattr(msg, "mission_type", 0))
         elif t == "PARAM_SET":
             from autopilot.links.mavlink.parameter_protocol import _param_name

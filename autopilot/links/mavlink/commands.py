@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 
-from autopilot.links.mavlink.access import STATE_COMMANDS
 from autopilot.links.mavlink.telemetry import (DEFAULT_INTERVALS, HEARTBEAT_INTERVAL_MAX_S,
                                                 HEARTBEAT_INTERVAL_MIN_S, MAX_INTERVAL_S, MIN_INTERVAL_S)
 from autopilot.links.mavlink.vehicle import (MAV_RESULT_ACCEPTED, MAV_RESULT_DENIED, MAV_RESULT_FAILED,
@@ -34,9 +33,7 @@ class CommandProtocol:
         result = M.MAV_RESULT_UNSUPPORTED
         after = None
         try:
-            if cmd in STATE_COMMANDS and not self._may_command(src, STATE_COMMANDS[cmd]):
-                result = M.MAV_RESULT_DENIED  # only ground stations change the state (access.py)
-            elif cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
                 if p[0] not in (0.0, 1.0):
                     result = M.MAV_RESULT_DENIED
                 else:

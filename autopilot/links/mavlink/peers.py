@@ -143,6 +143,8 @@ class PeerRouting:
                 if self._rx_address not in self._gcs_addresses:
                     last = None  # a new address of a known ground station: greet it too
                 self._gcs_addresses[self._rx_address] = now
+            if src in self._held:
+                self._release_held(src)  # a state change that came just before this first heartbeat
             if (last is None or now - last > 3.0) and self.config.heartbeat_on_new_peer:
                 self._send_heartbeat(self.vehicle.telemetry())
             if last is None or now - last > 3.0:

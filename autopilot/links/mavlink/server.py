@@ -47,7 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.links.mavlink import signing, storage
-from autopilot.links.mavlink.access import STATE_MESSAGES, AccessControl
+from autopilot.links.mavlink.access import AccessControl
 from autopilot.links.mavlink.commands import ARDUSUB_MODES, CommandProtocol, decode_mode  # noqa: F401
 from autopilot.links.mavlink.ftp import FtpProtocol
 from autopilot.links.mavlink.mission_protocol import STORE_FILES, ActiveMission, MissionProtocol, _Upload  # noqa: F401
@@ -176,6 +176,8 @@ class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtoc
         self._stream_to: frozenset | None = None                 # where the stream being sent goes
         self._last_statustext_reject = 0.0
         self._denial_told: dict = {}  # peer -> when it was last told why it was denied (access.py)
+        self._held: dict = {}          # peer -> (message, until, address): waiting for its first heartbeat
+        self._releasing = False        # a held message is being handled again (it is not held twice)
         self.stats = {"rx": 0, "bad": 0, "tx": 0}
         self._unsub = self.params.subscribe(self._on_param_change)
 
@@ -290,9 +292,13 @@ class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtoc
                 self.stats["bad"] += 1
                 continue
             if msg is None:
+                if self._held:
+                    self._release_held()  # grace over: denied
                 self._wait_readable(conn)
                 continue
             self.stats["rx"] += 1
+            if self.config.signing_key is not None and self._signing_store.has_new_stream(conn.mav.signing):
+                self._save_signing(force=True)  # a new signed stream: on disk before it changes anything
             try:
                 self._dispatch(msg)
             except Exception as e:  # noqa: BLE001
@@ -371,8 +377,9 @@ class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtoc
             return
         if t != "HEARTBEAT" and hasattr(msg, "target_system") and not self._for_me(msg):
             return
-        if t in STATE_MESSAGES and not self._may_command(src, t.lower()):
-            return self._deny_message(msg, src)  # only ground stations change the state (access.py)
+        what = self._state_change(msg)
+        if what is not None and not self._may_command(msg, src, what):
+            return  # only ground stations change the state (access.py)
         h(self, msg, src)
 
     #: message type -> handler (each in its microservice's module)

@@ -8,7 +8,11 @@ our timestamp. Without the streams on disk a restart forgets them, and a packet 
 minute before it is accepted once more (a replay). So :class:`SigningTimestamps` stores both, in
 ``state_dir/signing.json``, at most every ``SAVE_PERIOD_S`` when they changed and at shutdown, and
 restores them at start moved forward by ``SAVE_PERIOD_S`` worth of timestamp: what was accepted after
-the last save (a crash) is then older than what we restore. Timestamps are in the specification's unit,
+the last save (a crash) is then older than what we restore. A stream's first packet is a gap that
+margin cannot close (before the save the stream is not on disk at all, and after a kill -9 its
+packets were accepted again as a new stream: issue 20, defect 4), so a new stream is saved at once,
+by the receive thread, before the packet that opened it is handled: nothing a stream causes
+happens before the stream is on disk. Timestamps are in the specification's unit,
 10 us since 2015-01-01 00:00 UTC.
 """
 
@@ -16,6 +20,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import threading
 import time
 from pathlib import Path
 from typing import Any
@@ -72,6 +77,8 @@ class SigningTimestamps:
         self.problem: storage.CorruptStateFile | None = None
         self._saved: tuple | None = None
         self._last_save = 0.0
+        self._streams_seen = 0  # streams pymavlink knew at the last save (a new one is saved at once)
+        self._lock = threading.Lock()  # the receive thread (a new stream) and the timer thread save
 
     def restore(self, signing) -> None:
         """Move ``signing`` (pymavlink's MAVLinkSigning, set up with the key) forward to what is stored:
@@ -96,10 +103,18 @@ class SigningTimestamps:
         Returns True when it wrote."""
         if self.path is None:
             return False
-        now_s = time.monotonic() if now_s is None else now_s
+        with self._lock:
+            return self._save(signing, time.monotonic() if now_s is None else now_s, force)
+
+    def has_new_stream(self, signing) -> bool:
+        """pymavlink accepted a stream not yet on disk (one comparison: called for every packet)."""
+        return len(signing.stream_timestamps) != self._streams_seen
+
+    def _save(self, signing, now_s: float, force: bool) -> bool:
         if not force and now_s - self._last_save < SAVE_PERIOD_S:
             return False
         streams = dict(signing.stream_timestamps)  # a copy: the receive thread adds to it
+        self._streams_seen = len(streams)
         if len(streams) > MAX_STREAMS:  # keep the newest
             streams = dict(sorted(streams.items(), key=lambda kv: kv[1])[-MAX_STREAMS:])
         state = (int(signing.timestamp), tuple(sorted(streams.items())))
