@@ -17,6 +17,8 @@ import socket
 import threading
 import time
 
+import pytest
+
 from autopilot.links.mavlink import storage
 from autopilot.parameters import PARAMETERS
 from mission import model as mm
@@ -135,13 +137,14 @@ class HeartbeatWatch:
         return {armed for t, armed in self.beats if start <= t <= end}
 
 
-def send_flood(port: int, packets: list[bytes], chunk: int = 100, pause_s: float = 0.01) -> None:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(N_PORTS)]
+def send_flood(port: int, packets: list[bytes], chunk: int = 100, pause_s: float = 0.01,
+               n_ports: int = N_PORTS) -> None:
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n_ports)]
     try:
         for s in socks:
             s.bind(("127.0.0.1", 0))
         for i, packet in enumerate(packets):
-            socks[i % N_PORTS].sendto(packet, ("127.0.0.1", port))
+            socks[i % n_ports].sendto(packet, ("127.0.0.1", port))
             if i % chunk == chunk - 1:
                 time.sleep(pause_s)  # about the rate the server reads (8-10k datagrams/s): read, not dropped
     finally:
@@ -204,3 +207,36 @@ def test_fuzz_keeps_heartbeat_state_and_a_ground_station_upload(tmp_path):
         for mission_type in (1, 2):  # fence and rally: still empty
             assert len(storage.load_mission_list(srv.state_dir, mission_type)) == 0
         assert not list(srv.state_dir.glob("*.corrupt-*"))
+
+
+@pytest.mark.parametrize("seed", (201, 202, 203))
+def test_six_uploads_during_a_flood_from_eight_sockets_are_all_accepted(tmp_path, seed):
+    """Issue 20: the flood from 8 source sockets (8 peers the vehicle never heard as ground stations,
+    their state changes denied), and 6 ground-station uploads in a row meanwhile: 6 of 6 accepted."""
+    packets = fuzz_packets(20_000, seed)
+    missions = [mm.Mission(tuple(mm.waypoint(k + i, -i, 1 + i % 3) for i in range(1, 11))) for k in range(6)]
+    with ServerProcess(tmp_path / "state", extra=["--mission-timeout", "0.3"]) as srv:
+        accepted, ended, flooding = [], [], threading.Event()
+
+        def uploads():
+            flooding.wait(5)
+            for k, mission in enumerate(missions):
+                with MissionClient(srv.url, source_system=GCS_SYSIDS[k % 3], timeout_s=0.5, retries=8) as c:
+                    c.upload(mission)
+                ended.append(time.monotonic())
+                if read_state_mission(srv.state_dir).same(mission.normalized()):
+                    accepted.append(k)
+
+        uploader = threading.Thread(target=uploads)
+        uploader.start()
+        flooding.set()
+        t0 = time.monotonic()
+        send_flood(srv.port, packets, n_ports=8)
+        flood_s = time.monotonic() - t0
+        uploader.join(60)
+        assert srv.alive()
+        assert not uploader.is_alive() and accepted == list(range(6)), accepted
+        during = sum(t < t0 + flood_s for t in ended)
+        assert during >= 3, f"only {during} uploads ended during the {flood_s:.2f} s flood"
+        print(f"fuzz seed {seed}: {len(packets)} packets from 8 sockets in {flood_s:.2f} s, 6 of 6 uploads "
+              f"accepted, {during} of them during the flood")
