@@ -74,3 +74,11 @@ def test_the_fence_acts_during_the_setpoint_failsafe():
     """The report's case: HOLD after the setpoint stream was lost, then moved outside the fence."""
     assert fly({"setpoint_lost": 10}) == ACTS["setpoint_lost"]
     assert fly({"setpoint_lost": 10, "fence": 30}) == ACTS["fence"]
+
+
+def test_the_guide_has_a_row_for_every_pair_naming_the_one_that_acts():
+    from pathlib import Path
+
+    guide = (Path(__file__).parent.parent / "docs" / "guides" / "daemon.md").read_text(encoding="utf-8")
+    for low, high in PAIRS:
+        assert f"| `{high}` + `{low}` | `{high}` |" in guide, (low, high)

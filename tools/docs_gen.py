@@ -203,10 +203,12 @@ def mavlink_page() -> str:
     out.append(_table(["id", "message", "handled in (autopilot/links/mavlink/)", "what the message is (MAVLink definition)"], rows))
     out.append("\n## Messages the vehicle sends\n\nStreamed at these default intervals; "
                "`MAV_CMD_SET_MESSAGE_INTERVAL` changes an interval (0 restores the default, -1 stops the "
-               "stream; the heartbeat cannot be stopped), `MAV_CMD_REQUEST_MESSAGE` sends one at once. "
+               "stream; the heartbeat cannot be stopped; on a UDP server link only the requester's own "
+               "streams), `MAV_CMD_REQUEST_MESSAGE` sends one at once. "
                "Besides these the vehicle answers the mission, parameter and command protocols "
                "(MISSION_REQUEST_INT, MISSION_ACK, PARAM_VALUE, COMMAND_ACK, ...), and sends "
-               "STATUSTEXT and MISSION_ITEM_REACHED.\n\n")
+               "STATUSTEXT and MISSION_ITEM_REACHED (at most 10 per second). State changes are taken "
+               "from ground stations only ([Running the daemon](../guides/daemon.md#who-may-command-the-vehicle)).\n\n")
     rows = []
     for msgid, interval in server.DEFAULT_INTERVALS.items():
         name = mavlink.mavlink_map[msgid].msgname

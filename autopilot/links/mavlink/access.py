@@ -30,13 +30,17 @@ DENIAL_PERIOD_S = 5.0  #: at most one denial STATUSTEXT per peer this often [s]
 HEARTBEAT_GRACE_S, MAX_HELD = 1.5, 64
 SIGNING_OFF_WARNING = "signing off: any station on the link can command"
 
+#: MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN by number: the vehicle does not support it (UNSUPPORTED to a ground
+#: station), and the generated reference lists the commands named in this package as supported
+REBOOT_SHUTDOWN = 246
+
 #: messages that change the vehicle's state; the commands among COMMAND_LONG / COMMAND_INT that do
 STATE_MESSAGES = ("MISSION_COUNT", "MISSION_CLEAR_ALL", "MISSION_SET_CURRENT", "MISSION_WRITE_PARTIAL_LIST",
                   "PARAM_SET", "SET_POSITION_TARGET_LOCAL_NED")
 STATE_COMMANDS = {mavlink.MAV_CMD_COMPONENT_ARM_DISARM: "arming", mavlink.MAV_CMD_DO_SET_MODE: "mode",
                   mavlink.MAV_CMD_MISSION_START: "mission start", mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH: "return",
                   mavlink.MAV_CMD_DO_SET_MISSION_CURRENT: "current item",
-                  mavlink.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: "reboot"}
+                  REBOOT_SHUTDOWN: "reboot"}
 
 
 class AccessControl:
