@@ -250,6 +250,7 @@ class Pilot:
         events: list[str] = []
         self._time = time_s
         tau = (0.0, 0.0, 0.0)
+        thrusts, fins = (0.0,) * self._n_thrusters, (0.0,) * self._n_fins
         try:
             blind = self.failsafe == "nav_lost" and self.mode == Mode.FAILSAFE  # outranks it: goes on
             if self.armed and self.failsafe != "internal_error" and not blind:
@@ -259,13 +260,12 @@ class Pilot:
                 self._start_ascent(self.config.failsafe.nav_lost, events)
             if self.armed and self._ascent is not None:
                 tau = self._ascent.step()
+                res = allocate(self.config.actuators, tau, self._ascent.predicted[5])
+                thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
         except Exception:  # noqa: BLE001 - the fallback of the fallback: nothing driven
             self._ascent, tau = None, (0.0, 0.0, 0.0)
+            thrusts, fins = (0.0,) * self._n_thrusters, (0.0,) * self._n_fins
         self._last_tau = tau
-        thrusts, fins = (0.0,) * self._n_thrusters, (0.0,) * self._n_fins
-        if tau != (0.0, 0.0, 0.0):
-            res = allocate(self.config.actuators, tau, self._ascent.predicted[5])
-            thrusts, fins = safe_commands(self.config.actuators, res.thrust, res.fin_angle)
         return TickOutput(thrusts, fins, tau, self.mode, self.armed, FAULT_CONTROLLER if self.armed else 0,
                           self.failsafe, events, [], self._current_seq, None, False, self._progress)
 

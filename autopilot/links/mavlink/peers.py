@@ -108,10 +108,10 @@ class PeerRouting:
 
     def _destinations(self, to) -> tuple:
         """``to`` (DEFAULT, GROUND, one address, or a frozenset of addresses) as a tuple of addresses;
-        DEFAULT from the timer thread while a stream is sent is that stream's (``_stream_to``)."""
+        DEFAULT from the thread sending a stream is that stream's destinations (``_stream.to``)."""
         replying = threading.get_ident() == self._rx_ident
         if to == DEFAULT:
-            to = self._rx_address if replying else (GROUND if self._stream_to is None else self._stream_to)
+            to = self._rx_address if replying else getattr(self._stream, "to", None) or GROUND
         if isinstance(to, frozenset):
             return tuple(to)
         if to != GROUND:

@@ -173,7 +173,7 @@ class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtoc
         self._next_due: dict[int, float] = {}
         self._peer_intervals: dict[Any, dict[int, float]] = {}  # udpin: address -> its own stream intervals
         self._peer_due: dict[tuple, float] = {}                  # (address, msgid) -> when next due
-        self._stream_to: frozenset | None = None                 # where the stream being sent goes
+        self._stream = threading.local()  # .to: where the stream this thread sends goes (a frozenset)
         self._last_statustext_reject = 0.0
         self._denial_told: dict = {}  # peer -> when it was last told why it was denied (access.py)
         self._held: dict = {}          # peer -> (message, until, address): waiting for its first heartbeat

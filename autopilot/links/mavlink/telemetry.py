@@ -75,11 +75,11 @@ class TelemetryStreams:
                 return
         if tel[0] is None:
             tel[0] = self.vehicle.telemetry()
-        self._stream_to = to
+        self._stream.to = to
         try:
             self._send_message(msgid, tel[0])
         finally:
-            self._stream_to = None
+            self._stream.to = None
 
     # ------------------------------------------------------------------------------ telemetry
     def _send_message(self, msgid: int, tel: TelemetrySnapshot | None = None) -> bool:
@@ -193,7 +193,7 @@ class TelemetryStreams:
             state = mavlink.MISSION_STATE_NOT_STARTED
         mode = 1 if running or tel.mode == VehicleMode.MISSION else 2
         seq = prog.seq if prog is not None and n > 0 else self._current_seq
-        to = GROUND if self._stream_to is None else self._stream_to  # state: for every ground station
+        to = getattr(self._stream, "to", None) or GROUND  # state: for every ground station
         self._send(lambda m: m.mission_current_send(seq, n, state, mode), to)
 
     def _send_autopilot_version(self) -> None:
