@@ -78,7 +78,9 @@ def test_mission_uploaded_with_auv_mission_is_flown(tmp_path):
     ("stale_nav@10:5", {}, "nav_lost"),
     ("delay_nav@10:2", {}, "nav_lost"),
     ("invalid_nav@10:1", {}, "nav_lost"),
-    ("bad_pitch@10:0.5", {}, "limit_exceeded"),
+    # a pitch of 1.45 rad trips the pitch limit and the controller's refusal in the same tick: the
+    # controller error ranks higher (pilot.FAILSAFE_PRECEDENCE) and acts
+    ("bad_pitch@10:0.5", {}, "controller_error"),
 ])
 def test_fault_injection_triggers_the_failsafe_in_time(tmp_path, fault, settings, cause):
     f = Fault.parse(fault)
