@@ -12,7 +12,8 @@ import time
 import pytest
 
 from autopilot.links.can.hub import start_hub_process
-from autopilot.links.mavlink.peers import REACHED_BURST, REACHED_RATE_PER_S
+from autopilot.links.mavlink.peers import (DAEMON_TEXT_BURST, DAEMON_TEXT_RATE_PER_S, REACHED_BURST,
+                                          REACHED_RATE_PER_S)
 from autopilot.sim.sil import free_udp_port
 from mission import executor as mex
 from mission import model as mm
@@ -60,9 +61,10 @@ def test_a_jump_loop_over_a_reached_point_takes_a_tick_per_pass(tmp_path, hub):
         t0 = time.monotonic()
         nav.fly(TICKS, lambda k: ON_THE_POINT)
         elapsed = time.monotonic() - t0
-        reached = 0
-        while gcs.recv_match(type="MISSION_ITEM_REACHED", blocking=True, timeout=0.3) is not None:
-            reached += 1
+        got = {"MISSION_ITEM_REACHED": 0, "STATUSTEXT": 0}
+        while (m := gcs.recv_match(type=list(got), blocking=True, timeout=0.3)) is not None:
+            got[m.get_type()] += 1
+        reached, texts = got["MISSION_ITEM_REACHED"], got["STATUSTEXT"]
         hb = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=3)
         assert hb is not None and hb.system_status == 4  # MAV_STATE_ACTIVE: no failsafe
     finally:
@@ -70,5 +72,8 @@ def test_a_jump_loop_over_a_reached_point_takes_a_tick_per_pass(tmp_path, hub):
         proc.terminate()
         out, _ = proc.communicate(timeout=20)
     jumps = len(re.findall(r"item 1: jump to 0", out))
+    print(f"{TICKS} lock-step ticks in {elapsed:.2f} s: {jumps} jumps, {reached} MISSION_ITEM_REACHED, "
+          f"{texts} STATUSTEXT")
     assert TICKS / 2 <= jumps <= TICKS + 2, jumps  # one pass per tick (it was 6): reach, jump, next tick
     assert reached <= REACHED_BURST + REACHED_RATE_PER_S * (elapsed + 1.0), (reached, elapsed)
+    assert texts <= DAEMON_TEXT_BURST + DAEMON_TEXT_RATE_PER_S * (elapsed + 1.0), (texts, elapsed)  # no flood

@@ -24,6 +24,8 @@ REPLY_RATE_PER_S, REPLY_BURST = 3000.0, 5000.0
 STATUS_RATE_PER_S, STATUS_BURST = 2.0, 5.0
 # MISSION_ITEM_REACHED to the ground stations (the rest are dropped; MISSION_CURRENT carries on).
 REACHED_RATE_PER_S, REACHED_BURST = 10.0, 10.0
+# The daemon's informational STATUSTEXTs (its events: modes, items, jumps); warnings and worse always go.
+DAEMON_TEXT_RATE_PER_S, DAEMON_TEXT_BURST = 20.0, 50.0
 
 
 class _Bucket:

@@ -52,8 +52,9 @@ from autopilot.links.mavlink.commands import ARDUSUB_MODES, CommandProtocol, dec
 from autopilot.links.mavlink.ftp import FtpProtocol
 from autopilot.links.mavlink.mission_protocol import STORE_FILES, ActiveMission, MissionProtocol, _Upload  # noqa: F401
 from autopilot.links.mavlink.parameter_protocol import ParameterProtocol
-from autopilot.links.mavlink.peers import (DEFAULT, GROUND, PEER_TIMEOUT_S, REPLY_BURST, REPLY_RATE_PER_S,  # noqa: F401
-                                          STATUS_BURST, STATUS_RATE_PER_S, PeerRouting, _Bucket)
+from autopilot.links.mavlink.peers import (DAEMON_TEXT_BURST, DAEMON_TEXT_RATE_PER_S, DEFAULT, GROUND,  # noqa: F401
+                                          PEER_TIMEOUT_S, REPLY_BURST, REPLY_RATE_PER_S, STATUS_BURST,
+                                          STATUS_RATE_PER_S, PeerRouting, _Bucket)
 from autopilot.links.mavlink.setpoints import (TM_VX, TM_VY, TM_VZ, TM_X, TM_Y, TM_YAW,  # noqa: F401
                                                TM_YAW_RATE, TM_Z, Setpoint, SetpointProtocol)
 from autopilot.links.mavlink.signing import load_signing_key  # noqa: F401 - part of this module's API
@@ -247,7 +248,12 @@ class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtoc
         return None if t is None else time.monotonic() - t
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
-        """Daemon: send a STATUSTEXT (at most 50 bytes are kept)."""
+        """Daemon: send a STATUSTEXT (at most 50 bytes are kept); notices and below at most
+        DAEMON_TEXT_RATE_PER_S (a DO_JUMP loop over a reached point reports a jump every tick)."""
+        if severity >= mavlink.MAV_SEVERITY_NOTICE and not self._allowed(
+                self._status_buckets, "daemon", DAEMON_TEXT_RATE_PER_S, DAEMON_TEXT_BURST):
+            self.stats["texts_dropped"] = self.stats.get("texts_dropped", 0) + 1
+            return
         self._outbox.append(lambda: self._status(text, severity))
 
     def _status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, to=DEFAULT) -> None:
