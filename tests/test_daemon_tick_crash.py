@@ -22,6 +22,7 @@ import yaml
 from autopilot.daemon.config import load_config
 from autopilot.daemon.pilot import GroundInputs, Mode, Pilot, Request
 from autopilot.links.can.hub import start_hub_process
+from autopilot.links.mavlink import storage
 from autopilot.links.mavlink.vehicle import VehicleMode
 from autopilot.sim.sil import free_udp_port
 from mission import model as mm
@@ -78,7 +79,10 @@ def arm(url, nav, state_at):
 
 
 def heartbeat(gcs):
-    """The daemon's next HEARTBEAT (the lock-step nav is paused: MAVLink runs on its own threads)."""
+    """The daemon's next HEARTBEAT (the lock-step nav is paused: MAVLink runs on its own threads);
+    the ones queued while the test flew are old."""
+    while gcs.recv_match(blocking=False) is not None:
+        pass
     gcs.mav.heartbeat_send(6, 8, 0, 0, 0)
     m = gcs.recv_match(type="HEARTBEAT", blocking=True, timeout=5)
     assert m is not None, "no HEARTBEAT: MAVLink is not alive"
@@ -108,6 +112,7 @@ def test_the_daemon_flies_the_fence_return_sequence_without_dying(tmp_path, hub)
         out, _ = proc.communicate(timeout=20)
     assert proc.returncode == 0, out[-3000:]
     assert "Traceback" not in out
+    assert storage.load_mission_list(tmp_path / "state", mm.MISSION_TYPE_FENCE).same(FENCE.normalized())
 
 
 # Started in place of auv-autopilot: the real daemon, with its Pilot.tick made to raise from the
@@ -172,3 +177,4 @@ def test_an_exception_in_the_tick_gives_a_failsafe_and_the_daemon_lives_on(tmp_p
     state = tmp_path / "state"
     assert json.loads((state / "params.json").read_text())["values"]["GUI_LOOKAHEAD"] == 7.5
     assert (state / "mission.json").exists() and json.loads((state / "mission.json").read_text())
+
