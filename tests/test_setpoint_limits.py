@@ -8,6 +8,7 @@ import time
 
 import pytest
 
+from autopilot.links.mavlink.peers import SIGNING_OFF_WARNING
 from autopilot.links.mavlink.server import MavlinkServer, ServerConfig
 from autopilot.links.mavlink.vehicle import StandaloneVehicle
 from mission import model as mm
@@ -35,8 +36,9 @@ def refusal(srv, g, north_m, east_m=0.0):
     time.sleep(1.05)  # refusals are explained at most once a second
     g.collect(["STATUSTEXT"], 0.05)
     before = srv.latest_setpoint()
+    g.heartbeat()  # a ground station keeps announcing itself: setpoints are taken from ground stations only
     g.mav.set_position_target_local_ned_send(1, 1, 1, 1, POSITION_MASK, north_m, east_m, 5.0, 0, 0, 0, 0, 0, 0, 0, 0)
-    m = g.recv("STATUSTEXT", 1.0)
+    m = g.recv("STATUSTEXT", 1.0, lambda m: m.text != SIGNING_OFF_WARNING)  # not the greeting
     if m is None:
         sp = srv.latest_setpoint()
         assert sp is not before and (sp.north_m, sp.east_m) == (north_m, east_m)

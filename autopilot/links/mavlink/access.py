@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import time
 
+from autopilot.links.mavlink.peers import SIGNING_OFF_WARNING  # noqa: F401 - what the greeting says
 from mission.mavlink2 import mavlink
 
 DENIAL_PERIOD_S = 5.0  #: at most one denial STATUSTEXT per peer this often [s]
@@ -28,7 +29,6 @@ DENIAL_PERIOD_S = 5.0  #: at most one denial STATUSTEXT per peer this often [s]
 #: is denied [s]: MAVProxy runs ``--cmd`` as soon as it hears the vehicle, a second before it sends its
 #: own first heartbeat. One message per peer waits (the latest), for at most MAX_HELD peers.
 HEARTBEAT_GRACE_S, MAX_HELD = 1.5, 64
-SIGNING_OFF_WARNING = "signing off: any station on the link can command"
 
 #: MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN by number: the vehicle does not support it (UNSUPPORTED to a ground
 #: station), and the generated reference lists the commands named in this package as supported

@@ -11,7 +11,6 @@ from __future__ import annotations
 import threading
 import time
 
-from autopilot.links.mavlink.access import SIGNING_OFF_WARNING
 from mission.mavlink2 import mavlink
 
 
@@ -45,6 +44,9 @@ class _Bucket:
         self.tokens -= 1.0
         return True
 
+
+#: told to each ground station that connects while signing is off (access.py: why)
+SIGNING_OFF_WARNING = "signing off: any station on the link can command"
 
 # Destinations of a message (see MavlinkServer._send): DEFAULT is the requester when sent while handling
 # a request (the receive thread), the ground stations otherwise; GROUND is every ground station, plus the
