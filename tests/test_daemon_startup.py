@@ -108,7 +108,9 @@ def test_no_plot_does_not_claim_plots(tmp_path):
     (["--mavlink", "udpin:127.0.0.1:-5"], "negative"),
 ])
 def test_a_can_link_that_cannot_be_opened_names_the_flag(tmp_path, flags, named):
-    assert_refused(run_daemon(["--state-dir", str(tmp_path / "state"), *flags]), named)
+    # the socketcand client retries its connection for 10 s by default: 0.5 s is enough here
+    path = config_file(tmp_path, {"can": {"options": {"connect_timeout_s": 0.5}}})
+    assert_refused(run_daemon(["--config", path, "--state-dir", str(tmp_path / "state"), *flags]), named)
 
 
 @pytest.mark.parametrize("url", ["tcp:nosuch.invalid:5760", "tcp:127.0.0.1:1"])
