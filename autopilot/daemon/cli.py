@@ -2,7 +2,9 @@
 
 Starts with no vehicle on the bus (missing nav data keeps it disarmed and is reported), serves
 MAVLink from the first second, and on SIGTERM / SIGINT sends zero commands and exits 0.
-Exit codes: 0 clean shutdown, 2 invalid configuration or arguments, 3 a link could not be opened.
+Exit codes: 0 clean shutdown; 2 a start error: invalid configuration or arguments, or a link that
+cannot be opened (unknown CAN interface, unresolvable host, refused connection), the message naming
+the flag or the config key; 3 any other operating-system error at start.
 """
 
 from __future__ import annotations
@@ -46,6 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--print-config", action="store_true", help="print the shipped default config and exit")
     p.add_argument("--precompile", action="store_true",
                    help="compile the control law into numba's cache (or load it), say what it cost, and exit")
+    p.add_argument("--new-signing-key", metavar="PATH",
+                   help="write a new MAVLink 2 signing key (a passphrase) to PATH, print how to use it, and exit")
     p.add_argument("--log-level", default="INFO", type=str.upper, choices=("DEBUG", "INFO", "WARNING", "ERROR"))
     return p
 
@@ -66,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
 
         print(default_config_text(), end="")
         return 0
+    if args.new_signing_key:
+        return write_signing_key(Path(args.new_signing_key))
     overrides = {key: getattr(args, flag) for flag, key in FLAG_KEYS.items()}
     try:
         config = load_config(args.config, overrides)
@@ -103,6 +109,43 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.stats_out).write_text(json.dumps({**daemon.stats.summary_ms(), **daemon.mcap_summary()}),
                                             encoding="utf-8")
     return 0
+
+
+def write_signing_key(path: Path) -> int:
+    """``--new-signing-key PATH``: a random passphrase (the key is its SHA-256, as MAVProxy and
+    QGroundControl derive it) in a new file readable by its owner only; an existing file is kept."""
+    import os
+    import secrets
+
+    passphrase = secrets.token_urlsafe(24)  # 32 characters, 192 bits
+    try:
+        fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
+    except OSError as exc:
+        print(f"auv-autopilot: --new-signing-key: {path}: {exc.strerror or exc}"
+              + (" (kept; remove it first to replace the key)" if isinstance(exc, FileExistsError) else ""),
+              file=sys.stderr)
+        return 2
+    with os.fdopen(fd, "w", encoding="ascii") as fh:
+        fh.write(passphrase + "\n")
+    print(SIGNING_KEY_STEPS.format(path=path.resolve(), passphrase=passphrase))
+    return 0
+
+
+SIGNING_KEY_STEPS = """wrote a new MAVLink 2 signing key to {path} (keep it secret: anyone with it commands the vehicle)
+
+daemon config (YAML):
+  mavlink:
+    signing_key: {path}
+
+MAVProxy (its console, once connected):
+  signing setup {passphrase}
+  (or, to sign without sending the key to the vehicle again: signing key {passphrase})
+
+QGroundControl: Application Settings > MAVLink > MAVLink 2 Signing: enter the key
+  {passphrase}
+  then send it to the vehicle or, when the vehicle already has it, just connect.
+
+auv-mission: --signing-key {path}"""
 
 
 def name_the_flag(message: str, args) -> str:
@@ -157,24 +200,33 @@ def open_daemon(config, flight_log=None):
     server_config = ServerConfig(
         connect=config.mavlink["connect"], state_dir=state_dir, system_id=config.mavlink["system_id"],
         origin=Origin(config.origin[0], config.origin[1]), max_items=config.limits.max_mission_items,
-        signing_key=signing_key,
+        signing_key=signing_key, gcs_sysids=config.mavlink["gcs_sysids"],
         allow_non_loopback=True,  # the operator's config says where to serve; tests use 127.0.0.1
     )
     mcap_log = open_flight_mcap(config, state_dir, link)
+    if signing_key is None:
+        log.warning("MAVLink signing is off: any station on the link that sends a GCS heartbeat can command "
+                    "the vehicle (auv-autopilot --new-signing-key PATH makes a key)")
     server = MavlinkServer(vehicle, server_config, params)
     report_state_warnings(server)
     try:
         server.start()
-    except Exception:
+    except Exception as exc:
         link.close()
         if mcap_log is not None:
             mcap_log.close()
+        if isinstance(exc, OSError):  # unresolvable host, refused connection, address in use, ...
+            raise ConfigError(f"mavlink.connect: cannot open {config.mavlink['connect']!r} "
+                              f"({exc.strerror or exc})") from None
         raise
     return Daemon(config, link, server, vehicle, params, flight_log, mcap_log)
 
 
 def open_vehicle_link(config, log_path):
-    """The vehicle link ``can.actuator_protocol`` names: the DBC commands, or DroneCAN actuators."""
+    """The vehicle link ``can.actuator_protocol`` names: the DBC commands, or DroneCAN actuators.
+    A bus that cannot be opened is a configuration error naming the key (:func:`can_open_error`)."""
+    import can
+
     from autopilot import __version__
     from autopilot.links.can.bus import validate_bus_config
     from autopilot.links.can.link import CanVehicleLink
@@ -182,14 +234,40 @@ def open_vehicle_link(config, log_path):
     from .config import bus_config
 
     bus = validate_bus_config(bus_config(config.can), "can")
-    if config.can.get("actuator_protocol", "dbc") == "dbc":
-        return CanVehicleLink(bus, log_path=log_path)
-    from autopilot.links.can.dronecan.link import DroneCanVehicleLink
+    try:
+        if config.can.get("actuator_protocol", "dbc") == "dbc":
+            return CanVehicleLink(bus, log_path=log_path)
+        from autopilot.links.can.dronecan.link import DroneCanVehicleLink
 
-    major, minor = (int(part) for part in __version__.split(".")[:2])
-    return DroneCanVehicleLink(bus, profile=config.can["dronecan"], rate_hz=config.loop.rate_hz,
-                               telemetry_rate_hz=config.loop.telemetry_rate_hz, log_path=log_path,
-                               software_version=(major, minor))
+        major, minor = (int(part) for part in __version__.split(".")[:2])
+        return DroneCanVehicleLink(bus, profile=config.can["dronecan"], rate_hz=config.loop.rate_hz,
+                                   telemetry_rate_hz=config.loop.telemetry_rate_hz, log_path=log_path,
+                                   software_version=(major, minor))
+    except (can.CanError, OSError) as exc:
+        raise can_open_error(exc, bus) from None
+
+
+def can_open_error(exc: Exception, bus: dict) -> ConfigError:
+    """The bus could not be opened: the error, naming the key (and so the flag) most likely at fault:
+    an unknown interface, a host that does not resolve, a port where nothing listens, a channel."""
+    import socket
+
+    import can
+
+    cause = exc.__cause__ if exc.__cause__ is not None else exc
+    if isinstance(exc, can.CanInterfaceNotImplementedError):
+        key = "can.interface"
+    elif isinstance(cause, socket.gaierror):
+        key = "can.host"
+    elif isinstance(cause, ConnectionRefusedError):
+        key = "can.port"
+    elif bus.get("interface") == "socketcand" and isinstance(cause, OSError):
+        key = "can.host"
+    else:
+        key = "can.channel"
+    where = (f"{bus.get('host')}:{bus.get('port')}" if bus.get("interface") == "socketcand"
+             else f"{bus['interface']} {bus['channel']}")
+    return ConfigError(f"{key}: cannot open the CAN bus ({where}): {exc}")
 
 
 def open_flight_mcap(config, state_dir: Path, link):

@@ -13,6 +13,9 @@ from autopilot.links.mavlink.vehicle import (MAV_RESULT_ACCEPTED, MAV_RESULT_DEN
 from mission.mavlink2 import mavlink
 
 
+MAX_PEERS_WITH_OWN_INTERVALS = 64  # udpin: peers with their own stream intervals (the oldest goes)
+
+
 class CommandProtocol:
     """The commands the vehicle accepts; any other is answered MAV_RESULT_UNSUPPORTED."""
 
@@ -65,7 +68,7 @@ class CommandProtocol:
             elif cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
                 msgid = int(p[0]) if math.isfinite(p[0]) else -1
                 if msgid in self._intervals:
-                    iv = self._intervals[msgid]
+                    iv = self._peer_intervals.get(self._rx_address, self._intervals).get(msgid, self._intervals[msgid])
                     us = int(iv * 1e6) if iv > 0 else -1
                     after = lambda: self._send(lambda m: m.message_interval_send(msgid, us))  # noqa: E731
                     result = M.MAV_RESULT_ACCEPTED
@@ -118,6 +121,15 @@ class CommandProtocol:
         if msgid == mavlink.MAVLINK_MSG_ID_HEARTBEAT and interval_us != 0 and not (
                 HEARTBEAT_INTERVAL_MIN_S <= interval_us * 1e-6 <= HEARTBEAT_INTERVAL_MAX_S):
             return MAV_RESULT_DENIED  # the heartbeat is not optional, nor a flood
+        if self._udpin and self._rx_address is not None:  # many peers: only the requester's streams
+            own = self._peer_intervals.get(self._rx_address)
+            if own is None:
+                if len(self._peer_intervals) >= MAX_PEERS_WITH_OWN_INTERVALS:
+                    self._peer_intervals.pop(next(iter(self._peer_intervals)))
+                own = self._peer_intervals[self._rx_address] = {}
+            own[msgid] = iv
+            self._peer_due[(self._rx_address, msgid)] = 0.0
+            return MAV_RESULT_ACCEPTED
         self._intervals[msgid] = iv
         self._next_due[msgid] = 0.0
         return MAV_RESULT_ACCEPTED

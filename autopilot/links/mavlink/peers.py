@@ -21,6 +21,10 @@ PEER_TIMEOUT_S = 15.0  # udpin: a ground station silent this long no longer gets
 # STATUSTEXTs that explain a refusal, so that a stream of bad requests cannot turn into a flood.
 REPLY_RATE_PER_S, REPLY_BURST = 3000.0, 5000.0
 STATUS_RATE_PER_S, STATUS_BURST = 2.0, 5.0
+# MISSION_ITEM_REACHED to the ground stations (the rest are dropped; MISSION_CURRENT carries on).
+REACHED_RATE_PER_S, REACHED_BURST = 10.0, 10.0
+# The daemon's informational STATUSTEXTs (its events: modes, items, jumps); warnings and worse always go.
+DAEMON_TEXT_RATE_PER_S, DAEMON_TEXT_BURST = 20.0, 50.0
 
 
 class _Bucket:
@@ -40,6 +44,9 @@ class _Bucket:
         self.tokens -= 1.0
         return True
 
+
+#: told to each ground station that connects while signing is off (access.py: why)
+SIGNING_OFF_WARNING = "signing off: any station on the link can command"
 
 # Destinations of a message (see MavlinkServer._send): DEFAULT is the requester when sent while handling
 # a request (the receive thread), the ground stations otherwise; GROUND is every ground station, plus the
@@ -104,9 +111,13 @@ class PeerRouting:
         return [a for a, t in heard if now - t <= PEER_TIMEOUT_S]
 
     def _destinations(self, to) -> tuple:
+        """``to`` (DEFAULT, GROUND, one address, or a frozenset of addresses) as a tuple of addresses;
+        DEFAULT from the thread sending a stream is that stream's destinations (``_stream.to``)."""
         replying = threading.get_ident() == self._rx_ident
         if to == DEFAULT:
-            to = self._rx_address if replying else GROUND
+            to = self._rx_address if replying else getattr(self._stream, "to", None) or GROUND
+        if isinstance(to, frozenset):
+            return tuple(to)
         if to != GROUND:
             return (to,) if to is not None else ()
         addresses = self._ground_addresses()
@@ -125,6 +136,8 @@ class PeerRouting:
         return bucket.take()
 
     def _on_heartbeat(self, msg, src) -> None:
+        if not self._listed(src[0]):
+            return  # mavlink.gcs_sysids is set and this system is not in it: not a ground station
         if msg.type == mavlink.MAV_TYPE_GCS or msg.autopilot == mavlink.MAV_AUTOPILOT_INVALID:
             now = time.monotonic()
             self._gcs_heartbeat = now
@@ -134,11 +147,15 @@ class PeerRouting:
                 if self._rx_address not in self._gcs_addresses:
                     last = None  # a new address of a known ground station: greet it too
                 self._gcs_addresses[self._rx_address] = now
+            if src in self._held:
+                self._release_held(src)  # a state change that came just before this first heartbeat
             if (last is None or now - last > 3.0) and self.config.heartbeat_on_new_peer:
                 self._send_heartbeat(self.vehicle.telemetry())
             if last is None or now - last > 3.0:
                 for problem in self.state_problems:
                     self._status(problem.short(), mavlink.MAV_SEVERITY_CRITICAL)
+                if self.config.signing_key is None:
+                    self._status(SIGNING_OFF_WARNING, mavlink.MAV_SEVERITY_WARNING)
 
     def _is_ground_station(self, src: tuple[int, int]) -> bool:
         """``src`` sent a GCS HEARTBEAT within PEER_TIMEOUT_S."""

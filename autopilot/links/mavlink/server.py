@@ -47,12 +47,14 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.links.mavlink import signing, storage
+from autopilot.links.mavlink.access import AccessControl
 from autopilot.links.mavlink.commands import ARDUSUB_MODES, CommandProtocol, decode_mode  # noqa: F401
 from autopilot.links.mavlink.ftp import FtpProtocol
 from autopilot.links.mavlink.mission_protocol import STORE_FILES, ActiveMission, MissionProtocol, _Upload  # noqa: F401
 from autopilot.links.mavlink.parameter_protocol import ParameterProtocol
-from autopilot.links.mavlink.peers import (DEFAULT, GROUND, PEER_TIMEOUT_S, REPLY_BURST, REPLY_RATE_PER_S,  # noqa: F401
-                                          STATUS_BURST, STATUS_RATE_PER_S, PeerRouting, _Bucket)
+from autopilot.links.mavlink.peers import (DAEMON_TEXT_BURST, DAEMON_TEXT_RATE_PER_S, DEFAULT, GROUND,  # noqa: F401
+                                          PEER_TIMEOUT_S, REPLY_BURST, REPLY_RATE_PER_S, STATUS_BURST,
+                                          STATUS_RATE_PER_S, PeerRouting, _Bucket)
 from autopilot.links.mavlink.setpoints import (TM_VX, TM_VY, TM_VZ, TM_X, TM_Y, TM_YAW,  # noqa: F401
                                                TM_YAW_RATE, TM_Z, Setpoint, SetpointProtocol)
 from autopilot.links.mavlink.signing import load_signing_key  # noqa: F401 - part of this module's API
@@ -84,6 +86,7 @@ class ServerConfig:
     intervals: dict[int, float] = field(default_factory=lambda: dict(DEFAULT_INTERVALS))
     heartbeat_on_new_peer: bool = True
     allow_non_loopback: bool = False  # a vehicle on a real network sets this; tests never do
+    gcs_sysids: tuple[int, ...] = ()  # the system IDs that may be ground stations (empty: any; access.py)
 
 
 def _config_from_mapping(cls, d: dict) -> "ServerConfig":
@@ -92,11 +95,13 @@ def _config_from_mapping(cls, d: dict) -> "ServerConfig":
     Keys: connect, state_dir, system_id, component_id, origin {lat, lon, alt}, max_items,
     mission_timeout_s, mission_retries, signing_key_file. Unknown keys are refused."""
     known = {"connect", "state_dir", "system_id", "component_id", "origin", "max_items", "mission_timeout_s",
-             "mission_retries", "signing_key_file", "acceptance_max_m", "allow_non_loopback"}
+             "mission_retries", "signing_key_file", "acceptance_max_m", "allow_non_loopback", "gcs_sysids"}
     unknown = set(d) - known
     if unknown:
         raise ValueError(f"mavlink config: unknown keys {sorted(unknown)}")
-    kw = {k: d[k] for k in known - {"origin", "signing_key_file"} if k in d}
+    kw = {k: d[k] for k in known - {"origin", "signing_key_file", "gcs_sysids"} if k in d}
+    if d.get("gcs_sysids"):
+        kw["gcs_sysids"] = tuple(int(v) for v in d["gcs_sysids"])
     if "origin" in d:
         o = d["origin"]
         kw["origin"] = mm.Origin(float(o.get("lat", 0.0)), float(o.get("lon", 0.0)), float(o.get("alt", 0.0)))
@@ -111,7 +116,7 @@ def _config_from_mapping(cls, d: dict) -> "ServerConfig":
 ServerConfig.from_mapping = classmethod(_config_from_mapping)
 
 
-class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProtocol, SetpointProtocol,
+class MavlinkServer(PeerRouting, AccessControl, MissionProtocol, ParameterProtocol, CommandProtocol, SetpointProtocol,
                     TelemetryStreams, FtpProtocol):
     """The vehicle side of MAVLink for one link (see module docstring)."""
 
@@ -167,7 +172,13 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         self._status_buckets: dict[Any, _Bucket] = {}
         self._intervals = dict(config.intervals)
         self._next_due: dict[int, float] = {}
+        self._peer_intervals: dict[Any, dict[int, float]] = {}  # udpin: address -> its own stream intervals
+        self._peer_due: dict[tuple, float] = {}                  # (address, msgid) -> when next due
+        self._stream = threading.local()  # .to: where the stream this thread sends goes (a frozenset)
         self._last_statustext_reject = 0.0
+        self._denial_told: dict = {}  # peer -> when it was last told why it was denied (access.py)
+        self._held: dict = {}          # peer -> (message, until, address): waiting for its first heartbeat
+        self._releasing = False        # a held message is being handled again (it is not held twice)
         self.stats = {"rx": 0, "bad": 0, "tx": 0}
         self._unsub = self.params.subscribe(self._on_param_change)
 
@@ -237,7 +248,12 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
         return None if t is None else time.monotonic() - t
 
     def statustext(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
-        """Daemon: send a STATUSTEXT (at most 50 bytes are kept)."""
+        """Daemon: send a STATUSTEXT (at most 50 bytes are kept); notices and below at most
+        DAEMON_TEXT_RATE_PER_S (a DO_JUMP loop over a reached point reports a jump every tick)."""
+        if severity >= mavlink.MAV_SEVERITY_NOTICE and not self._allowed(
+                self._status_buckets, "daemon", DAEMON_TEXT_RATE_PER_S, DAEMON_TEXT_BURST):
+            self.stats["texts_dropped"] = self.stats.get("texts_dropped", 0) + 1
+            return
         self._outbox.append(lambda: self._status(text, severity))
 
     def _status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO, to=DEFAULT) -> None:
@@ -282,9 +298,13 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
                 self.stats["bad"] += 1
                 continue
             if msg is None:
+                if self._held:
+                    self._release_held()  # grace over: denied
                 self._wait_readable(conn)
                 continue
             self.stats["rx"] += 1
+            if self.config.signing_key is not None and self._signing_store.has_new_stream(conn.mav.signing):
+                self._save_signing(force=True)  # a new signed stream: on disk before it changes anything
             try:
                 self._dispatch(msg)
             except Exception as e:  # noqa: BLE001
@@ -363,6 +383,9 @@ class MavlinkServer(PeerRouting, MissionProtocol, ParameterProtocol, CommandProt
             return
         if t != "HEARTBEAT" and hasattr(msg, "target_system") and not self._for_me(msg):
             return
+        what = self._state_change(msg)
+        if what is not None and not self._may_command(msg, src, what):
+            return  # only ground stations change the state (access.py)
         h(self, msg, src)
 
     #: message type -> handler (each in its microservice's module)
