@@ -487,9 +487,10 @@ def achieved_wrench(layout: ActuatorLayout, thrusts: Sequence[float], fin_angles
     if lin is not None:
         if not all(math.isfinite(v) for v in th):
             raise ValueError("non-finite actuator command")
-        if clip:
-            th = [lo if v < lo else (hi if v > hi else v) for v, lo, hi in zip(th, lin.lo, lin.hi)]
-        return tuple(sum(b * c for b, c in zip(row, th)) for row in lin.B)
+        K, B, lo, hi, _ = lin.arrays
+        wrench = np.empty(6)
+        law_allocation.clipped_wrench(np.array(th, dtype=np.float64), B, lo, hi, clip, wrench)
+        return tuple(wrench.tolist())
     cmd = np.array(th + fa, dtype=float)
     if not np.all(np.isfinite(cmd)):
         raise ValueError("non-finite actuator command")

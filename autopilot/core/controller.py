@@ -333,10 +333,7 @@ class AdaptiveController:
 
     def estimate_ratios(self) -> list[float]:
         """All 22 ``theta_hat / theta_nominal`` ratios (surge, pitch, yaw order)."""
-        out = []
-        for ch, truth in zip((self.surge, self.pitch, self.yaw), self._true):
-            out.extend(h / t for h, t in zip(ch.theta_hat, truth))
-        return out
+        return (self._est / self._nominal).tolist()
 
     # ----------------------------------------------------------------------------------------------
     def step(self, state: Sequence[float], ref: ReferenceSample, dt: float) -> ControlOutput:

@@ -29,6 +29,17 @@ def _wrench(B, cmd, wrench):
 
 
 @njit(cache=True)
+def clipped_wrench(cmd, B, lo, hi, clip, wrench):
+    """``wrench`` = ``B @ cmd`` with each command first limited to ``[lo, hi]`` when ``clip`` (as real
+    actuators do): what commands produce (``allocation.achieved_wrench``'s fin-less path)."""
+    if clip:
+        for a in range(cmd.shape[0]):
+            c = cmd[a]
+            cmd[a] = lo[a] if c < lo[a] else (hi[a] if c > hi[a] else c)
+    _wrench(B, cmd, wrench)
+
+
+@njit(cache=True)
 def _reproduced(t0, t1, t2, wrench):
     """The wrench reproduces the demand (each axis within 1e-6 of 1 + |demand|)."""
     return (abs(t0 - wrench[ROW_X]) <= 1e-6 * (1.0 + abs(t0)) and abs(t1 - wrench[ROW_M]) <= 1e-6 * (1.0 + abs(t1))
