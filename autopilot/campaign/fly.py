@@ -35,6 +35,10 @@ METRICS = ("settle_time_1m_s", "settle_time_0p1m_s", "final_position_error_m", "
            "settle_time_converged_s", "nav_position_error_rms_m",
            # the steps the compiled loop left to Python (the active-set allocation; a scalar run: all)
            "steps_in_python")
+#: the metrics that say which loop flew a run, not what the flight did (two loops differ in them)
+LOOP_METRICS = ("steps_in_python",)
+#: the metrics of the flight itself, equal whichever loop flew it
+FLIGHT_METRICS = tuple(m for m in METRICS if m not in LOOP_METRICS)
 def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     """The keyword arguments of ``run_scenario`` for run ``run_id`` (raises if an input is impossible)."""
     inputs = spec.sample(run_id)

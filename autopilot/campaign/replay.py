@@ -11,7 +11,7 @@ from autopilot.core.params import ConfigError
 from autopilot.sim.cli import write_outputs
 from autopilot.sim.harness import SimResult, run_scenario
 
-from .fly import METRICS, failed_metrics, row_metrics, run_arguments
+from .fly import FLIGHT_METRICS, METRICS, failed_metrics, row_metrics, run_arguments
 from .results import load_dir_spec, read_results
 from .spec import CampaignSpec
 
@@ -45,7 +45,8 @@ def replay(campaign_dir: Path, run_id: int, out: Path, plot: bool = True) -> dic
     if metrics["failure"] and not (out / "summary.json").exists():
         (out / "summary.json").write_text(json.dumps({"campaign": origin, **metrics}, indent=2) + "\n", encoding="utf-8")
     row = campaign_row(campaign_dir, run_id)
-    mismatched = [] if row is None else [k for k in (*METRICS, "converged", "failure") if not same(metrics[k], row[k])]
+    mismatched = [] if row is None else [k for k in (*FLIGHT_METRICS, "converged", "failure")
+                                         if not same(metrics[k], row.get(k))]
     return {"metrics": metrics, "row": row, "mismatched": mismatched}
 
 

@@ -32,7 +32,7 @@ from typing import Any
 
 from autopilot.core.params import ConfigError
 
-from .fly import METRICS, run_arguments, row_metrics
+from .fly import FLIGHT_METRICS, METRICS, run_arguments, row_metrics
 from .spec import GROUP_INPUTS, CampaignSpec
 
 #: the file written in the campaign directory
@@ -97,7 +97,7 @@ def metric_differences(a: dict[str, Any], b: dict[str, Any], relative: bool = Fa
     """|a - b| per float metric (``relative``: over the larger magnitude, 0 when both are 0); a
     settle time reached in one loop and not the other is inf; None when neither has the figure."""
     out: dict[str, float | None] = {}
-    for k in METRICS:
+    for k in FLIGHT_METRICS:
         x, y = a.get(k), b.get(k)
         if x is None and y is None:
             out[k] = None
@@ -162,7 +162,7 @@ def run_sample(spec: CampaignSpec, k: int, out: Path, progress=print) -> dict[st
         runs.append(fly_pair(spec, run_id, out))
         progress(f"SIL sample {n}/{len(ids)}: run {run_id}, position gap {runs[-1]['max_position_gap_m']:.3g} m")
     largest = {}
-    for m in METRICS:
+    for m in FLIGHT_METRICS:
         values = [(r["difference"][m], r["relative_difference"][m], r["run_id"]) for r in runs
                   if r["difference"][m] is not None]
         largest[m] = None if not values else dict(zip(("difference", "relative_difference", "run_id"), max(values)))
