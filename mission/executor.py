@@ -9,9 +9,11 @@ jump counters (for MISSION_CURRENT and the persisted progress, :class:`Progress`
 How the items are flown (validated by :mod:`mission.model` first):
 
 * waypoint: a leg from the previous navigation point (the line the planner drew) to the point, or to
-  the point offset sideways by the pass radius; the next waypoint is given too so the guidance turns
-  onto the next leg in time. Completed when the vehicle is inside the acceptance radius (or has
-  passed the point's plane: ``missed``, no MISSION_ITEM_REACHED). With a hold time the leg's end is
+  the point offset sideways by the pass radius; the next waypoint (or the return point of an RTL
+  item next) is given too so the guidance turns onto the next leg before the point: a *fly-by*
+  waypoint (:mod:`autopilot.core.flyby`). Completed when the vehicle is inside the acceptance radius
+  plus the fly-by turn's corner cut (or has passed the point's plane: ``missed``, no
+  MISSION_ITEM_REACHED). A hold time or a pass radius makes the point *fly-over*: no corner. With a hold time the leg's end is
   flown at the hold speed, then the vehicle circles the point on a circle of acceptance /
   ``HOLD_MARGIN``; the hold clock runs from when it is on that circle and inside the acceptance
   radius; completed when the clock reaches the hold time.
@@ -34,6 +36,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
+from autopilot.core import flyby
 from mission import model as mm
 
 Point = tuple[float, float, float]  # north, east, depth [m]
@@ -196,12 +199,14 @@ class MissionExecutor:
     """Flies a :class:`MissionPlan` from ``plan.start_seq`` with ``plan.start_jumps``.
 
     ``min_radius_m(speed)`` is the guidance's tightest loiter circle at a speed [m/s -> m];
-    ``loiter_radius_m`` the configured circle of a loiter item whose radius is 0.
+    ``loiter_radius_m`` the configured circle of a loiter item whose radius is 0; ``turn_radius_m``
+    the guidance's fly-by turn radius (0: every waypoint flown over).
     """
 
     def __init__(self, plan: MissionPlan, min_radius_m: Callable[[float], float], first_seq: int | None = None,
-                 loiter_radius_m: float = 15.0):
+                 loiter_radius_m: float = 15.0, turn_radius_m: float = 0.0):
         self.plan = plan
+        self._turn_radius = turn_radius_m
         self._min_radius = min_radius_m
         self._default_radius = loiter_radius_m
         self._by_seq = {s.seq: i for i, s in reversed(list(enumerate(plan.steps)))}
@@ -326,10 +331,11 @@ class MissionExecutor:
             self._phase = "leg"
             self._aim = self._target(step, pos)
             out.command = self._leg(step, self._aim, self.speed)
+            self._cut = self._corner_cut(out.command, pos)
         aim, acc = self._aim, step.acceptance_m
         d = _dist(pos, aim)
         if step.hold_s <= 0:
-            if d <= acc:
+            if d <= acc + self._cut:
                 return self._done_if(True, step, out, step.point)
             if self._past(aim, pos):
                 out.events.append(f"item {step.seq} missed (passed outside {acc:g} m)")
@@ -353,18 +359,31 @@ class MissionExecutor:
 
     def _leg(self, step: Step, aim: Point, speed: float, alone: bool = False) -> Leg:
         pts = [(aim[0], aim[1], aim[2], step.acceptance_m)]
-        nxt = None if alone or step.hold_s > 0 else self._next_plain_waypoint()
+        nxt = None if alone or step.hold_s > 0 or step.pass_m != 0 else self._next_point(aim)
         if nxt is not None:
-            pts.append((nxt.point[0], nxt.point[1], nxt.point[2], nxt.acceptance_m))
+            pts.append(nxt)
         return Leg(tuple(pts), self.previous, speed)
 
-    def _next_plain_waypoint(self) -> Step | None:
+    def _next_point(self, aim: Point) -> tuple[float, float, float, float] | None:
+        """(n, e, d, acceptance) the vehicle turns toward at ``aim``: the next item's, when it is a plain
+        waypoint or an RTL (its return point from ``aim``); None: ``aim`` is flown over."""
         i = self.index + 1
         if i < len(self.plan.steps):
             s = self.plan.steps[i]
             if s.command == mm.CMD_NAV_WAYPOINT and s.pass_m == 0:
-                return s
+                return (*s.point, s.acceptance_m)
+            if s.command == mm.CMD_NAV_RETURN_TO_LAUNCH:
+                return (*return_point(self.plan.rally, aim), s.acceptance_m)
         return None
+
+    def _corner_cut(self, leg: Leg, pos: Sequence[float]) -> float:
+        """The corner cut [m] of the guidance's fly-by turn at the leg's end (0: flown over)."""
+        if len(leg.points) < 2:
+            return 0.0
+        a = leg.start if leg.start is not None else pos
+        corner = flyby.plan_corner(a, leg.points[0], leg.points[1], self._turn_radius,
+                                   self._min_radius(self.plan.min_speed_mps))
+        return 0.0 if corner is None else corner.cut_m
 
     def _past(self, aim: Point, pos: Sequence[float]) -> bool:
         a = self.previous

@@ -25,6 +25,7 @@ from math import atan, atan2, cos, hypot, sin, sqrt
 from typing import NamedTuple, Sequence
 
 from .controller import ReferenceSample
+from . import flyby
 from . import loiter as circle
 from .params import ConfigError, VehicleParams
 from .reference import CommandedReferenceTorques, VirtualVehicle
@@ -55,6 +56,9 @@ class GuidanceSettings:
     loiter_radius_m: float = 15.0
     #: a position setpoint's reference comes this close to the point before it loiters about it
     approach_distance_m: float = 1.0
+    #: fly-by turns at intermediate waypoints on a circle of at most this radius [m] (cruise speed
+    #: over r_max: 12.5 m at 1.5 m/s and 0.12 rad/s); 0 flies every waypoint over (:mod:`autopilot.core.flyby`)
+    turn_radius_m: float = 12.5
 
     def __post_init__(self) -> None:
         for name in ("cruise_speed_mps", "min_speed_mps", "lookahead_m", "k_psi", "r_max_radps",
@@ -62,6 +66,8 @@ class GuidanceSettings:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and v == v and 0 < v < float("inf")):
                 raise ConfigError(f"guidance.{name}: must be a finite number > 0, got {v!r}")
+        if not (isinstance(self.turn_radius_m, (int, float)) and 0 <= self.turn_radius_m < float("inf")):
+            raise ConfigError(f"guidance.turn_radius_m: must be a finite number >= 0, got {self.turn_radius_m!r}")
         if self.cruise_speed_mps < self.min_speed_mps:
             raise ConfigError("guidance.cruise_speed_mps: must be >= min_speed_mps")
         if not APPROACH_RANGE_M[0] <= self.approach_distance_m <= APPROACH_RANGE_M[1]:
@@ -77,6 +83,10 @@ DIRECTIONLESS_MPS = 0.05
 
 #: A hold entered while turning left faster than this [rad/s] circles counter-clockwise.
 HOLD_TURN_DEADBAND_RADPS = 0.01
+
+#: Before a fly-by turn the reference slows to the turn's speed over this many time constants of
+#: the agile speed loop (1 / AGILE_K_U): within 5 % of it when the arc begins.
+SLOW_DOWN_TIME_CONSTANTS = 3.0
 
 #: Range of ``guidance.approach_distance_m`` (and GUI_APPR_DIST) [m].
 APPROACH_RANGE_M = (0.1, 50.0)
@@ -119,12 +129,22 @@ class WaypointGuidance:
         self.vehicle = VirtualVehicle(nominal, sd0, self.law, max_step)
         self._speed = self.settings.cruise_speed_mps
         self._leg_gains = (self.law.k_u, self.law.k_r)
+        self.waypoints: list[Waypoint] = []
+        self._velocity_target = self._turn = self._corner = None
+        self.active = 0
         self.set_waypoints(waypoints, start=(x, y, z))
 
     # --- inputs ------------------------------------------------------------------------------------
     def set_waypoints(self, waypoints: Sequence[Waypoint], start: Sequence[float] | None = None) -> None:
-        """Fly ``waypoints`` from the current reference position (the first leg starts there)."""
-        self.waypoints = [Waypoint(*w) for w in waypoints]
+        """Fly ``waypoints`` from ``start`` (None: the current reference position).
+
+        A list that goes on with the route being flown (it starts at the corner the reference is
+        turning through or coming up to, toward the same next waypoint: a mission executor moving on
+        to its next item) keeps the turn, so a fly-by corner is flown once, whole."""
+        new = [Waypoint(*w) for w in waypoints]
+        if start is not None and self._continue_route(new, start):
+            return
+        self.waypoints = new
         sd = self.vehicle.sd
         self._leg_start = tuple(start) if start is not None else (sd[0], sd[1], sd[2])
         self._route_start = self._leg_start
@@ -134,9 +154,28 @@ class WaypointGuidance:
         self._velocity_target: tuple[float, float, float, float | None] | None = None
         self._approach_m: float | None = None
         self._loiter: circle.Loiter | None = None
+        self._turn: flyby.Corner | None = None  # the fly-by arc being flown
+        self._cuts: dict[int, float] = {}  # waypoint index -> corner cut [m] of its fly-by turn
         self._apply_speed(0)
+        self._plan_corner()
         if not self.waypoints:
             self._start_loiter(self._hold_point, None, True)
+
+    def _continue_route(self, new: list[Waypoint], start: Sequence[float]) -> bool:
+        if self._velocity_target is not None or self.active >= len(self.waypoints) or not new:
+            return False
+        target = self.waypoints[self.active]
+        if self._turn is not None and _same(start, self._leg_start) and _same(new[0], target):
+            self.waypoints = new  # already turning onto the new list's first leg
+        elif (self._corner is not None and _same(start, target) and self.active + 1 < len(self.waypoints)
+              and _same(new[0], self.waypoints[self.active + 1])):
+            self.waypoints = [target, *new]  # still coming up to the corner at ``start``
+        else:
+            return False
+        self.active, self.progress, self._cuts = 0, _Progress(), {}
+        self._apply_speed(0)
+        self._plan_corner()
+        return True
 
     def set_position_target(self, north_m: float, east_m: float, depth_m: float, radius_m: float = 4.0,
                             approach_m: float | None = None) -> None:
@@ -153,7 +192,7 @@ class WaypointGuidance:
         ``yaw`` [rad] is the course only when the horizontal velocity has no direction (below
         ``DIRECTIONLESS_MPS``): the heading of this underactuated vehicle follows its path (it has
         no sway force), and MAVSDK's ``VelocityNedYaw`` always sends a yaw, 0 unless the user sets it."""
-        self.waypoints, self._loiter = [], None
+        self.waypoints, self._loiter, self._turn, self._corner = [], None, None, None
         self._velocity_target = (vn, ve, vd, yaw)
 
     def set_speed(self, speed_mps: float) -> None:
@@ -165,7 +204,7 @@ class WaypointGuidance:
     def hold(self) -> None:
         """Loiter around the current reference position (stream lost, mission paused)."""
         sd = self.vehicle.sd
-        self.waypoints, self._velocity_target = [], None
+        self.waypoints, self._velocity_target, self._turn, self._corner = [], None, None, None
         self._hold_point = (sd[0], sd[1], sd[2])
         # circle the way the reference is already turning: reversing a turn costs the sway's
         # 15 s time constant (m22 / d22) and carries the reference out of the circle meanwhile
@@ -183,7 +222,7 @@ class WaypointGuidance:
             if radius_m < r_min:
                 raise ConfigError(f"radius_m: {radius_m:g} m is tighter than this vehicle can circle at "
                                   f"{max(self.settings.min_speed_mps, self._speed):g} m/s (at least {r_min:.1f} m)")
-        self.waypoints, self._velocity_target = [], None
+        self.waypoints, self._velocity_target, self._turn, self._corner = [], None, None, None
         self._hold_point = (float(north_m), float(east_m), float(depth_m))
         self._start_loiter(self._hold_point, radius_m, clockwise)
 
@@ -227,7 +266,7 @@ class WaypointGuidance:
         """Check the *vehicle* position (north, east, depth) against the waypoints, in order.
 
         Returns the new events ``("reached" | "missed", index)``. A waypoint is reached when the
-        vehicle comes inside its acceptance radius; it is missed when the reference has already
+        vehicle comes inside its acceptance radius (a fly-by waypoint's plus its corner cut); it is missed when the reference has already
         switched past it and the vehicle has passed the waypoint's plane (along-track beyond the leg
         end) without coming inside the radius.
         """
@@ -237,7 +276,7 @@ class WaypointGuidance:
             i = pr.next_index
             wp = self.waypoints[i]
             d = sqrt((position[0] - wp.north_m) ** 2 + (position[1] - wp.east_m) ** 2 + (position[2] - wp.depth_m) ** 2)
-            if d <= wp.acceptance_radius_m:
+            if d <= wp.acceptance_radius_m + self._cuts.get(i, 0.0):
                 pr.reached.append(i)
                 events.append(("reached", i))
             elif self.active > i and self._vehicle_past(i, position):
@@ -280,7 +319,6 @@ class WaypointGuidance:
                 self._start_loiter(self._hold_point, None, True)
             self._fly_loiter()
             return
-        self.law.k_u, self.law.k_r = self._leg_gains
         a, b = self._leg_start, self.waypoints[self.active]
         dn, de = b.north_m - a[0], b.east_m - a[1]
         length = hypot(dn, de)
@@ -288,10 +326,55 @@ class WaypointGuidance:
         cb, sb = cos(bearing), sin(bearing)
         along = (xd - a[0]) * cb + (yd - a[1]) * sb
         cross = -(xd - a[0]) * sb + (yd - a[1]) * cb
-        psi_c = bearing + atan(-cross / s.lookahead_m)
         frac = 1.0 if length < 1e-6 else min(1.0, max(0.0, (along + s.lookahead_m) / length))
         z_ahead = a[2] + frac * (b.depth_m - a[2])
-        self._set(psi_c, psd, -atan2(z_ahead - zd, s.lookahead_m))
+        theta_c = -atan2(z_ahead - zd, s.lookahead_m)
+        if self._turn is not None and flyby.along_out_m(self._turn, xd, yd) >= self._turn.anticipation_m:
+            self._turn = None  # the arc ends on this leg
+        if self._turn is not None:
+            self._fly_turn(theta_c)
+            return
+        self._slow_for_corner(xd, yd)
+        self._set_heading(bearing + atan(-cross / s.lookahead_m), psd, theta_c)
+
+    def _plan_corner(self) -> None:
+        """The fly-by turn at the end of the active leg (None: the waypoint is flown over)."""
+        self._corner = None
+        i = self.active
+        if self._approach_m is not None or i + 1 >= len(self.waypoints):
+            return
+        s = self.settings
+        b, c = self.waypoints[i], self.waypoints[i + 1]
+        r_min = circle.min_loiter_radius_m(self.vehicle.params, s.min_speed_mps, s.r_max_radps)
+        self._corner = flyby.plan_corner(self._leg_start, b[:3], c[:3], s.turn_radius_m, r_min)
+        if self._corner is not None:
+            self._cuts[i] = self._corner.cut_m
+
+    def _turn_speed(self, corner: flyby.Corner) -> float:
+        """The speed [m/s] the arc allows (no faster than the speed command)."""
+        s = self.settings
+        cap = circle.max_loiter_speed_mps(self.vehicle.params, corner.radius_m, s.r_max_radps)
+        return max(s.min_speed_mps, min(self._speed, cap))
+
+    def _slow_for_corner(self, xd: float, yd: float) -> None:
+        """Leg gains and speed, or the agile ones and the turn's speed when the corner is near."""
+        corner, ud = self._corner, self.vehicle.sd[5]
+        slow_m = SLOW_DOWN_TIME_CONSTANTS / circle.AGILE_K_U * max(ud, 0.0)
+        if corner is not None and flyby.to_go_in_m(corner, xd, yd) <= corner.anticipation_m + slow_m:
+            self.law.speed_mps = self._turn_speed(corner)
+            return
+        self.law.k_u, self.law.k_r = self._leg_gains
+        self.law.speed_mps = max(self.settings.min_speed_mps, self._speed)
+
+    def _fly_turn(self, theta_c: float) -> None:
+        """Along the fly-by arc: the loiter's vector field on the arc's circle, at the turn's speed."""
+        t, s = self._turn, self.settings
+        ud, vd = self.vehicle.sd[5:7]
+        self.law.speed_mps = self._turn_speed(t)
+        arc = circle.Loiter((t.centre_ne[0], t.centre_ne[1], t.point[2]), t.radius_m, t.clockwise, joined=True)
+        chi_d, rate = arc.course(self.vehicle.sd[0], self.vehicle.sd[1], self._course(), hypot(ud, vd),
+                                 s.lookahead_m, 0.0)
+        self._set_course(chi_d, rate, theta_c)
 
     def _follow_velocity(self, psd: float, zd: float) -> None:
         s = self.settings
@@ -307,6 +390,11 @@ class WaypointGuidance:
 
     def _advance_leg(self, xd: float, yd: float, zd: float) -> None:
         while self.active < len(self.waypoints):
+            corner = self._corner
+            if corner is not None and flyby.to_go_in_m(corner, xd, yd) <= corner.anticipation_m:
+                self._next_leg()
+                self._turn = corner  # the turn starts before the waypoint
+                continue
             a, b = self._leg_start, self.waypoints[self.active]
             d = sqrt((xd - b.north_m) ** 2 + (yd - b.east_m) ** 2 + (zd - b.depth_m) ** 2)
             dn, de = b.north_m - a[0], b.east_m - a[1]
@@ -315,12 +403,17 @@ class WaypointGuidance:
             switch_m = b.acceptance_radius_m if self._approach_m is None else self._approach_m
             if d > switch_m and (length < 1e-6 or along < length):
                 return
-            self._leg_start = (b.north_m, b.east_m, b.depth_m)
-            self._hold_point = self._leg_start
-            self.active += 1
-            self._apply_speed(self.active)
-            if self.active >= len(self.waypoints):
-                self._start_loiter(self._hold_point, None, True)
+            self._next_leg()
+
+    def _next_leg(self) -> None:
+        b = self.waypoints[self.active]
+        self._leg_start = (b.north_m, b.east_m, b.depth_m)
+        self._hold_point = self._leg_start
+        self.active += 1
+        self._apply_speed(self.active)
+        self._plan_corner()
+        if self.active >= len(self.waypoints):
+            self._start_loiter(self._hold_point, None, True)
 
     def _fly_loiter(self) -> None:
         s, lo = self.settings, self._loiter
@@ -349,6 +442,13 @@ class WaypointGuidance:
         rate = self.vehicle.rate(self.vehicle.time, sd)
         return (ud * rate[6] - vd * rate[5]) / max(ud * ud + vd * vd, 1e-6)
 
+    def _set_heading(self, psi_c: float, psd: float, theta_c: float) -> None:
+        """Yaw-rate and pitch commands from a heading command ``psi_c`` [rad] (the leg's line of sight)."""
+        s = self.settings
+        r_c = s.k_psi * wrap_angle(psi_c - psd)
+        self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
+        self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
+
     def _set_course(self, chi_c: float, rate_ff: float, theta_c: float) -> None:
         """Yaw-rate and pitch commands from a course command ``chi_c`` [rad] and its rate [rad/s]."""
         s = self.settings
@@ -358,12 +458,11 @@ class WaypointGuidance:
         self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
         self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
 
-    def _set(self, psi_c: float, psd: float, theta_c: float, r_ff: float = 0.0) -> None:
-        """Yaw-rate and pitch commands from a heading command ``psi_c`` [rad] and a feed-forward rate."""
-        s = self.settings
-        r_c = r_ff + s.k_psi * wrap_angle(psi_c - psd)
-        self.law.yaw_rate_radps = max(-s.r_max_radps, min(s.r_max_radps, r_c))
-        self.law.pitch_rad = max(-s.theta_max_rad, min(s.theta_max_rad, theta_c))
+
+
+def _same(p: Sequence[float], q: Sequence[float]) -> bool:
+    """Two points (north, east, depth, ...) [m] are the same point."""
+    return all(abs(float(p[k]) - float(q[k])) < 1e-6 for k in range(3))
 
 
 def _check_positive(value: float, name: str) -> None:

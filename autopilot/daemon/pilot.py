@@ -449,7 +449,8 @@ class Pilot:
         elif first_seq is not None and first_seq != plan.start_seq:
             plan = replace(plan, start_jumps=())  # a start elsewhere than the resume point: counters afresh
         self._executor = mex.MissionExecutor(plan, self._min_loiter_radius, first_seq,
-                                             self.guidance.settings.loiter_radius_m)
+                                             self.guidance.settings.loiter_radius_m,
+                                             self.guidance.settings.turn_radius_m)
         self._current_seq = self._executor.current_seq
         self._set_mode(Mode.MISSION, events)
         events.append(f"mission started at item {self._current_seq} ({len(plan.steps)} items)")
@@ -552,6 +553,7 @@ class Pilot:
             lookahead_m=self._param("GUI_LOOKAHEAD", s.lookahead_m), k_psi=s.k_psi,
             r_max_radps=self._param("GUI_R_MAX", s.r_max_radps),
             theta_max_rad=self._param("GUI_THETA_MAX", s.theta_max_rad), loiter_radius_m=s.loiter_radius_m,
+            turn_radius_m=s.turn_radius_m,
         )
 
 

@@ -556,6 +556,7 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
         summary["mission_complete"] = bool(gcs["complete"])
         from .survey_metrics import survey_summary  # cross-track error along a survey's legs
         summary.update(survey_summary(m, res.states))
+        summary.update(_plan_deviation(m, flight, log_rows))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_timeseries_csv(res, out / "timeseries.csv")
     with open(out / "bridge.csv", "w", encoding="utf-8") as fh:
@@ -568,6 +569,16 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
 
         write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)")  # no per-estimate log
     return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
+
+
+def _plan_deviation(mission, flight, log_rows) -> dict:
+    """``plan_deviation_*_m`` over the ticks the daemon flew the mission (not the hold after it)."""
+    from mission.deviation import planned_path, plan_deviation
+
+    track = [state for tick, _, state, *_ in flight if log_rows[tick]["mode"] == "MISSION"]
+    if not track:
+        return plan_deviation([], [])
+    return plan_deviation(planned_path(mission, track[0]), track)
 
 
 def _read_flight_log(path: Path) -> dict[int, dict]:

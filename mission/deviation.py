@@ -1,0 +1,48 @@
+"""How far a flown track was from its mission's planned path (``plan_deviation_*_m`` of summary.json). Pure.
+
+The planned path is the polyline the planner drew: from where the vehicle started through the
+navigation points of the list in order (:func:`mission.model.to_waypoints`: a loiter is its centre,
+an RTL the origin at the surface; jumps are not followed, their legs are already on the path). The
+deviation of a track sample is its 3-D distance from the nearest point of that polyline, so a
+fly-by corner counts with its cut, and a loiter or hold circle with its radius.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+from mission import model as mm
+
+Point = tuple[float, float, float]
+
+
+def planned_path(mission: mm.Mission, start: Sequence[float], origin: mm.Origin | None = None) -> list[Point]:
+    """The planned polyline (north, east, depth) [m]: ``start``, then the mission's navigation points."""
+    wps = mm.to_waypoints(mission, origin or mm.Origin(), 1.5, 4.0)
+    return [tuple(float(v) for v in start[:3])] + [(w.north_m, w.east_m, w.depth_m) for w in wps]
+
+
+def distance_to_path_m(p: Sequence[float], path: Sequence[Point]) -> float:
+    """3-D distance [m] of ``p`` from the nearest point of the polyline ``path``."""
+    if len(path) == 1:
+        return math.dist(p[:3], path[0])
+    return min(_segment_distance(p, a, b) for a, b in zip(path, path[1:]))
+
+
+def _segment_distance(p: Sequence[float], a: Point, b: Point) -> float:
+    ab = (b[0] - a[0], b[1] - a[1], b[2] - a[2])
+    length_sq = ab[0] ** 2 + ab[1] ** 2 + ab[2] ** 2
+    s = 0.0
+    if length_sq > 1e-12:
+        s = ((p[0] - a[0]) * ab[0] + (p[1] - a[1]) * ab[1] + (p[2] - a[2]) * ab[2]) / length_sq
+        s = min(1.0, max(0.0, s))
+    return math.dist(p[:3], (a[0] + s * ab[0], a[1] + s * ab[1], a[2] + s * ab[2]))
+
+
+def plan_deviation(path: Sequence[Point], track: Sequence[Sequence[float]]) -> dict[str, float | None]:
+    """``plan_deviation_max_m`` and ``plan_deviation_rms_m`` of the track samples (None: no samples)."""
+    ds = [distance_to_path_m(p, path) for p in track]
+    if not ds:
+        return {"plan_deviation_max_m": None, "plan_deviation_rms_m": None}
+    return {"plan_deviation_max_m": max(ds), "plan_deviation_rms_m": math.sqrt(sum(d * d for d in ds) / len(ds))}
