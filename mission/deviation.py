@@ -19,8 +19,16 @@ Point = tuple[float, float, float]
 
 def planned_path(mission: mm.Mission, start: Sequence[float], origin: mm.Origin | None = None) -> list[Point]:
     """The planned polyline (north, east, depth) [m]: ``start``, then the mission's navigation points."""
-    wps = mm.to_waypoints(mission, origin or mm.Origin(), 1.5, 4.0)
-    return [tuple(float(v) for v in start[:3])] + [(w.north_m, w.east_m, w.depth_m) for w in wps]
+    return [p[:3] for p in planned_waypoints(mission, start, origin=origin)]
+
+
+def planned_waypoints(mission: mm.Mission, start: Sequence[float], default_acceptance_m: float = 4.0,
+                      origin: mm.Origin | None = None) -> list[tuple[float, float, float, float]]:
+    """The planned path with each point's acceptance radius (north, east, depth, radius) [m]; the
+    start has radius 0 (what the plots draw)."""
+    wps = mm.to_waypoints(mission, origin or mm.Origin(), 1.5, default_acceptance_m)
+    return [(*(float(v) for v in start[:3]), 0.0)] + [(w.north_m, w.east_m, w.depth_m, w.acceptance_radius_m)
+                                                      for w in wps]
 
 
 def distance_to_path_m(p: Sequence[float], path: Sequence[Point]) -> float:

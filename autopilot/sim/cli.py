@@ -206,7 +206,8 @@ def write_outputs(summary: dict, res, out: Path, plot: bool = True) -> None:
     if plot:
         from .plots import write_plots
 
-        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"])
+        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"],
+                    applied=res.applied, plan=res.plan or None)
 
 
 def write_mcap_log(args) -> None:

@@ -50,6 +50,8 @@ class SimResult:
     navs: list[tuple[float, ...]] = field(default_factory=list)
     #: (tau_u, tau_q, tau_r) the actuators produced per step (= taus with actuator limits off)
     applied: list[tuple[float, float, float]] = field(default_factory=list)
+    #: a waypoint run's planned path (north, east, depth, acceptance radius) [m], from the start
+    plan: list[tuple[float, float, float, float]] = field(default_factory=list)
     saturated_steps: int = 0  #: steps at which the allocation could not reproduce the demand
     #: the controller's current estimate (NED, m/s) per step (only with current compensation)
     current_estimates: list[tuple[float, float, float]] = field(default_factory=list)
@@ -175,6 +177,13 @@ def run_scenario(
                    converged_below_m)
     res.summary["steps_in_python"] = len(res.t)  # this loop: every step
     if tracks_waypoints:
+        from mission.deviation import plan_deviation
+
+        res.plan = [(*res.states[0][:3], 0.0)] + [tuple(w[:4]) for w in reference.waypoints]
+        # until the last waypoint is reached or missed: the loiter after it is no part of the plan
+        last = [t for t, _, i in res.waypoint_events if i == len(reference.waypoints) - 1]
+        flown = [x for t, x in zip(res.t, res.states) if not last or t <= last[0]]
+        res.summary.update(plan_deviation([p[:3] for p in res.plan], flown))
         res.summary.update(
             mission_items_total=len(reference.waypoints),
             mission_items_reached=len(reference.progress.reached),
@@ -293,6 +302,7 @@ def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: f
         "peak_tau_u_N": max(abs(t[0]) for t in res.taus),
         "peak_tau_q_Nm": max(abs(t[1]) for t in res.taus),
         "peak_tau_r_Nm": max(abs(t[2]) for t in res.taus),
+        **peak_applied(res),
         "estimate_ratio_min": min(flat) if flat else None,
         "estimate_ratio_max": max(flat) if flat else None,
         "max_position_error_m": max(err),
@@ -300,6 +310,14 @@ def summarize(res: SimResult, controller: str, plant: str, loop: str, rate_hz: f
         "steady_error_m": steady_error(err),
         "command_rms_change": command_rms_change(res.taus),
     }
+
+
+def peak_applied(res: SimResult) -> dict[str, float | None]:
+    """Peaks of what the actuators produced (``tau_*_applied``), beside the demand's ``peak_tau_*``."""
+    names = ("peak_tau_u_applied_N", "peak_tau_q_applied_Nm", "peak_tau_r_applied_Nm")
+    if not res.applied:
+        return dict.fromkeys(names)
+    return {n: max(abs(t[i]) for t in res.applied) for i, n in enumerate(names)}
 
 
 def steady_error(err: list[float]) -> float:
@@ -318,7 +336,10 @@ def command_rms_change(taus: list[tuple[float, float, float]]) -> dict[str, floa
     return out
 
 
-CSV_COLUMNS = ["t", *STATE_NAMES, *(f"{n}_d" for n in STATE_NAMES), "tau_u", "tau_q", "tau_r"]
+#: ``tau_*`` is the controller's demand; ``tau_*_applied`` what the actuator commands produce (the
+#: allocation within the actuators' limits; a modelled thruster lag acts after it, inside the plant).
+CSV_COLUMNS = ["t", *STATE_NAMES, *(f"{n}_d" for n in STATE_NAMES), "tau_u", "tau_q", "tau_r",
+               "tau_u_applied", "tau_q_applied", "tau_r_applied"]
 #: Added after CSV_COLUMNS when the run had navigation errors: what the controller was given.
 NAV_COLUMNS = [f"{n}_nav" for n in STATE_NAMES]
 
@@ -328,6 +349,7 @@ def write_timeseries_csv(res: SimResult, path) -> None:
     navs = res.navs if res.navs else None
     with open(path, "w", encoding="utf-8") as fh:
         fh.write(",".join(CSV_COLUMNS + (NAV_COLUMNS if navs else [])) + "\n")
+        applied = res.applied if len(res.applied) == len(res.taus) else res.taus
         for i, (t, s, r, tau) in enumerate(zip(res.t, res.states, res.refs, res.taus)):
             extra = navs[i] if navs else ()
-            fh.write(",".join(repr(float(v)) for v in (t, *s, *r, *tau, *extra)) + "\n")
+            fh.write(",".join(repr(float(v)) for v in (t, *s, *r, *tau, *applied[i], *extra)) + "\n")

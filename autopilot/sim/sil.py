@@ -522,6 +522,7 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
         res.states.append(state)
         res.refs.append(log_rows[tick]["ref"])
         res.taus.append(log_rows[tick]["tau"])
+        res.applied.append(tau)  # what the bridge's plant was given: the actuator commands' output
         if tick in bridge.navs:
             res.navs.append(bridge.navs[tick])
         if log_rows[tick]["est"] is not None:
@@ -567,8 +568,18 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
     if plot:
         from .plots import write_plots
 
-        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)")  # no per-estimate log
+        plan = _plan_for_plots(mission, res.states) if mission is not None else None
+        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)",  # no per-estimate log
+                    applied=res.applied, plan=plan)
     return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
+
+
+def _plan_for_plots(mission_path, states) -> list[tuple[float, float, float, float]]:
+    """The planned path with acceptance radii (n, e, d, r) [m] from the first flown state."""
+    from mission import formats
+    from mission.deviation import planned_waypoints
+
+    return planned_waypoints(formats.load(mission_path), states[0])
 
 
 def _plan_deviation(mission, flight, log_rows) -> dict:
