@@ -382,7 +382,7 @@ class MissionExecutor:
             return 0.0
         a = leg.start if leg.start is not None else pos
         corner = flyby.plan_corner(a, leg.points[0], leg.points[1], self._turn_radius,
-                                   self._min_radius(self.plan.min_speed_mps))
+                                   self._min_radius(self.plan.min_speed_mps), self._min_radius(leg.speed_mps))
         return 0.0 if corner is None else corner.cut_m
 
     def _past(self, aim: Point, pos: Sequence[float]) -> bool:

@@ -345,8 +345,8 @@ class WaypointGuidance:
             return
         s = self.settings
         b, c = self.waypoints[i], self.waypoints[i + 1]
-        r_min = circle.min_loiter_radius_m(self.vehicle.params, s.min_speed_mps, s.r_max_radps)
-        self._corner = flyby.plan_corner(self._leg_start, b[:3], c[:3], s.turn_radius_m, r_min)
+        self._corner = flyby.plan_corner(self._leg_start, b[:3], c[:3], s.turn_radius_m,
+                                         self.min_loiter_radius_m(s.min_speed_mps), self.min_loiter_radius_m())
         if self._corner is not None:
             self._cuts[i] = self._corner.cut_m
 
