@@ -154,7 +154,7 @@ def run(args) -> int:
                 print(f"{args.file}: {pr}", file=sys.stderr)
             raise _Fail(f"{args.file}: {len(problems)} problem(s), first: {problems[0]}")
         wps = mm.to_waypoints(m, args.origin, 1.5, 4.0)
-        print(f"{args.file}: OK, {len(m)} items, {len(wps)} waypoints, path {_length(wps):.0f} m, "
+        print(f"{args.file}: OK, {len(m)} items, {len(wps)} waypoints, {_path_text(m, args.origin)}, "
               f"deepest {max((w.depth_m for w in wps), default=0):.1f} m")
         return 0
     if args.cmd == "convert":
@@ -307,14 +307,17 @@ def _survey(args) -> int:
         _save(plan.mission, fence, mm.Mission((), mm.MISSION_TYPE_RALLY), args.output, None)
     print(f"{args.output}: {len(plan.lines)} lines x {args.repeat}, {len(plan.mission)} items, "
           f"turn radius {plan.turn_radius_m:.1f} m, lead-in {plan.lead_in_m:.0f} m, "
-          f"path {plan.length_m:.0f} m")
+          f"{_path_text(plan.mission, mm.Origin())}")
     return 0
 
 
-def _length(wps) -> float:
-    import math
-    pts = [(0.0, 0.0, 0.0)] + [(w.north_m, w.east_m, w.depth_m) for w in wps]
-    return sum(math.dist(a, b) for a, b in zip(pts, pts[1:]))
+def _path_text(m: mm.Mission, origin: mm.Origin) -> str:
+    """The one path length both commands print, saying what it counts, and the planned time."""
+    from mission.flight_plan import planned_flight
+
+    f = planned_flight(m, origin=origin)
+    when = "never ends" if f.time_s == float("inf") else f"{f.time_s / 60:.0f} min planned"
+    return f"path {f.length_m:.0f} m (from the origin, repeats and jumps flown), {when}"
 
 
 def main(argv: list[str] | None = None) -> int:

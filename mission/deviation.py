@@ -1,8 +1,8 @@
 """How far a flown track was from its mission's planned path (``plan_deviation_*_m`` of summary.json). Pure.
 
 The planned path is the polyline the planner drew: from where the vehicle started through the
-navigation points of the list in order (:func:`mission.model.to_waypoints`: a loiter is its centre,
-an RTL the origin at the surface; jumps are not followed, their legs are already on the path). The
+navigation points in the order they are flown (:func:`mission.flight_plan.planned_flight`: a loiter
+is its centre, an RTL the origin at the surface, a DO_JUMP goes back to its target). The
 deviation of a track sample is its 3-D distance from the nearest point of that polyline, so a
 fly-by corner counts with its cut, and a loiter or hold circle with its radius.
 """
@@ -13,22 +13,21 @@ import math
 from typing import Sequence
 
 from mission import model as mm
+from mission.flight_plan import planned_flight
 
 Point = tuple[float, float, float]
 
 
-def planned_path(mission: mm.Mission, start: Sequence[float], origin: mm.Origin | None = None) -> list[Point]:
-    """The planned polyline (north, east, depth) [m]: ``start``, then the mission's navigation points."""
-    return [p[:3] for p in planned_waypoints(mission, start, origin=origin)]
-
-
-def planned_waypoints(mission: mm.Mission, start: Sequence[float], default_acceptance_m: float = 4.0,
+def planned_waypoints(mission: mm.Mission, start: Sequence[float],
                       origin: mm.Origin | None = None) -> list[tuple[float, float, float, float]]:
-    """The planned path with each point's acceptance radius (north, east, depth, radius) [m]; the
-    start has radius 0 (what the plots draw)."""
-    wps = mm.to_waypoints(mission, origin or mm.Origin(), 1.5, default_acceptance_m)
-    return [(*(float(v) for v in start[:3]), 0.0)] + [(w.north_m, w.east_m, w.depth_m, w.acceptance_radius_m)
-                                                      for w in wps]
+    """The planned path with each point's acceptance radius (north, east, depth, radius) [m] in the
+    order flown (jumps followed); the start has radius 0 (what the plots draw)."""
+    return list(planned_flight(mission, start, origin).points)
+
+
+def planned_path(mission: mm.Mission, start: Sequence[float], origin: mm.Origin | None = None) -> list[Point]:
+    """The planned polyline (north, east, depth) [m]: ``start``, then the points in the order flown."""
+    return [p[:3] for p in planned_waypoints(mission, start, origin)]
 
 
 def distance_to_path_m(p: Sequence[float], path: Sequence[Point]) -> float:

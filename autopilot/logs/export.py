@@ -303,10 +303,11 @@ SOURCES = (("timeseries.csv", timeseries_source), ("flight_log.csv", flight_log_
            ("mavlink.tlog", tlog_source), ("daemon.log", daemon_log_source))
 
 
-def export_run(run_dir: Path | str, out: Path | str) -> dict[str, int]:
+def export_run(run_dir: Path | str, out: Path | str, progress=None) -> dict[str, int]:
     """Write every log of ``run_dir`` into the MCAP file ``out``; the message count per topic.
 
-    Raises FileNotFoundError if the folder holds none of the known logs.
+    ``progress(text)`` (None: silent) is told each log as it is read. Raises FileNotFoundError if
+    the folder holds none of the known logs.
     """
     run_dir = Path(run_dir)
     present = [(run_dir / name, fn) for name, fn in SOURCES if (run_dir / name).exists()]
@@ -316,8 +317,12 @@ def export_run(run_dir: Path | str, out: Path | str) -> dict[str, int]:
     channels: list[Channel] = []
     records: list[Record] = []
     for offset, (path, fn) in enumerate(present):
+        if progress is not None:
+            progress(f"reading {path.name} ({offset + 1}/{len(present)})")
         chans, recs = fn(path, clock)
         channels += chans
         # sources interleave at equal times in the order above; seq keeps each source's own order
         records += [Record(r.log_time_ns, offset * 10**9 + r.seq, r.topic, r.data) for r in recs]
+    if progress is not None:
+        progress(f"writing {len(records)} messages")
     return write_mcap(out, channels, records)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -152,7 +153,19 @@ def run_daemon_loop(args) -> int:
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     write_mcap_log(args)
-    return 0 if result.ok else 1
+    if not result.ok:
+        return 1
+    s = result.summary
+    if args.mission is not None and s.get("stopped_by") != "mission_complete":
+        print(f"auv-sim: the run was stopped by its {s['stopped_by']} at {s['duration_s']:.0f} s before the mission "
+              f"completed ({s.get('mission_items_reached')} of {s.get('mission_items_total')} items reached); "
+              "a longer --duration flies it further", file=sys.stderr)
+        return EXIT_MISSION_INCOMPLETE
+    return 0
+
+
+#: ``auv-sim run --mission`` exits with this when the run ended before the mission did.
+EXIT_MISSION_INCOMPLETE = 3
 
 
 def _nav_errors_from_args(args):
@@ -216,7 +229,10 @@ def write_mcap_log(args) -> None:
         return
     from autopilot.logs.export import export_run
 
-    counts = export_run(args.out, Path(args.out) / "run.mcap")
+    t0 = time.monotonic()
+    counts = export_run(args.out, Path(args.out) / "run.mcap",
+                        progress=lambda text: print(f"run.mcap: {text} ({time.monotonic() - t0:.0f} s)", file=sys.stderr,
+                                                    flush=True))
     print(f"wrote {args.out}/run.mcap ({sum(counts.values())} messages, {len(counts)} channels; "
           "PlotJuggler and Foxglove open it)")
 
@@ -241,13 +257,24 @@ class ProgressBar:
     def __init__(self, label: str, stream=sys.stderr):
         self.label, self.stream = label, stream
         self.enabled = stream.isatty()
+        self._next_line = 0.0
 
-    def __call__(self, k: int, total: int) -> None:
-        if self.enabled and total:
-            frac = k / total
+    #: Off a terminal (a log, CI), a line every this share of the run.
+    LINE_EVERY = 0.1
+
+    def __call__(self, k: int, total: int, detail: str = "") -> None:
+        if not total:
+            return
+        frac = k / total
+        tail = f" {detail}" if detail else ""
+        if self.enabled:
             n = int(30 * frac)
-            self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%")
+            self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%{tail}\033[K")
             self.stream.flush()
+        elif frac >= self._next_line:
+            self.stream.write(f"{self.label}: {100 * frac:3.0f}%{tail}\n")
+            self.stream.flush()
+            self._next_line = frac + self.LINE_EVERY
 
     def done(self) -> None:
         if self.enabled:

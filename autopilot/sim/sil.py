@@ -141,7 +141,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     if mission is not None:
         base = SCENARIOS["box_mission"]
         sc, sc_name, state0, plant_params = base, Path(mission).stem, (0.0,) * 10, base.plant
-        nominal, T = base.nominal, duration or 600.0
+        nominal, T = base.nominal, duration or mission_run_limit_s(mission, base.nominal)
         ef = estimate_factor or base.estimate_factor
         reference_scenario = None
     else:
@@ -261,6 +261,25 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
                      bridge)
     result.timing = bridge.timing_ms()
     return result
+
+
+#: The limit of a mission run without --duration whose mission does not end by itself [s].
+OPEN_MISSION_LIMIT_S = 600.0
+
+
+def mission_run_limit_s(mission_path, nominal) -> float:
+    """How long a mission run flies without ``--duration`` [s]: the mission's planned time plus a
+    margin (:mod:`mission.flight_plan`), or :data:`OPEN_MISSION_LIMIT_S` for one that never ends."""
+    from autopilot.core import loiter
+    from autopilot.core.guidance import GuidanceSettings
+    from mission import formats
+    from mission.flight_plan import planned_flight
+
+    g = GuidanceSettings()
+    flight = planned_flight(formats.load(mission_path), cruise_speed_mps=g.cruise_speed_mps,
+                            loiter_radius_m=g.loiter_radius_m,
+                            loiter_speed_mps=lambda r: loiter.max_loiter_speed_mps(nominal, r, g.r_max_radps))
+    return flight.run_limit_s() if math.isfinite(flight.time_s) else OPEN_MISSION_LIMIT_S
 
 
 def _run(cmd: list[str]) -> None:
@@ -429,7 +448,7 @@ class Bridge:
             self.plant.set_inputs(tau, self.current.ned(t))
             self.plant.step(dt)
             if progress is not None and k % 100 == 0:
-                progress(k, steps)
+                progress(k, steps, f"t {t:.0f} s, {len(gcs.reached)} items reached, u {state[5]:.2f} m/s")
             if stop_when_complete and gcs.mission_complete and k % 100 == 0:
                 break
             if mission_timeout_s is not None and t > mission_timeout_s:
@@ -544,6 +563,8 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
     summary["dronecan_peer_transfer_errors"] = None if bridge.dronecan is None else bridge.dronecan.transfer_errors
     failsafe_ticks = [r for r in rows if r[5]]
     summary["failsafe_first_t_s"] = failsafe_ticks[0][1] if failsafe_ticks else None
+    summary["stopped_by"] = ("mission_complete" if mission is not None and gcs["complete"]
+                             else "failsafe" if failsafe_ticks else "duration")
     if mission is not None:
         from mission import formats
 
