@@ -49,17 +49,19 @@ def test_box_mission_reaches_every_waypoint():
     err = [math.dist(a[:3], b[:3]) for a, b in zip(res.states, res.refs)]
     assert max(err[6000:]) < 0.1  # after the first 60 s (spec F.3)
     assert max(abs(r[5]) for r in res.refs) < 1.6  # reference speed held near the 1.5 m/s cruise
+    # fly-by corners: within the 5.2 m cut of a right angle at 12.5 m everywhere (fly-over: 15-21 m)
+    assert s["plan_deviation_max_m"] < 6.0 and s["plan_deviation_rms_m"] < 2.0
 
 
 def test_a_waypoint_off_the_path_is_reported_missed_not_reached():
     from dataclasses import replace
 
     base = SCENARIOS["box_mission"]
-    # A tiny acceptance radius on the third waypoint: the reference switches past it (along-track),
-    # the vehicle does not enter it.
+    # A tiny acceptance radius on the third waypoint, flown over (turn_radius_m 0: no fly-by corner
+    # cut to count): the reference switches past it (along-track), the vehicle does not enter it.
     wps = [list(w) for w in BOX_MISSION]
     wps[2][3] = 0.05
-    sc = replace(base, reference_settings={"waypoints": wps, "guidance": {}}, duration_s=200.0)
+    sc = replace(base, reference_settings={"waypoints": wps, "guidance": {"turn_radius_m": 0.0}}, duration_s=200.0)
     res = run_scenario(sc, record_estimates=False)
     kinds = {i: kind for _, kind, i in res.waypoint_events}
     assert kinds[2] == "missed"

@@ -4,6 +4,8 @@ import csv
 import json
 import math
 import os
+import subprocess
+import sys
 
 import pytest
 
@@ -62,16 +64,34 @@ def test_the_hub_in_the_bridge_and_as_a_process_fly_identically(tmp_path, paper_
 
 
 def test_mission_uploaded_with_auv_mission_is_flown(tmp_path):
-    res = run_sil(mission=EXAMPLE_MISSION, out=tmp_path, duration=400.0, plot=True)
+    # no duration: the run is limited by the mission's planned time and ends when the mission does
+    res = run_sil(mission=EXAMPLE_MISSION, out=tmp_path, plot=True)
     s = res.summary
-    assert s["mission_complete"], s
+    assert s["mission_complete"] and s["stopped_by"] == "mission_complete", s
     # every navigation item reached (MISSION_ITEM_REACHED seen by the ground station)
     from mission import formats, model
 
     mission = formats.load(EXAMPLE_MISSION)
     nav_seqs = [w.seq for w in model.to_waypoints(mission, model.Origin(), 1.5, 4.0)]
     assert s["mission_reached_seqs"] == nav_seqs
+    # fly-by corners: within the 5.2 m cut of the plan everywhere (fly-over swung 20-22 m outside)
+    assert s["plan_deviation_max_m"] <= 6.0 and s["plan_deviation_rms_m"] < 2.0, s
+    # the forces the actuators produced, beside the demand (the daemon allocates within their limits)
+    header = (tmp_path / "timeseries.csv").read_text().splitlines()[0].split(",")
+    assert header[-6:] == ["tau_u", "tau_q", "tau_r", "tau_u_applied", "tau_q_applied", "tau_r_applied"]
+    assert 0 < s["peak_tau_u_applied_N"] <= s["peak_tau_u_N"] + 1.0, s
     assert (tmp_path / "trajectory_3d.png").exists()
+
+
+def test_a_mission_run_stopped_by_its_duration_says_so_and_fails(tmp_path):
+    exe = os.path.join(os.path.dirname(sys.executable), "auv-sim")
+    r = subprocess.run([exe, "run", "--loop", "daemon", "--mission", EXAMPLE_MISSION, "--duration", "15",
+                        "--no-plot", "--no-mcap", "--out", str(tmp_path)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 3, r.stdout + r.stderr
+    assert "stopped by its duration at 15 s before the mission completed" in r.stderr
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert s["stopped_by"] == "duration" and not s["mission_complete"]
+    assert "items reached, u " in r.stderr  # the progress lines: sim time, items reached, speed
 
 
 @pytest.mark.parametrize("fault, settings, cause", [
