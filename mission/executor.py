@@ -13,10 +13,12 @@ How the items are flown (validated by :mod:`mission.model` first):
   item next) is given too so the guidance turns onto the next leg before the point: a *fly-by*
   waypoint (:mod:`autopilot.core.flyby`). Completed when the vehicle is inside the acceptance radius
   plus the fly-by turn's corner cut (or has passed the point's plane: ``missed``, no
-  MISSION_ITEM_REACHED). A hold time or a pass radius makes the point *fly-over*: no corner. With a hold time the leg's end is
-  flown at the hold speed, then the vehicle circles the point on a circle of acceptance /
-  ``HOLD_MARGIN``; the hold clock runs from when it is on that circle and inside the acceptance
-  radius; completed when the clock reaches the hold time.
+  MISSION_ITEM_REACHED). A hold time or a pass radius makes the point *fly-over*: no corner.
+  With a hold time the leg's end is flown at the hold speed, then the vehicle circles the point on
+  a circle of acceptance / ``HOLD_MARGIN``, or on the tightest circle it can fly where that is
+  larger (the event, a STATUSTEXT, says so); the hold clock runs from when it is on that circle and
+  inside the acceptance radius (or that circle's HOLD_MARGIN share); completed when the clock
+  reaches the hold time.
 * loiters: the guidance goes onto the circle itself; turns are counted from the vehicle's positions
   once it is on the circle (within 20 % of the radius), time from then too.
 * delay: circles where it is (the guidance's hold) for the delay.
@@ -343,13 +345,17 @@ class MissionExecutor:
                 return True
             return False
         radius, speed = self._hold_circle(acc)
+        acc = max(acc, mm.HOLD_MARGIN * radius)  # a radius tighter than the vehicle can circle: its circle
         if self._phase == "leg" and d <= acc + SLOW_DOWN_RADII * radius:
             self._phase = "slow"
             out.command = self._leg(step, aim, speed, alone=True)
         if self._phase == "slow" and (d <= acc or self._past(aim, pos)):
             self._phase = "circle"
             out.command = Loiter(aim, radius, True, speed)
-            out.events.append(f"item {step.seq}: holding {step.hold_s:g} s on a {radius:.1f} m circle")
+            out.events.append(f"item {step.seq}: holding {step.hold_s:g} s on a {radius:.1f} m circle"
+                              + (f", larger than its {step.acceptance_m:g} m acceptance radius (the tightest "
+                                 "this vehicle can circle)" if radius * mm.HOLD_MARGIN > step.acceptance_m + 1e-9
+                                 else ""))
         if self._phase == "circle":
             inside = d <= acc and self._angle.on_circle(pos, aim, radius)
             if self._since is None and inside:
@@ -394,8 +400,9 @@ class MissionExecutor:
         return length_sq > 1e-12 and (pos[0] - a[0]) * dn + (pos[1] - a[1]) * de >= length_sq
 
     def _hold_circle(self, acceptance_m: float) -> tuple[float, float]:
-        """Radius [m] and speed [m/s] of a hold's circle inside ``acceptance_m``."""
-        radius = acceptance_m / mm.HOLD_MARGIN
+        """Radius [m] and speed [m/s] of a hold's circle: inside ``acceptance_m``, or the tightest
+        circle the vehicle can fly (at its lowest speed) where that is larger."""
+        radius = max(acceptance_m / mm.HOLD_MARGIN, self._min_radius(self.plan.min_speed_mps))
         return radius, self._speed_for(radius)
 
     def _speed_for(self, radius_m: float) -> float:

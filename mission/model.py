@@ -13,10 +13,10 @@ item, the field and the reason; :mod:`mission.executor` flies them):
 
 * ``MAV_CMD_NAV_WAYPOINT`` (16): param1 hold time [s]: the vehicle cannot hover, so it holds by
   circling the point at reduced speed on a circle that fits inside the acceptance radius (radius =
-  acceptance / :data:`HOLD_MARGIN`); an explicit acceptance radius too small for the tightest circle
-  the vehicle can fly (``MissionLimits.min_loiter_radius_m`` times :data:`HOLD_MARGIN`) is refused
-  (INVALID_PARAM2), and 0 (the configured default) is widened to it. param2 acceptance radius
-  (0 = configured default). param3 pass radius: the vehicle passes beside the point at that
+  acceptance / :data:`HOLD_MARGIN`), or, where the acceptance radius is smaller than that, on the
+  tightest circle it can fly (as ArduPlane holds at its own loiter radius; a STATUSTEXT says the
+  circle is larger than the radius); 0 (the configured default) is widened to what can be held.
+  param2 acceptance radius (0 = configured default): any radius is accepted. param3 pass radius: the vehicle passes beside the point at that
   distance (positive: the point on its right, as a clockwise orbit; negative: on its left).
   param4 yaw is ignored (the heading of an underactuated vehicle follows its path).
 * ``MAV_CMD_NAV_LOITER_UNLIM`` (17), ``NAV_LOITER_TURNS`` (18, param1 turns),
@@ -380,8 +380,6 @@ def _check_waypoint(item: MissionItem, limits: MissionLimits, bad) -> None:
     acc = item.param2
     if not _finite(acc) or acc < 0 or acc > limits.acceptance_max_m:
         bad(INVALID_PARAM2, f"param2 acceptance radius {acc} outside [0, {limits.acceptance_max_m}] m")
-    if item.param1 > 0 and 0 < acc < limits.min_hold_acceptance_m - 1e-6:
-        bad(INVALID_PARAM2, f"param2 radius {acc:g} m < {limits.min_hold_acceptance_m:.1f} m to hold")
     if not (_finite(item.param3) or math.isnan(item.param3)) or abs(item.param3) > limits.acceptance_max_m:
         bad(INVALID_PARAM3, f"param3 pass radius {item.param3} outside +-{limits.acceptance_max_m:g} m")
     if math.isinf(item.param4):

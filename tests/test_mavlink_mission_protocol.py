@@ -90,7 +90,6 @@ def _ack_for(server, items: list[mm.MissionItem], count: int | None = None, miss
     (mm.MissionItem(22, 3, 0, 0, 0, 0, 1, 1, 1), mavlink.MAV_MISSION_UNSUPPORTED),   # NAV_TAKEOFF
     (mm.MissionItem(177, 2, 9, 3), mavlink.MAV_MISSION_INVALID_PARAM1),             # DO_JUMP to no item
     (mm.MissionItem(16, 1, 0, -4, 0, 0, 1, 1, 1), mavlink.MAV_MISSION_INVALID_PARAM2),
-    (mm.MissionItem(16, 1, 10, 4, 0, 0, 1, 1, 1), mavlink.MAV_MISSION_INVALID_PARAM2),  # 4 m: too tight to hold
     (mm.MissionItem(16, 1, -1, 6, 0, 0, 1, 1, 1), mavlink.MAV_MISSION_INVALID_PARAM1),  # negative hold
     (mm.change_speed(9.0), mavlink.MAV_MISSION_INVALID_PARAM2),
 ])

@@ -60,9 +60,11 @@ def fly(items, seconds=2000.0, rally=None, plan_edit=None, start=(0.0, 0.0, 0.0)
     e = ex.MissionExecutor(plan, min_radius)
     v = KinematicVehicle(start)
     reached, commands, track = [], [], []
+    e.events_seen = []  # every event, in order (what the pilot sends as STATUSTEXT)
     t = 0.0
     while t < seconds and not e.finished:
         u = e.update(t, v.pos)
+        e.events_seen += u.events
         if u.command is not None:
             v.cmd = u.command
             commands.append((t, u.command))
@@ -96,6 +98,16 @@ def test_hold_time_circles_inside_acceptance_for_the_hold():
     on = [p for t, p in track if t_loiter + 3.0 <= t <= t_done]
     assert max(math.hypot(p[0], p[1] - 40) for p in on) <= 8.0
     assert [s for _, s in reached] == [0, 1]
+
+
+def test_a_hold_tighter_than_the_vehicle_circles_is_accepted_and_held_on_its_tightest_circle():
+    item = wp(0, 40, acc=0.5, hold=5.0)
+    mm.validate_mission(mm.mission_of([item]), LIM)  # refused whole before (INVALID_PARAM2)
+    e, reached, commands, track = fly([item])
+    hold = next(c for _, c in commands if isinstance(c, ex.Loiter))
+    assert hold.radius_m == pytest.approx(min_radius(0.3))  # the tightest circle, at the lowest speed
+    assert any("larger than its 0.5 m acceptance radius" in ev for ev in e.events_seen)
+    assert [s for _, s in reached] == [0]
 
 
 def test_hold_with_default_acceptance_is_widened_to_what_can_be_held():
@@ -202,7 +214,6 @@ def test_progress_round_trips_through_json():
 
 
 @pytest.mark.parametrize("item, result, field", [
-    (wp(0, 40, acc=3.0, hold=5.0), mm.INVALID_PARAM2, "param2"),
     (wp(0, 40, hold=math.inf), mm.INVALID_PARAM1, "param1"),
     (wp(0, 40, pass_m=math.inf), mm.INVALID_PARAM3, "param3"),
     (mm.MissionItem(mm.CMD_NAV_LOITER_TURNS, 1, 0.0, 0, 20, 0, 0, 60, 5), mm.INVALID_PARAM1, "param1"),

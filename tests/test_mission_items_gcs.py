@@ -44,7 +44,8 @@ def test_mavproxy_uploads_downloads_and_starts_holds_loiters_and_a_jump(tmp_path
     mission = items_mission()
     mm.validate_mission(mission, mm.MissionLimits(origin=ORIGIN))
     formats.save(mission, tmp_path / "items.txt")
-    tight = mm.Mission(mission.items[:1] + (mm.MissionItem(16, 3, 10.0, 3.0, 0, 0, *g(40, 0), -5.0),))
+    # a 10 s hold inside 0.5 m, as missions planned for other vehicles carry: refused whole before
+    tight = mm.Mission(mission.items[:1] + (mm.MissionItem(16, 3, 10.0, 0.5, 0, 0, *g(40, 0), -5.0),))
     formats.save(tight, tmp_path / "tight.txt")
     with ServerProcess(tmp_path / "state", extra=["--origin", "43,5,0"]) as srv:
         mp = MavProxy(srv.url, tmp_path)
@@ -53,9 +54,11 @@ def test_mavproxy_uploads_downloads_and_starts_holds_loiters_and_a_jump(tmp_path
             mp.send("wp load items.txt")
             mp.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
             assert near(read_state_mission(srv.state_dir), mission.normalized())
-            mp.send("wp load tight.txt")  # a hold inside 3 m: tighter than the vehicle circles
-            mp.expect("INVALID_PARAM2")
-            mp.expect("to hold", seen=True)  # the STATUSTEXT says why
+            mp.send("wp load tight.txt")  # tighter than the vehicle circles: held on its own circle
+            mp.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
+            assert near(read_state_mission(srv.state_dir), tight.normalized())
+            mp.send("wp load items.txt")
+            mp.expect("Got MISSION_ACK: TYPE_MISSION: ACCEPTED")
             assert near(read_state_mission(srv.state_dir), mission.normalized())
             mp.send("wp save back.txt")
             mp.expect(f"Saved {len(mission)} waypoints to back.txt")
@@ -104,7 +107,6 @@ def test_mavsdk_uploads_downloads_and_starts_holds_loiters_and_a_jump(tmp_path):
 
 # (item, MAV_MISSION_RESULT, what the STATUSTEXT must say) -- item 1 of [waypoint, item, waypoint]
 REFUSED = [
-    (mm.MissionItem(16, 1, 10.0, 3.0, 0, 0, 40, 0, 5), mavlink.MAV_MISSION_INVALID_PARAM2, "param2 radius 3 m"),
     (mm.MissionItem(16, 1, -2.0, 6.0, 0, 0, 40, 0, 5), mavlink.MAV_MISSION_INVALID_PARAM1, "param1 hold time"),
     (mm.MissionItem(16, 1, 0, 4.0, math.inf, 0, 40, 0, 5), mavlink.MAV_MISSION_INVALID_PARAM3, "param3 pass radius"),
     (mm.MissionItem(18, 1, 0.0, 0, 20.0, 0, 0, 60, 5), mavlink.MAV_MISSION_INVALID_PARAM1, "param1 turns"),

@@ -32,7 +32,7 @@ def result_of(item: mm.MissionItem, limits: mm.MissionLimits = LIM) -> int:
     (mm.waypoint(10, 20, math.nan, 4), mm.INVALID_PARAM7),
     (mm.waypoint(10, 20, 5, -1), mm.INVALID_PARAM2),              # negative acceptance radius
     (mm.waypoint(30000, 0, 5), mm.INVALID_PARAM5_X),              # beyond the range limit
-    (mm.MissionItem(16, 1, 5.0, 4, 0, 0, 1, 1, 5), mm.INVALID_PARAM2),   # hold: 4 m too tight to circle in
+    (mm.MissionItem(16, 1, 5.0, 0.5, 0, 0, 1, 1, 5), mm.ACCEPTED),   # hold inside 0.5 m: held on the tightest circle
     (mm.MissionItem(16, 1, 5.0, 6, 0, 0, 1, 1, 5), mm.ACCEPTED),         # hold within 6 m
     (mm.MissionItem(16, 1, -1.0, 6, 0, 0, 1, 1, 5), mm.INVALID_PARAM1),  # negative hold time
     (mm.MissionItem(16, 1, 0.0, 4, 2.0, 0, 1, 1, 5), mm.ACCEPTED),       # pass radius

@@ -1,6 +1,7 @@
-"""SIL (the real daemon over CAN, the plant FMU, lock step): a mission with a 20 s hold at a waypoint and
-a loiter of 2 turns, uploaded and started with ``auv-mission`` as a user would; asserted from
-timeseries.csv (the plant's own state) and the ground station's MISSION_ITEM_REACHED."""
+"""SIL (the real daemon over CAN, the plant FMU, lock step): a mission with a 20 s hold at a waypoint,
+a loiter of 2 turns and a 10 s hold with a 0.5 m acceptance radius (as missions planned for other
+vehicles carry), uploaded and started with ``auv-mission`` as a user would; asserted from
+timeseries.csv (the plant's own state), the ground station's MISSION_ITEM_REACHED and STATUSTEXT."""
 
 import csv
 import math
@@ -13,6 +14,7 @@ pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py
 
 HOLD_POINT, HOLD_ACCEPTANCE_M, HOLD_S = (60.0, 60.0), 8.0, 20.0
 LOITER_CENTRE, LOITER_RADIUS_M, TURNS = (0.0, 60.0), 20.0, 2
+TIGHT_POINT, TIGHT_ACCEPTANCE_M, TIGHT_HOLD_S = (0.0, 0.0), 0.5, 10.0
 
 MISSION = f"""
 format: auv-mission/1
@@ -21,8 +23,20 @@ items:
   - waypoint: {{north: 60, east: 0, depth: 5, radius: 4}}
   - waypoint: {{north: {HOLD_POINT[0]}, east: {HOLD_POINT[1]}, depth: 5, radius: {HOLD_ACCEPTANCE_M}, hold: {HOLD_S}}}
   - loiter: {{north: {LOITER_CENTRE[0]}, east: {LOITER_CENTRE[1]}, depth: 5, radius: {LOITER_RADIUS_M}, turns: {TURNS}}}
-  - waypoint: {{north: 0, east: 0, depth: 5, radius: 4}}
+  - waypoint: {{north: {TIGHT_POINT[0]}, east: {TIGHT_POINT[1]}, depth: 5, radius: {TIGHT_ACCEPTANCE_M}, hold: {TIGHT_HOLD_S}}}
 """
+
+
+def statustexts(tlog) -> list[str]:
+    import os
+
+    os.environ.setdefault("MAVLINK20", "1")
+    from pymavlink import mavutil
+
+    log, out = mavutil.mavlink_connection(str(tlog)), []
+    while (m := log.recv_match(type="STATUSTEXT")) is not None:
+        out.append(m.text)
+    return out
 
 
 def _track(path):
@@ -57,9 +71,9 @@ def turns_on_circle(track, centre, radius_m):
 def test_hold_and_loiter_turns_flown_in_sil(tmp_path):
     mission = tmp_path / "hold_loiter.yaml"
     mission.write_text(MISSION)
-    res = run_sil(mission=mission, out=tmp_path / "run", duration=900.0, plot=False)
+    res = run_sil(mission=mission, out=tmp_path / "run", plot=False)  # limited by the planned time
     s = res.summary
-    assert s["mission_complete"], s
+    assert s["mission_complete"] and s["stopped_by"] == "mission_complete", s
     assert s["mission_reached_seqs"] == [1, 2, 3, 4]
     track = _track(tmp_path / "run" / "timeseries.csv")
     stay = longest_stay_s(track, HOLD_POINT, HOLD_ACCEPTANCE_M)
@@ -67,5 +81,16 @@ def test_hold_and_loiter_turns_flown_in_sil(tmp_path):
     assert stay <= HOLD_S + 60.0, stay  # and then it went on (the clock starts once on the circle)
     turns = turns_on_circle(track, LOITER_CENTRE, LOITER_RADIUS_M)
     assert TURNS <= turns <= TURNS + 0.5, turns
-    print(f"hold: {stay:.1f} s inside {HOLD_ACCEPTANCE_M} m; loiter: {turns:.2f} turns; "
+    # the 0.5 m hold (refused whole before): flown on the vehicle's tightest circle, and said so
+    from autopilot.core.loiter import min_loiter_radius_m
+    from autopilot.sim.scenarios import SCENARIOS
+    from mission.model import HOLD_MARGIN
+
+    smallest = min_loiter_radius_m(SCENARIOS["box_mission"].nominal, 0.3, 0.12)
+    tight = longest_stay_s(track, TIGHT_POINT, HOLD_MARGIN * smallest)
+    assert tight >= TIGHT_HOLD_S, tight
+    texts = statustexts(tmp_path / "run" / "mavlink.tlog")
+    assert any(f"larger than its {TIGHT_ACCEPTANCE_M:g} m acceptance radius" in t for t in texts), texts
+    print(f"hold: {stay:.1f} s inside {HOLD_ACCEPTANCE_M} m; tight hold {tight:.1f} s inside "
+          f"{HOLD_MARGIN * smallest:.1f} m; loiter: {turns:.2f} turns; "
           f"wall {s['wall_time_s']:.0f} s")
