@@ -352,10 +352,9 @@ class MissionExecutor:
         if self._phase == "slow" and (d <= acc or self._past(aim, pos)):
             self._phase = "circle"
             out.command = Loiter(aim, radius, True, speed)
-            out.events.append(f"item {step.seq}: holding {step.hold_s:g} s on a {radius:.1f} m circle"
-                              + (f", larger than its {step.acceptance_m:g} m acceptance radius (the tightest "
-                                 "this vehicle can circle)" if radius * mm.HOLD_MARGIN > step.acceptance_m + 1e-9
-                                 else ""))
+            out.events.append(f"item {step.seq}: holding {step.hold_s:g} s on a {radius:.1f} m circle")
+            if radius * mm.HOLD_MARGIN > step.acceptance_m + 1e-9:  # the tightest it can circle (a STATUSTEXT: 50 chars)
+                out.events.append(f"item {step.seq}: hold circle {radius:.1f} m > radius {step.acceptance_m:g} m")
         if self._phase == "circle":
             inside = d <= acc and self._angle.on_circle(pos, aim, radius)
             if self._since is None and inside:

@@ -106,7 +106,7 @@ def test_a_hold_tighter_than_the_vehicle_circles_is_accepted_and_held_on_its_tig
     e, reached, commands, track = fly([item])
     hold = next(c for _, c in commands if isinstance(c, ex.Loiter))
     assert hold.radius_m == pytest.approx(min_radius(0.3))  # the tightest circle, at the lowest speed
-    assert any("larger than its 0.5 m acceptance radius" in ev for ev in e.events_seen)
+    assert any("hold circle 4.1 m > radius 0.5 m" in ev for ev in e.events_seen)
     assert [s for _, s in reached] == [0]
 
 

@@ -90,7 +90,7 @@ def test_hold_and_loiter_turns_flown_in_sil(tmp_path):
     tight = longest_stay_s(track, TIGHT_POINT, HOLD_MARGIN * smallest)
     assert tight >= TIGHT_HOLD_S, tight
     texts = statustexts(tmp_path / "run" / "mavlink.tlog")
-    assert any(f"larger than its {TIGHT_ACCEPTANCE_M:g} m acceptance radius" in t for t in texts), texts
+    assert any(f"hold circle {smallest:.1f} m > radius {TIGHT_ACCEPTANCE_M:g} m" in t for t in texts), texts
     print(f"hold: {stay:.1f} s inside {HOLD_ACCEPTANCE_M} m; tight hold {tight:.1f} s inside "
           f"{HOLD_MARGIN * smallest:.1f} m; loiter: {turns:.2f} turns; "
           f"wall {s['wall_time_s']:.0f} s")
