@@ -57,8 +57,20 @@ def test_unwritable_state_dir_names_the_key(tmp_path):
 def test_typo_under_guidance_is_an_unknown_key(tmp_path):
     path = config_file(tmp_path, {"guidance": {"lookahed_m": 6.0}})
     p = run_daemon(["--config", path])
-    assert_refused(p, "guidance.lookahed_m", "unknown key", "lookahead_m")
+    assert_refused(p, path, "guidance.lookahed_m", "unknown key", "lookahead_m")  # the file, then the key
     assert "__init__" not in p.stderr
+
+
+def test_a_bad_value_in_the_file_names_the_file(tmp_path):
+    path = config_file(tmp_path, {"loop": {"rate_hz": -5}})
+    assert_refused(run_daemon(["--config", path]), f"{path}: loop.rate_hz")
+
+
+def test_a_bus_that_will_not_open_is_named_with_the_way_to_run_without_one(tmp_path):
+    # a kernel interface that does not exist here (no vcan module is loaded for a name this long)
+    p = run_daemon(["--state-dir", str(tmp_path / "s"), "--mavlink", "udpin:127.0.0.1:0",
+                    "--can-interface", "socketcan", "--can-channel", "nosuchcan0"])
+    assert_refused(p, "cannot open the CAN bus (socketcan nosuchcan0)", "auv-can-hub", "--can-interface virtual")
 
 
 def test_empty_config_says_it_runs_on_defaults(tmp_path, caplog):

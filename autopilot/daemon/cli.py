@@ -267,7 +267,10 @@ def can_open_error(exc: Exception, bus: dict) -> ConfigError:
         key = "can.channel"
     where = (f"{bus.get('host')}:{bus.get('port')}" if bus.get("interface") == "socketcand"
              else f"{bus['interface']} {bus['channel']}")
-    return ConfigError(f"{key}: cannot open the CAN bus ({where}): {exc}")
+    hint = ("; without a bus here: start one with `auv-can-hub --host 127.0.0.1 --port 29536` and run with "
+            "`--can-interface socketcand --can-host 127.0.0.1 --can-port 29536`, or `--can-interface virtual` "
+            "(a bus inside this process only)") if key == "can.channel" else ""
+    return ConfigError(f"{key}: cannot open the CAN bus ({where}): {exc}{hint}")
 
 
 def open_flight_mcap(config, state_dir: Path, link):

@@ -129,7 +129,10 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
             user = {}
         if not isinstance(user, Mapping):
             raise ConfigError(f"{path}: expected a mapping at the top level")
-        data = _merge(data, user, "")
+        try:
+            data = _merge(data, user, "")
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
         source = str(path)
     for dotted, value in (overrides or {}).items():
         if value is None:
@@ -139,7 +142,11 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         for key in parents:
             node = node.setdefault(key, {})
         node[leaf] = value
-    return parse_config(data, source)
+    try:
+        return parse_config(data, source)
+    except ConfigError as exc:  # name the file, unless an override (a command-line flag) set the key
+        flagged = any(str(exc).startswith(f"{k}:") for k, v in (overrides or {}).items() if v is not None)
+        raise ConfigError(f"{path}: {exc}" if path is not None and not flagged else str(exc)) from None
 
 
 def _merge(base: dict, user: Mapping, where: str) -> dict:
