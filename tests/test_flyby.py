@@ -49,6 +49,11 @@ def test_short_legs_tighten_the_turn_and_too_short_ones_fly_over():
     assert flyby.plan_corner((0, 0, 0), (6, 0, 0), (6, 6, 0), 12.5, 4.0) is None  # 3 m: under the 4 m circle
     assert flyby.plan_corner((0, 0, 0), (50, 0, 0), (100, 0, 0), 12.5, 4.0) is None  # straight on
     assert flyby.plan_corner((0, 0, 0), (50, 0, 0), (50, 60, 0), 0.0, 4.0) is None  # turn_radius_m 0: fly-over
+    # sharper than a right angle: the circle shrinks so the cut stays a right angle's (5.2 m) ...
+    sharp = flyby.plan_corner((0, 0, 0), (50, 0, 0), (50 - 25, 25 * math.sqrt(3), 0), 12.5, 4.0)  # 120 degrees
+    assert sharp.cut_m == pytest.approx(12.5 * (math.sqrt(2) - 1)) and sharp.radius_m < 12.5
+    # ... and a near reversal, whose circle would be tighter than the vehicle turns, is flown over
+    assert flyby.plan_corner((0, 0, 0), (50, 0, 0), (0, 5, 0), 12.5, 4.0) is None
 
 
 def test_a_gentle_corner_is_flown_at_the_legs_own_circle():

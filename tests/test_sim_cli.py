@@ -39,10 +39,31 @@ def test_run_writes_summary_timeseries_and_plots(tmp_path):
     with open(out / "timeseries.csv") as fh:
         rows = list(csv.reader(fh))
     assert rows[0] == CSV_COLUMNS and len(rows) == 151
+    # the actuators' output beside the demand: the unsaturated law asks for more than they can give
+    from autopilot.core.allocation import default_layout
+
+    capacity = default_layout().capacity()[0]
+    j = rows[0].index("tau_u_applied")
+    assert max(abs(float(r[j])) for r in rows[1:]) == pytest.approx(summary["peak_tau_u_applied_N"])
+    assert summary["peak_tau_u_applied_N"] <= capacity + 1e-6 < summary["peak_tau_u_N"]
     assert rows[0][:11] == ["t", "x", "y", "z", "theta", "psi", "u", "v", "w", "q", "r"]
     assert float(rows[1][1]) == 30.0 and float(rows[1][13]) == 40.0  # x(0) = 30, zd(0) = 40
     for name in ("trajectory_3d", "trajectory_plan", "position_errors", "angle_errors", "torques", "estimates"):
         assert (out / f"{name}.png").stat().st_size > 5000
+
+
+def test_without_out_each_run_gets_its_own_folder_and_says_which(tmp_path):
+    runs = []
+    for _ in range(2):  # two README examples in a row: runs/latest was overwritten by the second
+        p = auv_sim("run", "--scenario", "line", "--plant", "python", "--duration", "1", "--no-plot", "--no-mcap",
+                    cwd=tmp_path)
+        assert p.returncode == 0, p.stderr
+        said = [line.removeprefix("auv-sim: writing ") for line in p.stdout.splitlines() if line.startswith("auv-sim: writing ")]
+        assert len(said) == 1, p.stdout
+        runs.append(said[0])
+    assert runs[0] != runs[1] and all(r.startswith("runs/line-") for r in runs), runs
+    for r in runs:
+        assert (tmp_path / r / "summary.json").exists()
 
 
 def test_no_plot_and_scenarios_listing(tmp_path):

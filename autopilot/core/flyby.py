@@ -10,7 +10,9 @@ ArduPlane's and PX4's waypoint guidance), ends ``L`` after ``B`` on the outgoing
 ``R`` is the circle the vehicle flies at the leg's speed (``fast_radius_m``) where its cut is no
 more than a right angle's at the guidance's ``turn_radius_m`` (turns up to about 74 degrees at
 1.5 m/s: no slowing down), else ``turn_radius_m``; made smaller where a leg is too short for its
-turn anticipation: each corner may use half of each of its legs. The arc is flown no faster than the
+turn anticipation (each corner may use half of each of its legs), and where the turn is sharper
+than a right angle so the cut stays within a right angle's (a sharper turn cuts more on the same
+circle: 12.5 m at 120 degrees). The arc is flown no faster than the
 circle allows (:func:`autopilot.core.loiter.max_loiter_speed_mps`): the reference slows down before
 the turn. Where even the tightest circle at the slowest speed does not fit, the waypoint is flown
 over (no corner). A fly-by waypoint counts as reached when the vehicle comes within its acceptance
@@ -54,14 +56,15 @@ def plan_corner(a: Sequence[float], b: Sequence[float], c: Sequence[float], radi
     of at least ``min_radius_m`` [m] fits the legs."""
     if radius_m <= 0:
         return None
-    fast = _plan(a, b, c, fast_radius_m, min_radius_m) if fast_radius_m > radius_m else None
-    if fast is not None and fast.radius_m == fast_radius_m and fast.cut_m <= corner_cut_m(radius_m, 0.5 * pi):
+    max_cut = corner_cut_m(radius_m, 0.5 * pi)
+    fast = _plan(a, b, c, fast_radius_m, min_radius_m, max_cut) if fast_radius_m > radius_m else None
+    if fast is not None and fast.radius_m == fast_radius_m:
         return fast
-    return _plan(a, b, c, radius_m, min_radius_m)
+    return _plan(a, b, c, radius_m, min_radius_m, max_cut)
 
 
 def _plan(a: Sequence[float], b: Sequence[float], c: Sequence[float], radius_m: float,
-          min_radius_m: float) -> Corner | None:
+          min_radius_m: float, max_cut_m: float) -> Corner | None:
     n_in, e_in = b[0] - a[0], b[1] - a[1]
     n_out, e_out = c[0] - b[0], c[1] - b[1]
     len_in, len_out = hypot(n_in, e_in), hypot(n_out, e_out)
@@ -69,10 +72,10 @@ def _plan(a: Sequence[float], b: Sequence[float], c: Sequence[float], radius_m: 
         return None
     u_in, u_out = (n_in / len_in, e_in / len_in), (n_out / len_out, e_out / len_out)
     delta = acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
-    if delta < MIN_TURN_RAD or delta > 3.1:  # a reversal has no fillet: turned by the loiter-like hold
+    if delta < MIN_TURN_RAD:
         return None
     half_tan = tan(0.5 * delta)
-    radius = min(radius_m, LEG_SHARE * min(len_in, len_out) / half_tan)
+    radius = min(radius_m, LEG_SHARE * min(len_in, len_out) / half_tan, max_cut_m / (1.0 / cos(0.5 * delta) - 1.0))
     if radius < min_radius_m:
         return None
     anticipation = radius * half_tan

@@ -43,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
     run.add_argument("--estimate-factor", type=float, default=None, help="initial estimates / true values")
     run.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
-    run.add_argument("--out", default="runs/latest", help="output folder")
+    run.add_argument("--out", default=None,
+                     help="output folder (default: a new runs/NAME-YYYYMMDD-HHMMSS, named after the run)")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     run.add_argument("--no-mcap", action="store_true",
                      help="skip OUT/run.mcap (every log of the run in one MCAP file: auv-log export)")
@@ -183,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
         for name, sc in SCENARIOS.items():
             print(f"{name:<{width}}  {sc.duration_s:>5.0f} s  {sc.description}")
         return 0
+    if args.out is None:
+        args.out = str(new_run_dir(args))
+        print(f"auv-sim: writing {args.out}", flush=True)
     try:
         if args.loop == "daemon":
             args.set = daemon_controller_overrides(args) + list(args.set)
@@ -191,6 +195,22 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ControllerInputError, FileNotFoundError) as exc:
         print(f"auv-sim: {exc}", file=sys.stderr)
         return 2
+
+
+def new_run_dir(args, root: Path = Path("runs")) -> Path:
+    """A new folder (created) no run has written yet, named after the run: ``runs/box-20261218-151200`` (a second
+    one started within the same second gets ``-2``, ...)."""
+    source = args.mission or args.scenario or "paper"
+    name = Path(source).stem if source.endswith((".yaml", ".yml", ".plan", ".txt", ".waypoints")) else source
+    base = root / f"{name}{'-daemon' if args.loop == 'daemon' else ''}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, n = base, 1
+    while True:
+        try:
+            out.mkdir(parents=True)  # made here: a run started alongside cannot take it too
+            return out
+        except FileExistsError:
+            n += 1
+            out = base.with_name(f"{base.name}-{n}")
 
 
 def run_in_process(args) -> int:
