@@ -120,6 +120,21 @@ def test_readme_points_only_inside_the_repository():
         assert target.is_relative_to(REPO) and target.exists(), link
 
 
+def test_the_docs_home_page_gives_the_readmes_commands():
+    readme, index = (REPO / "README.md").read_text(), (DOCS / "index.md").read_text()
+    for tag in ("ci:setup", "ci:test"):  # the commands CI runs, read from the README
+        block = readme.split(f"<!-- {tag} -->", 1)[1].split(f"<!-- /{tag} -->", 1)[0]
+        command = re.search(r"```sh\n(.+?)\n```", block, re.DOTALL).group(1).strip()
+        assert command in index, (tag, command)
+
+
+def test_the_sil_guide_lists_every_file_the_readme_says_a_run_writes():
+    readme, guide = (REPO / "README.md").read_text(), (DOCS / "guides/sil.md").read_text()
+    files = set(re.findall(r"`([\w]+\.(?:json|csv|png|log|tlog|mcap))`", readme.split("## Documentation")[0]))
+    assert {"run.mcap", "summary.json", "can.log"} <= files
+    assert [f for f in sorted(files) if f"`{f}`" not in guide] == []
+
+
 def _documented_commands() -> list[tuple[int, str]]:
     page = (DOCS / "reference/mavlink.md").read_text()
     section = page.split("\n## Commands\n", 1)[1].split("\n## ", 1)[0]
