@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -100,6 +101,8 @@ def resume(spec_file: Path, out: Path, report: bool = False) -> None:
     done = subprocess.run(campaign_command(spec_file, out, "--workers", "2", report=report), capture_output=True,
                           text=True, timeout=180)
     assert done.returncode == 0, done.stderr
+    # the compile a first campaign spends minutes on is said, and timed (cached here: loaded)
+    assert re.search(r"compiled simulator (compiled|loaded from the cache) in \d+ s", done.stdout), done.stdout
 
 
 def part_run_ids(out: Path) -> list[int]:

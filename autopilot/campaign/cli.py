@@ -81,6 +81,7 @@ def cmd_run(args) -> int:
     if args.out is None:
         raise ConfigError("--out: required (the campaign directory)")
     out = Path(args.out)
+    prepare_compiled_simulator()
     try:
         table = run_campaign(spec, out, args.workers, args.scheduler, Progress(), report=not args.no_report)
     except ChunksLost as exc:
@@ -190,6 +191,24 @@ def cmd_compare(args) -> int:
 
 
 COMMANDS = {"run": cmd_run, "report": cmd_report, "replay": cmd_replay, "compare": cmd_compare}
+
+def prepare_compiled_simulator() -> None:
+    """Compile the batched simulator's kernels here, once, and say so: the first campaign on a machine
+    spends a minute or two on it (numba, cached on disk for every later run and every local worker)."""
+    import time
+
+    from autopilot.sim import batch
+    from autopilot.sim.batch import closed_loop
+
+    print("auv-campaign: loading the compiled simulator (the first campaign on a machine compiles it, "
+          "1-3 min; cached after) ...", flush=True)
+    t0 = time.monotonic()
+    batch.fly([batch.prepare("paper", duration=0.05)])
+    took = time.monotonic() - t0
+    compiled = sum(closed_loop.advance.stats.cache_misses.values()) > 0
+    print(f"auv-campaign: compiled simulator {'compiled' if compiled else 'loaded from the cache'} in {took:.0f} s",
+          flush=True)
+
 
 if __name__ == "__main__":
     sys.exit(main())
