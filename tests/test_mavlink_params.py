@@ -69,16 +69,23 @@ def test_subscribe_and_concurrent_readers(tmp_path):
     unsub()
     s.set("CTL_C1", 4.0)
     assert seen == [("CTL_C1", 3.0)]
-    # readers see a consistent snapshot while a writer sets
+    # a snapshot is a snapshot: a set after it leaves it as it was (copy on write, not in place)
     s = P.ParameterStore(None)
+    snap = s.values()
+    before = dict(snap)
+    s.set("CTL_C2", before["CTL_C2"] + 1.0)
+    assert dict(snap) == before and s.values()["CTL_C2"] == before["CTL_C2"] + 1.0
+    # readers see whole snapshots, each holding a value that was set, while a writer sets
+    written = {before["CTL_C2"] + 1.0} | {1.0 + k for k in range(7)}
     stop = threading.Event()
     bad = []
 
     def reader():
         while not stop.is_set():
             snap = s.values()
-            if snap["CTL_C2"] != snap["CTL_C2"] or len(snap) != len(P.PARAMETERS):
-                bad.append(snap)
+            first = snap["CTL_C2"]
+            if first not in written or len(snap) != len(P.PARAMETERS) or snap["CTL_C2"] != first:
+                bad.append(dict(snap))
 
     t = threading.Thread(target=reader)
     t.start()
