@@ -159,8 +159,23 @@ def test_auv_sim_current_compensation_flag(tmp_path):
     assert s["current_estimate_max_mps"] > 0.0
 
 
-def test_reference_sample_type_is_unchanged():
-    # the controller's public step signature is what the daemon and the harness use
-    state, ref = _paper_start()
+def test_the_compensated_step_takes_the_reference_sample_and_answers_in_body_frame_errors():
+    # the controller's public step (what the daemon and the harness call), with compensation on and
+    # off, from a pose turned in yaw and pitch: its error terms are the position error in the body
+    # frame, e = (Rz(psi) Ry(theta))^T (p - pd), built here independently with numpy
+    import numpy as np
+
+    _, ref = _paper_start()
     assert isinstance(ref, ReferenceSample)
-    AdaptiveController(P, current_compensation=True).step(state, ref, 0.01)
+    state = (30.0, 90.0, 10.0, 0.2, 0.7, 1.0, 0.0, 0.0, 0.0, 0.0)
+    th, ps = state[3], state[4]
+    rz = np.array([[np.cos(ps), -np.sin(ps), 0], [np.sin(ps), np.cos(ps), 0], [0, 0, 1]])
+    ry = np.array([[np.cos(th), 0, np.sin(th)], [0, 1, 0], [-np.sin(th), 0, np.cos(th)]])
+    expected = (rz @ ry).T @ (np.array(state[:3]) - np.array(ref.sd[:3]))
+    outs = [AdaptiveController(P, current_compensation=on).step(state, ref, 0.01) for on in (True, False)]
+    for out in outs:
+        assert (out.errors.xe, out.errors.ye, out.errors.ze) == pytest.approx(tuple(expected), abs=1e-9)
+    # no current estimated yet: the compensated law asks what the paper's does, to 0.1 %
+    on, off = outs
+    for axis in ("tau_u", "tau_q", "tau_r"):
+        assert getattr(on, axis) == pytest.approx(getattr(off, axis), rel=1e-3), axis
