@@ -351,34 +351,51 @@ def test_corrupt_state_file_does_not_crash(tmp_path):
 
 
 def test_kill_during_uploads_never_corrupts(tmp_path):
-    """SIGKILL the vehicle at random moments while a GCS process uploads 1000-item missions: after each
-    restart the mission is one of the complete missions uploaded, never a mix or a broken file."""
+    """SIGKILL the vehicle while a GCS process uploads 1000-item missions: after each restart the
+    mission is the previous one or the one being uploaded, never a mix or a broken file; an upload
+    the GCS saw acknowledged is the one stored; and both outcomes happen (the kill falls before the
+    commit in some rounds, after it in others: killed by the uploader's progress, not the clock)."""
     import random
     import subprocess
     import sys
 
     rnd = random.Random(7)
     versions = [mm.Mission(tuple(mm.waypoint(float(v), float(i % 97), 1.0 + (i % 20)) for i in range(1000)))
-                for v in range(4)]
+                for v in range(7)]
+    outcomes = {"old": 0, "new": 0}
     s = ServerProcess(tmp_path).start()
     try:
         with MissionClient(s.url, timeout_s=0.5) as c:
             c.upload(versions[0])
-        for k in range(1, 4):
+        stored = versions[0]
+        for k in range(1, len(versions)):
             code = (f"import sys\nsys.path.insert(0, {str(Path(__file__).resolve().parents[1])!r})\n"
                     f"from mission.client import MissionClient\nfrom mission import model as mm\n"
                     f"m = mm.Mission(tuple(mm.waypoint({float(k)}, float(i % 97), 1.0 + (i % 20)) for i in range(1000)))\n"
                     f"with MissionClient({s.url!r}, timeout_s=0.3, retries=1) as c:\n"
-                    f"    while True: c.upload(m)\n")
-            gcs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-            time.sleep(0.4 + rnd.random() * 0.6)
+                    f"    print('up', flush=True)\n"
+                    f"    while True:\n"
+                    f"        c.upload(m)\n"
+                    f"        print('done', flush=True)\n")
+            gcs = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                   text=True)
+            assert gcs.stdout.readline().strip() == "up", gcs.stderr.read()
+            if k % 2 == 0:  # after an acknowledged upload (and a little into the next)
+                assert gcs.stdout.readline().strip() == "done", gcs.stderr.read()
+            time.sleep(rnd.uniform(0.0, 0.05))
             s.kill9()
             gcs.kill()
-            gcs.wait(5)
+            out, _ = gcs.communicate(timeout=5)
+            acknowledged = k % 2 == 0 or "done" in out
             s = ServerProcess(tmp_path).start()
             with MissionClient(s.url, timeout_s=0.5) as c:
                 got = c.download()
-            assert any(got.same(v.normalized()) for v in versions[:k + 1]), f"round {k}: not a whole mission"
+            new = got.same(versions[k].normalized())
+            assert new or got.same(stored.normalized()), f"round {k}: not a whole mission"
+            assert new or not acknowledged, f"round {k}: an acknowledged upload was lost"
+            outcomes["new" if new else "old"] += 1
+            stored = versions[k] if new else stored
             assert not list(tmp_path.glob("*.tmp")) and not list(tmp_path.glob(".*.tmp"))
     finally:
         s.stop()
+    assert outcomes["new"] >= 1 and outcomes["old"] >= 1, outcomes  # both sides of the commit were hit
