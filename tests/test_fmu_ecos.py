@@ -19,6 +19,7 @@ import pytest
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import STATE_NAMES, VehicleParams
 from plant_fmu import build
+from tests.ci_required import need
 
 STEP = 1e-3
 STOP = 10.0
@@ -34,9 +35,7 @@ INPUTS = ("tau_u", "tau_q", "tau_r", "current_n", "current_e", "current_d")
 
 
 def _need(reason: str):
-    if os.environ.get("CI"):
-        pytest.fail(reason)
-    pytest.skip(reason)
+    need(reason)
 
 
 @pytest.fixture(scope="module")

@@ -23,8 +23,9 @@ from mission import formats
 from mission import model as mm
 from tests.mavlink_fixtures import ServerProcess, read_state_mission
 
-MAVPROXY = Path(sys.executable).parent / "mavproxy.py"
-pytestmark = pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed in the venv")
+from tests.ci_required import MAVPROXY, needs_mavproxy, require_mavproxy
+
+pytestmark = needs_mavproxy
 ORIGIN = mm.Origin(43.0, 5.0, 0.0)
 
 
@@ -55,6 +56,7 @@ def near(a: mm.Mission, b: mm.Mission, tol_deg: float = 2e-7) -> bool:
 
 class MavProxy:
     def __init__(self, url: str, cwd: Path, extra: list[str] = (), stdin=subprocess.PIPE):
+        require_mavproxy()
         self.lines: "queue.Queue[str]" = queue.Queue()
         self.log: list[str] = []
         self.proc = subprocess.Popen(

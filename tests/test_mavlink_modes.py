@@ -21,7 +21,8 @@ from autopilot.links.mavlink.vehicle import VehicleMode
 from autopilot.sim.sil import daemon_command, free_udp_port
 from mission import formats
 from tests.mavlink_fixtures import Gcs, mavlink
-from tests.test_mavlink_mavproxy import MAVPROXY, ORIGIN, MavProxy, global_box
+from tests.ci_required import needs_mavproxy
+from tests.test_mavlink_mavproxy import ORIGIN, MavProxy, global_box
 
 NAV_STATE = (0.0, 0.0, 5.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)  # at rest, 5 m deep
 
@@ -82,7 +83,7 @@ def _armed(hb) -> bool:
     return bool(hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED)
 
 
-@pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed in the venv")
+@needs_mavproxy
 def test_mavproxy_modes_never_disarm_and_auto_guided_work(daemon, tmp_path):
     formats.save(global_box(), tmp_path / "box.txt")
     watch = Gcs(daemon, sysid=201)

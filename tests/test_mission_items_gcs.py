@@ -15,7 +15,8 @@ from mission import formats
 from mission import model as mm
 from mission.client import MissionClient, MissionError
 from tests.mavlink_fixtures import Gcs, ServerProcess, mavlink, read_state_mission
-from tests.test_mavlink_mavproxy import MAVPROXY, MavProxy, near
+from tests.ci_required import needs_mavproxy
+from tests.test_mavlink_mavproxy import MavProxy, near
 
 ORIGIN = mm.Origin(43.0, 5.0, 0.0)
 
@@ -39,7 +40,7 @@ def items_mission() -> mm.Mission:
     ))
 
 
-@pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy not installed in the venv")
+@needs_mavproxy
 def test_mavproxy_uploads_downloads_and_starts_holds_loiters_and_a_jump(tmp_path):
     mission = items_mission()
     mm.validate_mission(mission, mm.MissionLimits(origin=ORIGIN))

@@ -19,7 +19,7 @@ from autopilot.sim.sil_gcs import connect_hint, parse_gcs_url
 
 pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
 
-MAVPROXY = Path(sys.executable).with_name("mavproxy.py")
+from tests.ci_required import MAVPROXY, needs_mavproxy, require_mavproxy
 BOX = Path(__file__).resolve().parents[1] / "mission" / "examples" / "box.yaml"
 
 
@@ -45,8 +45,9 @@ class Lines:
         raise AssertionError(f"no {pattern!r} within {timeout_s} s; got:\n{''.join(self.seen[-40:])}")
 
 
-@pytest.mark.skipif(not MAVPROXY.exists(), reason="MAVProxy is not installed in this environment")
+@needs_mavproxy
 def test_mavproxy_through_gcs_sees_vehicle_mission_and_position(tmp_path):
+    require_mavproxy()
     port = free_udp_port()
     sil = subprocess.Popen([sys.executable, "-m", "autopilot.sim.cli", "run", "--loop", "daemon", "--realtime",
                             "--mission", str(BOX), "--duration", "45", "--gcs", f"udpout:127.0.0.1:{port}",
