@@ -131,12 +131,15 @@ def test_ground_link_lost_failsafe(tmp_path):
     """The ground station stops its heartbeats; with gcs_lost=surface the vehicle surfaces.
 
     The ground link is a real-time peer: its timeout is on the wall clock even in lock step."""
-    res = run_sil(scenario="line", out=tmp_path, duration=60.0, plot=False,
-                  faults=[Fault.parse("cut_gcs@5:55")],
+    res = run_sil(scenario="line", out=tmp_path, duration=30.0, plot=False,
+                  faults=[Fault.parse("cut_gcs@5:25")],
                   overrides={"failsafe.gcs_lost": "surface", "failsafe.gcs_timeout_s": 0.5})
     log = (tmp_path / "flight_log.csv").read_text()
     assert "gcs_lost" in log and ",SURFACE," in log
-    assert res.summary["failsafe_first_t_s"] > 5.0
+    # after the cut, within the 0.5 s timeout plus a heartbeat period (0.2 s) and 0.3 s of slack on
+    # the wall clock, which the lock step runs realtime_factor times faster than simulated time
+    t_fs, rtf = res.summary["failsafe_first_t_s"], res.summary["realtime_factor"]
+    assert 5.0 + 0.5 * rtf / 4 < t_fs <= 5.0 + (0.5 + 0.2 + 0.3) * rtf, (t_fs, rtf)
 
 
 def test_realtime_mode_runs_on_the_daemons_own_timers(tmp_path):
