@@ -6,6 +6,7 @@ import os
 import shutil
 import subprocess
 import sys
+from pathlib import Path
 import xml.etree.ElementTree as ET
 import zipfile
 from concurrent.futures import ThreadPoolExecutor
@@ -168,7 +169,10 @@ def test_cli_build(tmp_path, capsys):
 
 def test_cli_console_script_runs(tmp_path):
     out = tmp_path / "p2.fmu"
-    proc = subprocess.run([sys.executable, "-m", "plant_fmu.cli", "build", "-o", str(out)], capture_output=True,
+    # the installed console script itself (pyproject's [project.scripts] entry), not the module
+    exe = Path(sys.executable).with_name("auv-fmu")
+    assert exe.exists(), f"{exe}: the auv-fmu console script is not installed"
+    proc = subprocess.run([str(exe), "build", "-o", str(out)], capture_output=True,
                           text=True, env={**os.environ, "AUV_FMU_CACHE": str(tmp_path / "cache")})
     assert proc.returncode == 0, proc.stderr
     assert read_model_description(str(out)).fmiVersion == "2.0"

@@ -67,12 +67,17 @@ def test_bad_thruster_parameters_are_refused():
         ThrusterDynamics(-1.0)
     with pytest.raises(ValueError, match="thruster dynamics"):
         ThrusterDynamics(rate_limit=(1.0, math.inf, 0.0))
+    from fmpy.fmi1 import FMICallException
+
     with FmuPlant(VehicleParams(), STATE0) as p:
         vr = p._vr
-        with pytest.raises(Exception):  # the acting forces are outputs: they cannot be set
-            p._fmu.setReal([vr["thrust_tau_u"]], [5.0])
-        with pytest.raises(Exception):  # a parameter: fixed after initialization
-            p._fmu.setReal([vr["thruster_time_constant"]], [0.1])
+        kept = p._fmu.getReal([vr["thrust_tau_u"], vr["thruster_time_constant"]])
+        # the FMU itself refuses (fmi2Error, status 3), not fmpy or a missing name, and keeps the values
+        with pytest.raises(FMICallException, match="fmi2SetReal failed with status 3"):
+            p._fmu.setReal([vr["thrust_tau_u"]], [5.0])  # the acting forces are outputs: they cannot be set
+        with pytest.raises(FMICallException, match="fmi2SetReal failed with status 3"):
+            p._fmu.setReal([vr["thruster_time_constant"]], [0.1])  # a parameter: fixed after initialization
+        assert p._fmu.getReal([vr["thrust_tau_u"], vr["thruster_time_constant"]]) == kept
 
 
 def test_fmu_refuses_a_negative_time_constant_at_instantiation():
