@@ -83,6 +83,47 @@ def test_the_packages_import_without_cycles():
     assert found == [], f"import cycles: {found}"
 
 
+#: What a vehicle's daemon must not depend on, directly or through anything it imports: the
+#: simulator, the campaigns and the benchmarks (a vehicle flies without them).
+DAEMON_MUST_NOT_REACH = ("autopilot.sim", "autopilot.campaign", "autopilot.benchmarks")
+
+
+def reachable(graph: dict[str, set[str]], starts) -> set[str]:
+    """Every module imported, directly or transitively, by the modules ``starts``."""
+    seen: set[str] = set()
+    todo = list(starts)
+    while todo:
+        m = todo.pop()
+        if m not in seen:
+            seen.add(m)
+            todo.extend(graph.get(m, ()))
+    return seen
+
+
+def daemon_reaches(root: Path, packages=PACKAGES) -> list[str]:
+    """``"module -> target"`` for each import, on a path from the daemon, into what it must not reach."""
+    graph = import_graph(root, packages)
+    daemon = [m for m in graph if m == "autopilot.daemon" or m.startswith("autopilot.daemon.")]
+    reached = reachable(graph, daemon)
+    bad = lambda t: any(t == p or t.startswith(p + ".") for p in DAEMON_MUST_NOT_REACH)  # noqa: E731
+    return sorted(f"{m} -> {t}" for m in reached for t in graph[m] if bad(t) and not bad(m))
+
+
+def test_the_daemon_does_not_import_the_simulator_campaigns_or_benchmarks():
+    found = daemon_reaches(REPO)
+    assert found == [], "the daemon depends on:\n" + "\n".join(found)
+
+
+def test_the_daemon_rule_finds_a_planted_import(tmp_path):
+    for pkg in ("autopilot", "autopilot/daemon", "autopilot/core", "autopilot/benchmarks"):
+        (tmp_path / pkg).mkdir(parents=True, exist_ok=True)
+        (tmp_path / pkg / "__init__.py").write_text("")
+    (tmp_path / "autopilot/daemon/timing.py").write_text("from autopilot.core.stats import percentile\n")
+    (tmp_path / "autopilot/core/stats.py").write_text("def percentile():\n    from autopilot.benchmarks import machine\n")
+    (tmp_path / "autopilot/benchmarks/machine.py").write_text("")
+    assert daemon_reaches(tmp_path, ("autopilot",)) == ["autopilot.core.stats -> autopilot.benchmarks.machine"]
+
+
 def test_the_checker_finds_a_planted_cycle(tmp_path):
     pkg = tmp_path / "autopilot" / "sim"
     pkg.mkdir(parents=True)

@@ -1,10 +1,11 @@
-"""Machine description and percentile helpers shared by the benchmarks."""
+"""Machine description shared by the benchmarks (and their percentile, from :mod:`autopilot.stats`)."""
 
 from __future__ import annotations
 
-import math
 import os
 import platform
+
+from autopilot.stats import percentile  # noqa: F401 - the benchmarks' percentile (re-exported)
 
 
 def machine_info() -> dict[str, str | int]:
@@ -26,12 +27,3 @@ def machine_line() -> str:
     return f"machine: {m['cpu']}, {m['cores']} cores, Python {m['python']}, {m['platform']}"
 
 
-def percentile(values, q: float) -> float:
-    """The ``q``-th percentile (``q`` in 0-100) by nearest rank: the smallest sample with at least
-    q % of the samples at or below it (so p100 is the maximum, p50 of 1..4 is 2); NaN if empty.
-    ``values`` need not be sorted. The one percentile of every benchmark."""
-    data = sorted(values)
-    if not data:
-        return float("nan")
-    k = min(len(data) - 1, max(0, math.ceil(q / 100.0 * len(data)) - 1))
-    return data[k]

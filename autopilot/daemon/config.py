@@ -362,10 +362,10 @@ def _state_dir(value: Any) -> Path:
 def _scenario_name(value: Any) -> str | None:
     if value is None:
         return None
-    from autopilot.sim.scenarios import SCENARIOS
+    from autopilot.world.scenarios import SCENARIOS
 
     if isinstance(value, str) and value.endswith((".yaml", ".yml")):  # a scenario file (auv-sim's, too)
-        from autopilot.sim.scenarios import load_scenario_yaml
+        from autopilot.world.scenarios import load_scenario_yaml
 
         try:
             load_scenario_yaml(value)

@@ -433,7 +433,7 @@ class Pilot:
     def _enter_mission(self, state, inputs: GroundInputs, first_seq: int | None, events: list[str]) -> None:
         """Fly the mission from item ``first_seq`` (None: where the ground link says a resume starts)."""
         if self.config.reference_scenario is not None:
-            from autopilot.sim.scenarios import get_scenario
+            from autopilot.world.scenarios import get_scenario
 
             self.guidance = get_scenario(self.config.reference_scenario).make_reference(max_step=self.dt)
             self._executor = None

@@ -12,7 +12,7 @@ import os
 import time
 from collections import deque
 
-from autopilot.benchmarks.machine import percentile
+from autopilot.stats import percentile
 
 
 class LoopStats:

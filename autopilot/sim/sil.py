@@ -459,7 +459,7 @@ class Bridge:
         """Lock-step tick timing (see :attr:`SilResult.timing`); empty in real time."""
         if not self._tick_s:
             return {}
-        from autopilot.benchmarks.machine import percentile
+        from autopilot.stats import percentile
 
         tick, wait = percentile(self._tick_s, 50), percentile(self._wait_s, 50)
         w = self.wait_policy.summary()
