@@ -39,11 +39,10 @@ from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
 from autopilot.core import flyby
+from autopilot.core.loiter import SweptAngle
 from mission import model as mm
 
 Point = tuple[float, float, float]  # north, east, depth [m]
-#: Share of the radius the vehicle may be off the circle and still count as on it.
-ON_CIRCLE_FRACTION = 0.2
 #: A hold waypoint's leg is flown at the hold speed over this many hold radii before the point.
 SLOW_DOWN_RADII = 6.0
 
@@ -222,7 +221,7 @@ class MissionExecutor:
         self.finished = False
         self._phase = ""        # "" (not begun), "leg", "slow", "circle"
         self._since: float | None = None  # when the clock of the current item started [s]
-        self._angle = _AngleCounter()
+        self._angle = SweptAngle()
 
     # --- outputs ----------------------------------------------------------------------------------
     @property
@@ -262,7 +261,7 @@ class MissionExecutor:
     def _next(self, step: Step) -> None:
         self.index += 1
         self._phase, self._since = "", None
-        self._angle = _AngleCounter()
+        self._angle = SweptAngle()
 
     def _do(self, step: Step, out: Update) -> None:
         if step.command == mm.CMD_DO_JUMP:
@@ -439,31 +438,6 @@ def return_point(rally: Sequence[Point], pos: Sequence[float]) -> Point:
     if not rally:
         return (0.0, 0.0, 0.0)
     return min(rally, key=lambda p: math.hypot(p[0] - pos[0], p[1] - pos[1]))
-
-
-class _AngleCounter:
-    """Angle the vehicle swept about a centre since it first came onto the circle (within 20 %)."""
-
-    def __init__(self) -> None:
-        self.swept_rad = 0.0
-        self._bearing: float | None = None
-
-    @staticmethod
-    def on_circle(pos: Sequence[float], centre: Point, radius_m: float) -> bool:
-        return abs(math.hypot(pos[0] - centre[0], pos[1] - centre[1]) - radius_m) <= ON_CIRCLE_FRACTION * radius_m
-
-    def update(self, pos: Sequence[float], centre: Point, radius_m: float, clockwise: bool) -> bool:
-        on = self.on_circle(pos, centre, radius_m)
-        # bearing from north toward east: increasing is clockwise seen from above (NED)
-        b = math.atan2(pos[1] - centre[1], pos[0] - centre[0])
-        if self._bearing is None:
-            if on:
-                self._bearing = b
-            return on
-        step = (b - self._bearing + math.pi) % (2 * math.pi) - math.pi
-        self.swept_rad += step if clockwise else -step
-        self._bearing = b
-        return on
 
 
 def _dist(a: Sequence[float], b: Sequence[float]) -> float:

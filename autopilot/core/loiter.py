@@ -23,7 +23,7 @@ about its stopping distance plus a turn radius at the entry speed (1.5 R from 1.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from math import asin, atan, atan2, cos, hypot, pi, sin, sqrt
 from typing import Sequence
 
@@ -63,6 +63,33 @@ def max_loiter_speed_mps(params: VehicleParams, radius_m: float, r_max_radps: fl
     return radius_m / steady_turn_radius_m(params, 1.0, TURN_MARGIN * r_max_radps)
 
 
+class SweptAngle:
+    """The angle [rad] a vehicle swept about a centre since it first came onto the circle (within
+    ``ON_CIRCLE_FRACTION`` of the radius), positive in the circling direction: 2 pi a turn. The one
+    count of a loiter's turns: the guidance's loiter and the mission executor's loiter items use it."""
+
+    def __init__(self) -> None:
+        self.swept_rad = 0.0
+        self._bearing: float | None = None
+
+    @staticmethod
+    def on_circle(position: Sequence[float], centre: Sequence[float], radius_m: float) -> bool:
+        """The (north, east, ...) position [m] is within ``ON_CIRCLE_FRACTION`` of the circle."""
+        d = hypot(position[0] - centre[0], position[1] - centre[1])
+        return abs(d - radius_m) <= ON_CIRCLE_FRACTION * radius_m
+
+    def update(self, position: Sequence[float], centre: Sequence[float], radius_m: float, clockwise: bool) -> bool:
+        """Count the swing since the last position; True while on the circle."""
+        on = self.on_circle(position, centre, radius_m)
+        if self._bearing is None and not on:
+            return on
+        bearing = atan2(position[1] - centre[1], position[0] - centre[0])  # north toward east: clockwise
+        if self._bearing is not None:
+            self.swept_rad += (1.0 if clockwise else -1.0) * wrap_angle(bearing - self._bearing)
+        self._bearing = bearing
+        return on
+
+
 @dataclass
 class Loiter:
     """An active loiter circle and the vehicle's progress around it (NED, depth positive down)."""
@@ -70,11 +97,15 @@ class Loiter:
     centre: tuple[float, float, float]
     radius_m: float
     clockwise: bool = True
-    swept_rad: float = 0.0  #: angle the vehicle swept about the centre since it first came onto the circle
     settled: bool = False  #: the vehicle is on the circle now
     entry_radius_m: float | None = None  #: radius of the entry circle when the loiter started (None: outside)
     joined: bool = False  #: the reference has come onto the loiter circle (latched)
-    _bearing: float | None = None
+    angle: SweptAngle = field(default_factory=SweptAngle)  #: the vehicle's swing about the centre
+
+    @property
+    def swept_rad(self) -> float:
+        """Angle [rad] the vehicle swept about the centre since it first came onto the circle."""
+        return self.angle.swept_rad
 
     def plan_entry(self, north_m: float, east_m: float, chi: float) -> None:
         """Plan the way onto the circle from a reference at course ``chi`` [rad] (nothing to plan
@@ -106,14 +137,7 @@ class Loiter:
 
     def track_vehicle(self, position: Sequence[float]) -> None:
         """Update ``settled`` and ``swept_rad`` from the vehicle's (north, east, ...) position [m]."""
-        dn, de = position[0] - self.centre[0], position[1] - self.centre[1]
-        self.settled = abs(hypot(dn, de) - self.radius_m) <= ON_CIRCLE_FRACTION * self.radius_m
-        if self._bearing is None and not self.settled:
-            return
-        bearing = atan2(de, dn)
-        if self._bearing is not None:
-            self.swept_rad += self.direction * wrap_angle(bearing - self._bearing)
-        self._bearing = bearing
+        self.settled = self.angle.update(position, self.centre, self.radius_m, self.clockwise)
 
     def course(self, north_m: float, east_m: float, chi: float, ground_speed_mps: float,
                lookahead_m: float, min_turn_m: float) -> tuple[float, float]:
