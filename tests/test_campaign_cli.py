@@ -42,6 +42,9 @@ def test_replay_writes_the_auv_sim_outputs_and_says_they_equal_the_row(campaign_
     summary = json.loads((run / "summary.json").read_text())
     assert summary["final_position_error_m"] == flown["final_position_error_m"]
     assert summary["campaign"]["run_id"] == flown["run_id"]
+    from autopilot.sim.cli import run_title  # the plots' title names the campaign and the run
+
+    assert run_title(summary).endswith(f"campaign {out}, run {flown['run_id']}")
 
 
 def test_replay_of_a_failed_run_shows_the_same_failure(campaign_dir, tmp_path, capsys):
@@ -114,3 +117,20 @@ def test_the_report_counts_failures_of_one_kind_in_one_row_whatever_their_number
     kinds = dict(zip(cells[0:4:2], cells[1:4:2]))
     assert kinds == {"ControllerInputError: pitch # rad is beyond the singularity guard +-# rad": "3",
                      "non-finite steady_error_m": "1"}
+
+
+def test_the_report_reads_at_a_glance(campaign_dir):
+    """The worst-runs table leads with the replay command and what it ranks by, carries only the inputs
+    that matter most, and the inputs that never vary are listed once, in the inputs section."""
+    from autopilot.campaign.report import RANKING, inputs_section, render_report, top_inputs
+
+    out, rows = campaign_dir
+    spec = spec_from_dict({**SPEC, "inputs": {**SPEC["inputs"], "offset_north_m": 3.0}})  # one constant input
+    page = render_report(spec, rows, out, refly=False)
+    worst = page.split('<table class="worst">', 1)[1].split("</table>", 1)[0]
+    headers = re.findall(r"<th[^>]*>([^<]*)</th>", worst)
+    assert headers[:3] == ["replay", "ranked by", "run"], headers
+    assert f"Worst first by {RANKING}" in page
+    assert "offset_north_m" not in headers  # constant: in the inputs section, not in every row
+    assert set(headers[6:]) == set(top_inputs(spec, rows)) and len(headers[6:]) <= 4
+    assert "constant input" in inputs_section(spec) and "offset_north_m" in inputs_section(spec)

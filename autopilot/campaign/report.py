@@ -32,6 +32,11 @@ Z95 = 1.959963984540054
 HIST_METRICS = ("settle_time_1m_s", "settle_time_0p1m_s", "steady_error_m", "peak_tau_u_N", "peak_tau_q_Nm",
                 "peak_tau_r_Nm")
 SCATTER_METRICS = ("steady_error_m", "settle_time_0p1m_s", "peak_tau_r_Nm")
+#: The figure of metric against input and the worst-runs table show the inputs that matter most, so
+#: both stay readable on a 1,400 px page (the rest: the rank-correlation table, results.parquet).
+TOP_INPUTS = 4
+#: What "worst" ranks by, as the report says it.
+RANKING = "a failure first, then not converged, then the largest steady_error_m"
 
 
 # ---------------------------------------------------------------------------------------------- statistics
@@ -102,6 +107,25 @@ def input_effects(spec: CampaignSpec, rows: list[dict[str, Any]]) -> list[tuple[
     return sorted(out, key=lambda t: -abs(t[2]))
 
 
+def top_inputs(spec: CampaignSpec, rows: list[dict[str, Any]], count: int = TOP_INPUTS) -> list[str]:
+    """The ``count`` sampled inputs with the strongest rank correlation with any metric, strongest first."""
+    out: list[str] = []
+    for name, *_ in input_effects(spec, rows):
+        if name not in out:
+            out.append(name)
+    rest = [n for n in sampled_inputs(spec) if n not in out]  # no correlation to rank them by
+    return (out + rest)[:count]
+
+
+def ranked_by(row: dict[str, Any]) -> str:
+    """Why a run ranks where it does among the worst (:data:`RANKING`)."""
+    if row["failure"]:
+        return "failed"
+    if not row["converged"]:
+        return "not converged"
+    return f"steady {_fmt(row['steady_error_m'])} m"
+
+
 def sampled_inputs(spec: CampaignSpec) -> list[str]:
     """Inputs that vary from run to run (fixed ones are listed, not plotted)."""
     return [k for k, d in spec.inputs.items() if d.kind != "fixed" and not (d.kind == "choice" and len(set(map(repr, d.args))) == 1)]
@@ -142,11 +166,12 @@ def histograms(tables: dict[str, list[dict[str, Any]]]) -> str:
 
 
 def scatter_grid(spec: CampaignSpec, rows: list[dict[str, Any]]) -> str:
-    names = sampled_inputs(spec)
+    """Each metric against the :data:`TOP_INPUTS` inputs that matter most, panels large enough to read."""
+    names = top_inputs(spec, rows)
     if not names:
         return "<p>No input varies; nothing to plot against.</p>"
     plt = _plt()
-    fig, axes = plt.subplots(len(SCATTER_METRICS), len(names), figsize=(2.6 * len(names) + 1, 2.3 * len(SCATTER_METRICS)),
+    fig, axes = plt.subplots(len(SCATTER_METRICS), len(names), figsize=(3.8 * len(names) + 0.6, 3.0 * len(SCATTER_METRICS)),
                              squeeze=False)
     for i, metric in enumerate(SCATTER_METRICS):
         for j, name in enumerate(names):
@@ -163,10 +188,11 @@ def scatter_grid(spec: CampaignSpec, rows: list[dict[str, Any]]) -> str:
             if metric == "settle_time_0p1m_s" and bad:  # no settle time: mark the unconverged at the axis
                 ax.plot(bad, [0.0] * len(bad), "x", color="C3", ms=4)
             if i == len(SCATTER_METRICS) - 1:
-                ax.set_xlabel(name, fontsize=8)
+                ax.set_xlabel(name, fontsize=11)
             if j == 0:
-                ax.set_ylabel(metric, fontsize=8)
-            ax.tick_params(labelsize=7)
+                ax.set_ylabel(metric, fontsize=11)
+            ax.tick_params(labelsize=9)
+            ax.grid(True, alpha=0.3)
     fig.tight_layout()
     return _png(fig)
 
@@ -220,7 +246,8 @@ def trajectories(spec: CampaignSpec, runs: list[dict[str, Any]], client=None) ->
 # ---------------------------------------------------------------------------------------------- html
 CSS = ("body{font-family:sans-serif;margin:2em;max-width:1400px}table{border-collapse:collapse;font-size:13px}"
        "td,th{border:1px solid #ccc;padding:3px 6px;text-align:right}th{background:#eee}"
-       "td.l,th.l{text-align:left}code{background:#f4f4f4;padding:1px 3px}img{max-width:100%}")
+       "td.l,th.l{text-align:left}code{background:#f4f4f4;padding:1px 3px;white-space:nowrap}img{max-width:100%}"
+       "table.worst td:nth-child(6){max-width:22em;text-align:left}")
 
 
 def _fmt(v) -> str:
@@ -250,9 +277,14 @@ def inputs_section(spec: CampaignSpec) -> str:
                 ["rate_hz", spec.rate_hz], ["plant", spec.plant], ["controller", spec.controller_kind],
                 ["current_compensation", spec.current_compensation], ["actuator_aware", spec.actuator_aware],
                 ["nav_model", spec.nav_model], ["runs", spec.runs], ["seed", spec.seed]]
-    dists = [[name, d.kind, ", ".join(_fmt(a) for a in d.args)] for name, d in spec.inputs.items()]
-    return ("<h2>Inputs</h2>" + _table(["setting", "value"], settings, left=2) + "<p></p>"
-            + _table(["input", "distribution", "parameters"], dists, left=3))
+    sampled = set(sampled_inputs(spec))
+    dists = [[name, d.kind, ", ".join(_fmt(a) for a in d.args)] for name, d in spec.inputs.items() if name in sampled]
+    constant = [[name, ", ".join(_fmt(a) for a in d.args)] for name, d in spec.inputs.items() if name not in sampled]
+    out = ("<h2>Inputs</h2>" + _table(["setting", "value"], settings, left=2) + "<p></p>"
+           + _table(["sampled input", "distribution", "parameters"], dists, left=3))
+    if constant:  # the same in every run: here, not in the tables of runs
+        out += "<p></p>" + _table(["constant input", "value"], constant, left=2)
+    return out
 
 
 def failure_kind(failure: str) -> str:
@@ -293,12 +325,15 @@ def effects_section(spec: CampaignSpec, rows: list[dict[str, Any]]) -> str:
 
 def worst_section(spec: CampaignSpec, rows: list[dict[str, Any]], campaign_dir: Path, refly: bool, client=None) -> str:
     worst = worst_runs(rows)
-    names = list(spec.inputs)
-    header = ["run", *names, "steady_error_m", "settle_time_0p1m_s", "failure", "replay"]
-    body = [[r["run_id"], *(r[n] for n in names), r["steady_error_m"], r["settle_time_0p1m_s"], r["failure"] or "",
-             f"<code>auv-campaign replay {html.escape(str(campaign_dir))} {r['run_id']} --out runs/replay-{r['run_id']}</code>"]
+    names = top_inputs(spec, rows)
+    header = ["replay", "ranked by", "run", "steady_error_m", "settle_time_0p1m_s", "failure", *names]
+    body = [[f"<code>auv-campaign replay {html.escape(str(campaign_dir))} {r['run_id']} --out runs/replay-{r['run_id']}</code>",
+             ranked_by(r), r["run_id"], r["steady_error_m"], r["settle_time_0p1m_s"], r["failure"] or "",
+             *(r[n] for n in names)]
             for r in worst]
-    out = f"<h2>The worst {len(worst)} runs</h2>" + _table(header, body, left=1)
+    out = (f"<h2>The worst {len(worst)} runs</h2><p>Worst first by {RANKING}. Beside them the {len(names)} "
+           "inputs that matter most (the rank correlations above); every input of a run is in results.parquet, "
+           "and its replay flies it again.</p>" + _table(header, body, left=2).replace("<table>", '<table class="worst">', 1))
     if refly:
         out += "<h3>Re-flown</h3>" + trajectories(spec, worst, client)
     return out

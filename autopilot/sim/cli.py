@@ -239,8 +239,14 @@ def write_outputs(summary: dict, res, out: Path, plot: bool = True) -> None:
     if plot:
         from .plots import write_plots
 
-        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"],
+        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=run_title(summary),
                     applied=res.applied, plan=res.plan or None)
+
+
+def run_title(summary: dict) -> str:
+    """The plots' title: the scenario, and for a replayed campaign run the campaign and the run."""
+    c = summary.get("campaign")
+    return summary["scenario"] + (f" - campaign {c['dir']}, run {c['run_id']}" if c else "")
 
 
 def write_mcap_log(args) -> None:
