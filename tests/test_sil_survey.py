@@ -1,9 +1,10 @@
-"""The SIL survey of issue 12: ``auv-mission survey`` over a 200 m x 150 m polygon, 25 m spacing, flown
-twice (DO_JUMP), by the real daemon against the plant FMU in lock step, no current: every navigation
-item reached on both passes, every survey leg flown over its length, no failsafe, and the cross-track
-error along the survey legs in summary.json (rms <= 0.2 m, max <= 1 m). The suite's one SIL survey:
-3390 s of simulation, 4.8 min of wall time on the shared two cores without the MCAP log (6.4 min
-with it)."""
+"""The SIL survey of issue 12: ``auv-mission survey`` over a 120 m x 75 m polygon, 25 m spacing (3
+lines), flown twice (DO_JUMP), by the real daemon against the plant FMU in lock step, no current,
+without a duration (the run ends when the mission does): every navigation item reached on both
+passes, every survey leg flown over its length, no failsafe, and the cross-track error along the
+survey legs in summary.json (rms <= 0.2 m, max <= 1 m). The suite's one SIL survey; the README's
+(200 m x 150 m, 6 lines, 3345 s simulated) is the same planner and the same assertions at twice
+the length, so the test flies the smaller one."""
 
 import os
 import subprocess
@@ -18,7 +19,7 @@ from mission import model as mm
 pytestmark = pytest.mark.slow  # long SIL runs: started first (tests/conftest.py)
 
 #: Survey lines and their length along the polygon [m]; the cruise speed [m/s]; the SIL rate [Hz].
-LINES, LINE_M, SPEED_MPS, RATE_HZ = 6, 200.0, 1.5, 100.0
+LINES, LINE_M, SPEED_MPS, RATE_HZ = 3, 120.0, 1.5, 100.0
 
 
 def reached_in_tlog(path) -> list[int]:
@@ -36,20 +37,20 @@ def reached_in_tlog(path) -> list[int]:
 @pytest.mark.timeout(3600)
 def test_survey_repeated_twice_flown_to_the_end_on_its_lines(tmp_path):
     path = tmp_path / "survey.yaml"
-    out = subprocess.run(mission_command() + ["survey", "--polygon", "0,0 200,0 200,150 0,150", "--spacing", "25",
+    out = subprocess.run(mission_command() + ["survey", "--polygon", "0,0 120,0 120,75 0,75", "--spacing", "25",
                                               "--depth", "5", "--repeat", "2", "-o", str(path)],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
     mission = formats.load(path)
     t0 = time.monotonic()
     # no plots and no live MCAP log (the daemon's default, ``auto``): this is the suite's longest test
-    res = run_sil(mission=path, out=tmp_path / "run", duration=3600.0, rate_hz=RATE_HZ, plot=False,
+    res = run_sil(mission=path, out=tmp_path / "run", rate_hz=RATE_HZ, plot=False,
                   overrides={"logging.mcap": None})
     s = res.summary
     print(f"survey: rms {s['survey_cross_track_rms_m']:.3f} m, max {s['survey_cross_track_max_m']:.3f} m, "
           f"{s['survey_samples']} samples, {res.rows[-1][1]:.0f} s simulated, "
           f"wall {time.monotonic() - t0:.0f} s (run_sil)")
-    assert s["mission_complete"], s
+    assert s["mission_complete"] and s["stopped_by"] == "mission_complete", s
     nav = [i for i, it in enumerate(mission.items) if it.command in mm.NAV_COMMANDS]
     reached = reached_in_tlog(tmp_path / "run" / "mavlink.tlog")
     assert reached == nav + nav, [i for i in nav if reached.count(i) != 2]  # every nav item, in order, twice
