@@ -57,6 +57,7 @@ guidance:                  # line-of-sight guidance of the virtual vehicle (GUI_
   r_max_radps: 0.12
   theta_max_rad: 0.35
   loiter_radius_m: 15.0
+  turn_radius_m: 12.5       # fly-by turns at waypoints on a circle of at most this (0: every waypoint flown over)
   approach_distance_m: 1.0  # a GUIDED position setpoint is approached this close, then circled (0.1-50 m)
   acceptance_radius_m: 4.0  # default for waypoints that give none
 
