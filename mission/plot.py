@@ -22,7 +22,7 @@ def plot_mission(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, path
 
     pts = path_points(mission, origin)
     fig, (ax, prof) = plt.subplots(1, 2, figsize=(12, 5.5), gridspec_kw={"width_ratios": [3, 2]})
-    _draw_fence(ax, fence, origin)
+    draw_fence(ax, fence, origin)
     east = [0.0] + [p.east_m for p in pts]
     north = [0.0] + [p.north_m for p in pts]
     ax.plot(east, north, "-", color="tab:blue", lw=1.2, label="path")
@@ -62,7 +62,8 @@ def plot_mission(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, path
     plt.close(fig)
 
 
-def _draw_fence(ax, fence: mm.Mission, origin: mm.Origin) -> None:
+def draw_fence(ax, fence: mm.Mission, origin: mm.Origin) -> None:
+    """The fence's zones on a plan view (east right, north up): inclusion green, exclusion red."""
     import matplotlib.pyplot as plt
 
     if not len(fence):

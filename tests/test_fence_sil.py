@@ -34,7 +34,7 @@ def flight_log(path):
 def test_a_cross_current_pushes_the_vehicle_out_and_the_fence_failsafe_follows(tmp_path):
     plan = tmp_path / "corridor.plan"
     fence = corridor_plan(plan)
-    res = run_sil(mission=plan, out=tmp_path / "run", duration=45.0, plot=False, current=Current.parse("0.6@90"))
+    res = run_sil(mission=plan, out=tmp_path / "run", duration=45.0, plot=True, current=Current.parse("0.6@90"))
     rows = res.rows
     k_out = next(k for k, r in enumerate(rows) if fence.breach(r[2][0], r[2][1], r[2][2]) is not None)
     k_fs = next(k for k, r in enumerate(rows) if r[5])
@@ -45,6 +45,7 @@ def test_a_cross_current_pushes_the_vehicle_out_and_the_fence_failsafe_follows(t
     assert entry["failsafe"] == "fence" and entry["mode"] == "RETURN", entry
     assert all(log[r[0]]["mode"] == "MISSION" for r in rows[k_out - 200:k_out] if r[0] in log)
     assert "fence breach: outside the inclusion polygon" in (tmp_path / "run" / "daemon.log").read_text()
+    assert (tmp_path / "run" / "trajectory_plan.png").stat().st_size > 0  # the plan, the track and the fence
 
 
 def test_in_still_water_the_same_plan_flies_without_a_failsafe(tmp_path):

@@ -258,7 +258,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         if hub is not None:
             hub.stop()
     result = _finish(out, rows, wall, sc, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode,
-                     bridge)
+                     bridge, daemon_cfg.origin)
     result.timing = bridge.timing_ms()
     return result
 
@@ -530,7 +530,8 @@ class GroundStation:
         return {"reached": list(self.reached), "total": self.items_total, "complete": self.mission_complete}
 
 
-def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge) -> SilResult:
+def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge,
+            origin=(0.0, 0.0)) -> SilResult:
     from .harness import SimResult, summarize, world_summary, write_timeseries_csv
 
     log_rows = _read_flight_log(out / "flight_log.csv")
@@ -591,7 +592,7 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
 
         plan = _plan_for_plots(mission, res.states) if mission is not None else None
         write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)",  # no per-estimate log
-                    applied=res.applied, plan=plan)
+                    applied=res.applied, plan=plan, fence=_fence_for_plots(mission, origin))
     return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
 
 
@@ -601,6 +602,17 @@ def _plan_for_plots(mission_path, states) -> list[tuple[float, float, float, flo
     from mission.deviation import planned_waypoints
 
     return planned_waypoints(formats.load(mission_path), states[0])
+
+
+def _fence_for_plots(mission_path, origin):
+    """(fence list, origin) of a .plan mission file as the daemon was given it (None: no fence)."""
+    if mission_path is None:
+        return None
+    from mission import model as mm
+    from mission.plan_fence import load_all
+
+    fence = load_all(mission_path)[1]
+    return (fence, mm.Origin(*origin)) if len(fence) else None
 
 
 def _plan_deviation(mission, flight, log_rows) -> dict:
