@@ -280,8 +280,9 @@ def print_summary(s: dict, out: Path, plots: bool = True) -> None:
 class ProgressBar:
     """A one-line terminal progress bar (only drawn on a TTY)."""
 
-    def __init__(self, label: str, stream=sys.stderr):
-        self.label, self.stream = label, stream
+    def __init__(self, label: str, stream=None):
+        # sys.stderr now, not when this module was imported (a test's captured stream may be closed)
+        self.label, self.stream = label, stream if stream is not None else sys.stderr
         self.enabled = stream.isatty()
         self._next_line = 0.0
 
