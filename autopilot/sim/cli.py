@@ -283,7 +283,7 @@ class ProgressBar:
     def __init__(self, label: str, stream=None):
         # sys.stderr now, not when this module was imported (a test's captured stream may be closed)
         self.label, self.stream = label, stream if stream is not None else sys.stderr
-        self.enabled = stream.isatty()
+        self.enabled = self.stream.isatty()
         self._next_line = 0.0
 
     #: Off a terminal (a log, CI), a line every this share of the run.
