@@ -81,7 +81,8 @@ def test_mavproxy_through_gcs_sees_vehicle_mission_and_position(tmp_path):
         if mavproxy is not None:
             mavproxy.kill()
             mavproxy.wait()
-    assert sil.wait(120) == 0
+    # 45 s of the box: stopped by its duration before the mission completed, which auv-sim says (exit 3)
+    assert sil.wait(120) == 3
 
 
 def test_gcs_urls_are_checked_and_explained():
