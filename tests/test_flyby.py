@@ -146,7 +146,8 @@ def test_a_hold_or_pass_radius_waypoint_is_flown_over_and_the_one_before_an_rtl_
     plan = mex.compile_plan(mm.mission_of(items), mm.MissionLimits(), 1.5)
     e = mex.MissionExecutor(plan, lambda v: 13.74 * v, None, 15.0, turn_radius_m=12.5)
     e.update(0.0, (0, 0, 0))
-    leg = e.update(1.0, (50, 0, 0)).command  # the first reached: the leg to the second, toward home
+    assert e.update(1.0, (50, 0, 0)).reached == [0]
+    leg = e.update(1.01, (50, 0, 0)).command  # the next tick: the leg to the second, toward home
     assert leg.points[1][:3] == (0.0, 0.0, 0.0)
 
 
