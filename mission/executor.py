@@ -9,12 +9,16 @@ jump counters (for MISSION_CURRENT and the persisted progress, :class:`Progress`
 How the items are flown (validated by :mod:`mission.model` first):
 
 * waypoint: a leg from the previous navigation point (the line the planner drew) to the point, or to
-  the point offset sideways by the pass radius; the next waypoint is given too so the guidance turns
-  onto the next leg in time. Completed when the vehicle is inside the acceptance radius (or has
-  passed the point's plane: ``missed``, no MISSION_ITEM_REACHED). With a hold time the leg's end is
-  flown at the hold speed, then the vehicle circles the point on a circle of acceptance /
-  ``HOLD_MARGIN``; the hold clock runs from when it is on that circle and inside the acceptance
-  radius; completed when the clock reaches the hold time.
+  the point offset sideways by the pass radius; the next waypoint (or the return point of an RTL
+  item next) is given too so the guidance turns onto the next leg before the point: a *fly-by*
+  waypoint (:mod:`autopilot.core.flyby`). Completed when the vehicle is inside the acceptance radius
+  plus the fly-by turn's corner cut (or has passed the point's plane: ``missed``, no
+  MISSION_ITEM_REACHED). A hold time or a pass radius makes the point *fly-over*: no corner.
+  With a hold time the leg's end is flown at the hold speed, then the vehicle circles the point on
+  a circle of acceptance / ``HOLD_MARGIN``, or on the tightest circle it can fly where that is
+  larger (the event, a STATUSTEXT, says so); the hold clock runs from when it is on that circle and
+  inside the acceptance radius (or that circle's HOLD_MARGIN share); completed when the clock
+  reaches the hold time.
 * loiters: the guidance goes onto the circle itself; turns are counted from the vehicle's positions
   once it is on the circle (within 20 % of the radius), time from then too.
 * delay: circles where it is (the guidance's hold) for the delay.
@@ -34,11 +38,11 @@ import math
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
+from autopilot.core import flyby
+from autopilot.core.loiter import SweptAngle
 from mission import model as mm
 
 Point = tuple[float, float, float]  # north, east, depth [m]
-#: Share of the radius the vehicle may be off the circle and still count as on it.
-ON_CIRCLE_FRACTION = 0.2
 #: A hold waypoint's leg is flown at the hold speed over this many hold radii before the point.
 SLOW_DOWN_RADII = 6.0
 
@@ -196,12 +200,14 @@ class MissionExecutor:
     """Flies a :class:`MissionPlan` from ``plan.start_seq`` with ``plan.start_jumps``.
 
     ``min_radius_m(speed)`` is the guidance's tightest loiter circle at a speed [m/s -> m];
-    ``loiter_radius_m`` the configured circle of a loiter item whose radius is 0.
+    ``loiter_radius_m`` the configured circle of a loiter item whose radius is 0; ``turn_radius_m``
+    the guidance's fly-by turn radius (0: every waypoint flown over).
     """
 
     def __init__(self, plan: MissionPlan, min_radius_m: Callable[[float], float], first_seq: int | None = None,
-                 loiter_radius_m: float = 15.0):
+                 loiter_radius_m: float = 15.0, turn_radius_m: float = 0.0):
         self.plan = plan
+        self._turn_radius = turn_radius_m
         self._min_radius = min_radius_m
         self._default_radius = loiter_radius_m
         self._by_seq = {s.seq: i for i, s in reversed(list(enumerate(plan.steps)))}
@@ -215,7 +221,7 @@ class MissionExecutor:
         self.finished = False
         self._phase = ""        # "" (not begun), "leg", "slow", "circle"
         self._since: float | None = None  # when the clock of the current item started [s]
-        self._angle = _AngleCounter()
+        self._angle = SweptAngle()
 
     # --- outputs ----------------------------------------------------------------------------------
     @property
@@ -255,7 +261,7 @@ class MissionExecutor:
     def _next(self, step: Step) -> None:
         self.index += 1
         self._phase, self._since = "", None
-        self._angle = _AngleCounter()
+        self._angle = SweptAngle()
 
     def _do(self, step: Step, out: Update) -> None:
         if step.command == mm.CMD_DO_JUMP:
@@ -326,10 +332,11 @@ class MissionExecutor:
             self._phase = "leg"
             self._aim = self._target(step, pos)
             out.command = self._leg(step, self._aim, self.speed)
+            self._cut = self._corner_cut(out.command, pos)
         aim, acc = self._aim, step.acceptance_m
         d = _dist(pos, aim)
         if step.hold_s <= 0:
-            if d <= acc:
+            if d <= acc + self._cut:
                 return self._done_if(True, step, out, step.point)
             if self._past(aim, pos):
                 out.events.append(f"item {step.seq} missed (passed outside {acc:g} m)")
@@ -337,6 +344,7 @@ class MissionExecutor:
                 return True
             return False
         radius, speed = self._hold_circle(acc)
+        acc = max(acc, mm.HOLD_MARGIN * radius)  # a radius tighter than the vehicle can circle: its circle
         if self._phase == "leg" and d <= acc + SLOW_DOWN_RADII * radius:
             self._phase = "slow"
             out.command = self._leg(step, aim, speed, alone=True)
@@ -344,6 +352,8 @@ class MissionExecutor:
             self._phase = "circle"
             out.command = Loiter(aim, radius, True, speed)
             out.events.append(f"item {step.seq}: holding {step.hold_s:g} s on a {radius:.1f} m circle")
+            if radius * mm.HOLD_MARGIN > step.acceptance_m + 1e-9:  # the tightest it can circle (a STATUSTEXT: 50 chars)
+                out.events.append(f"item {step.seq}: hold circle {radius:.1f} m > radius {step.acceptance_m:g} m")
         if self._phase == "circle":
             inside = d <= acc and self._angle.on_circle(pos, aim, radius)
             if self._since is None and inside:
@@ -353,18 +363,31 @@ class MissionExecutor:
 
     def _leg(self, step: Step, aim: Point, speed: float, alone: bool = False) -> Leg:
         pts = [(aim[0], aim[1], aim[2], step.acceptance_m)]
-        nxt = None if alone or step.hold_s > 0 else self._next_plain_waypoint()
+        nxt = None if alone or step.hold_s > 0 or step.pass_m != 0 else self._next_point(aim)
         if nxt is not None:
-            pts.append((nxt.point[0], nxt.point[1], nxt.point[2], nxt.acceptance_m))
+            pts.append(nxt)
         return Leg(tuple(pts), self.previous, speed)
 
-    def _next_plain_waypoint(self) -> Step | None:
+    def _next_point(self, aim: Point) -> tuple[float, float, float, float] | None:
+        """(n, e, d, acceptance) the vehicle turns toward at ``aim``: the next item's, when it is a plain
+        waypoint or an RTL (its return point from ``aim``); None: ``aim`` is flown over."""
         i = self.index + 1
         if i < len(self.plan.steps):
             s = self.plan.steps[i]
             if s.command == mm.CMD_NAV_WAYPOINT and s.pass_m == 0:
-                return s
+                return (*s.point, s.acceptance_m)
+            if s.command == mm.CMD_NAV_RETURN_TO_LAUNCH:
+                return (*return_point(self.plan.rally, aim), s.acceptance_m)
         return None
+
+    def _corner_cut(self, leg: Leg, pos: Sequence[float]) -> float:
+        """The corner cut [m] of the guidance's fly-by turn at the leg's end (0: flown over)."""
+        if len(leg.points) < 2:
+            return 0.0
+        a = leg.start if leg.start is not None else pos
+        corner = flyby.plan_corner(a, leg.points[0], leg.points[1], self._turn_radius,
+                                   self._min_radius(self.plan.min_speed_mps), self._min_radius(leg.speed_mps))
+        return 0.0 if corner is None else corner.cut_m
 
     def _past(self, aim: Point, pos: Sequence[float]) -> bool:
         a = self.previous
@@ -375,8 +398,9 @@ class MissionExecutor:
         return length_sq > 1e-12 and (pos[0] - a[0]) * dn + (pos[1] - a[1]) * de >= length_sq
 
     def _hold_circle(self, acceptance_m: float) -> tuple[float, float]:
-        """Radius [m] and speed [m/s] of a hold's circle inside ``acceptance_m``."""
-        radius = acceptance_m / mm.HOLD_MARGIN
+        """Radius [m] and speed [m/s] of a hold's circle: inside ``acceptance_m``, or the tightest
+        circle the vehicle can fly (at its lowest speed) where that is larger."""
+        radius = max(acceptance_m / mm.HOLD_MARGIN, self._min_radius(self.plan.min_speed_mps))
         return radius, self._speed_for(radius)
 
     def _speed_for(self, radius_m: float) -> float:
@@ -414,31 +438,6 @@ def return_point(rally: Sequence[Point], pos: Sequence[float]) -> Point:
     if not rally:
         return (0.0, 0.0, 0.0)
     return min(rally, key=lambda p: math.hypot(p[0] - pos[0], p[1] - pos[1]))
-
-
-class _AngleCounter:
-    """Angle the vehicle swept about a centre since it first came onto the circle (within 20 %)."""
-
-    def __init__(self) -> None:
-        self.swept_rad = 0.0
-        self._bearing: float | None = None
-
-    @staticmethod
-    def on_circle(pos: Sequence[float], centre: Point, radius_m: float) -> bool:
-        return abs(math.hypot(pos[0] - centre[0], pos[1] - centre[1]) - radius_m) <= ON_CIRCLE_FRACTION * radius_m
-
-    def update(self, pos: Sequence[float], centre: Point, radius_m: float, clockwise: bool) -> bool:
-        on = self.on_circle(pos, centre, radius_m)
-        # bearing from north toward east: increasing is clockwise seen from above (NED)
-        b = math.atan2(pos[1] - centre[1], pos[0] - centre[0])
-        if self._bearing is None:
-            if on:
-                self._bearing = b
-            return on
-        step = (b - self._bearing + math.pi) % (2 * math.pi) - math.pi
-        self.swept_rad += step if clockwise else -step
-        self._bearing = b
-        return on
 
 
 def _dist(a: Sequence[float], b: Sequence[float]) -> float:

@@ -129,7 +129,10 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
             user = {}
         if not isinstance(user, Mapping):
             raise ConfigError(f"{path}: expected a mapping at the top level")
-        data = _merge(data, user, "")
+        try:
+            data = _merge(data, user, "")
+        except ConfigError as exc:
+            raise ConfigError(f"{path}: {exc}") from None
         source = str(path)
     for dotted, value in (overrides or {}).items():
         if value is None:
@@ -139,7 +142,11 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         for key in parents:
             node = node.setdefault(key, {})
         node[leaf] = value
-    return parse_config(data, source)
+    try:
+        return parse_config(data, source)
+    except ConfigError as exc:  # name the file, unless an override (a command-line flag) set the key
+        flagged = any(str(exc).startswith(f"{k}:") for k, v in (overrides or {}).items() if v is not None)
+        raise ConfigError(f"{path}: {exc}" if path is not None and not flagged else str(exc)) from None
 
 
 def _merge(base: dict, user: Mapping, where: str) -> dict:
@@ -355,10 +362,10 @@ def _state_dir(value: Any) -> Path:
 def _scenario_name(value: Any) -> str | None:
     if value is None:
         return None
-    from autopilot.sim.scenarios import SCENARIOS
+    from autopilot.world.scenarios import SCENARIOS
 
     if isinstance(value, str) and value.endswith((".yaml", ".yml")):  # a scenario file (auv-sim's, too)
-        from autopilot.sim.scenarios import load_scenario_yaml
+        from autopilot.world.scenarios import load_scenario_yaml
 
         try:
             load_scenario_yaml(value)

@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+import time
 from pathlib import Path
 
 import yaml
@@ -42,7 +43,8 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--duration", type=float, default=None, help="override the scenario duration [s]")
     run.add_argument("--estimate-factor", type=float, default=None, help="initial estimates / true values")
     run.add_argument("--rate", type=float, default=100.0, help="control rate [Hz]")
-    run.add_argument("--out", default="runs/latest", help="output folder")
+    run.add_argument("--out", default=None,
+                     help="output folder (default: a new runs/NAME-YYYYMMDD-HHMMSS, named after the run)")
     run.add_argument("--no-plot", action="store_true", help="skip the PNG plots")
     run.add_argument("--no-mcap", action="store_true",
                      help="skip OUT/run.mcap (every log of the run in one MCAP file: auv-log export)")
@@ -152,7 +154,19 @@ def run_daemon_loop(args) -> int:
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     write_mcap_log(args)
-    return 0 if result.ok else 1
+    if not result.ok:
+        return 1
+    s = result.summary
+    if args.mission is not None and s.get("stopped_by") != "mission_complete":
+        print(f"auv-sim: the run was stopped by its {s['stopped_by']} at {s['duration_s']:.0f} s before the mission "
+              f"completed ({s.get('mission_items_reached')} of {s.get('mission_items_total')} items reached); "
+              "a longer --duration flies it further", file=sys.stderr)
+        return EXIT_MISSION_INCOMPLETE
+    return 0
+
+
+#: ``auv-sim run --mission`` exits with this when the run ended before the mission did.
+EXIT_MISSION_INCOMPLETE = 3
 
 
 def _nav_errors_from_args(args):
@@ -170,6 +184,9 @@ def main(argv: list[str] | None = None) -> int:
         for name, sc in SCENARIOS.items():
             print(f"{name:<{width}}  {sc.duration_s:>5.0f} s  {sc.description}")
         return 0
+    if args.out is None:
+        args.out = str(new_run_dir(args))
+        print(f"auv-sim: writing {args.out}", flush=True)
     try:
         if args.loop == "daemon":
             args.set = daemon_controller_overrides(args) + list(args.set)
@@ -178,6 +195,22 @@ def main(argv: list[str] | None = None) -> int:
     except (ConfigError, ControllerInputError, FileNotFoundError) as exc:
         print(f"auv-sim: {exc}", file=sys.stderr)
         return 2
+
+
+def new_run_dir(args, root: Path = Path("runs")) -> Path:
+    """A new folder (created) no run has written yet, named after the run: ``runs/box-20261218-151200`` (a second
+    one started within the same second gets ``-2``, ...)."""
+    source = args.mission or args.scenario or "paper"
+    name = Path(source).stem if source.endswith((".yaml", ".yml", ".plan", ".txt", ".waypoints")) else source
+    base = root / f"{name}{'-daemon' if args.loop == 'daemon' else ''}-{time.strftime('%Y%m%d-%H%M%S')}"
+    out, n = base, 1
+    while True:
+        try:
+            out.mkdir(parents=True)  # made here: a run started alongside cannot take it too
+            return out
+        except FileExistsError:
+            n += 1
+            out = base.with_name(f"{base.name}-{n}")
 
 
 def run_in_process(args) -> int:
@@ -206,7 +239,14 @@ def write_outputs(summary: dict, res, out: Path, plot: bool = True) -> None:
     if plot:
         from .plots import write_plots
 
-        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=summary["scenario"])
+        write_plots(res.t, res.states, res.refs, res.taus, res.ratios, out, title=run_title(summary),
+                    applied=res.applied, plan=res.plan or None)
+
+
+def run_title(summary: dict) -> str:
+    """The plots' title: the scenario, and for a replayed campaign run the campaign and the run."""
+    c = summary.get("campaign")
+    return summary["scenario"] + (f" - campaign {c['dir']}, run {c['run_id']}" if c else "")
 
 
 def write_mcap_log(args) -> None:
@@ -215,7 +255,10 @@ def write_mcap_log(args) -> None:
         return
     from autopilot.logs.export import export_run
 
-    counts = export_run(args.out, Path(args.out) / "run.mcap")
+    t0 = time.monotonic()
+    counts = export_run(args.out, Path(args.out) / "run.mcap",
+                        progress=lambda text: print(f"run.mcap: {text} ({time.monotonic() - t0:.0f} s)", file=sys.stderr,
+                                                    flush=True))
     print(f"wrote {args.out}/run.mcap ({sum(counts.values())} messages, {len(counts)} channels; "
           "PlotJuggler and Foxglove open it)")
 
@@ -237,16 +280,28 @@ def print_summary(s: dict, out: Path, plots: bool = True) -> None:
 class ProgressBar:
     """A one-line terminal progress bar (only drawn on a TTY)."""
 
-    def __init__(self, label: str, stream=sys.stderr):
-        self.label, self.stream = label, stream
-        self.enabled = stream.isatty()
+    def __init__(self, label: str, stream=None):
+        # sys.stderr now, not when this module was imported (a test's captured stream may be closed)
+        self.label, self.stream = label, stream if stream is not None else sys.stderr
+        self.enabled = self.stream.isatty()
+        self._next_line = 0.0
 
-    def __call__(self, k: int, total: int) -> None:
-        if self.enabled and total:
-            frac = k / total
+    #: Off a terminal (a log, CI), a line every this share of the run.
+    LINE_EVERY = 0.1
+
+    def __call__(self, k: int, total: int, detail: str = "") -> None:
+        if not total:
+            return
+        frac = k / total
+        tail = f" {detail}" if detail else ""
+        if self.enabled:
             n = int(30 * frac)
-            self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%")
+            self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (30 - n)}] {100 * frac:5.1f}%{tail}\033[K")
             self.stream.flush()
+        elif frac >= self._next_line:
+            self.stream.write(f"{self.label}: {100 * frac:3.0f}%{tail}\n")
+            self.stream.flush()
+            self._next_line = frac + self.LINE_EVERY
 
     def done(self) -> None:
         if self.enabled:

@@ -141,7 +141,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
     if mission is not None:
         base = SCENARIOS["box_mission"]
         sc, sc_name, state0, plant_params = base, Path(mission).stem, (0.0,) * 10, base.plant
-        nominal, T = base.nominal, duration or 600.0
+        nominal, T = base.nominal, duration or mission_run_limit_s(mission, base.nominal)
         ef = estimate_factor or base.estimate_factor
         reference_scenario = None
     else:
@@ -258,9 +258,28 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         if hub is not None:
             hub.stop()
     result = _finish(out, rows, wall, sc, sc_name, controller, rate_hz, gcs_summary, mission, plot, daemon.returncode,
-                     bridge)
+                     bridge, daemon_cfg.origin)
     result.timing = bridge.timing_ms()
     return result
+
+
+#: The limit of a mission run without --duration whose mission does not end by itself [s].
+OPEN_MISSION_LIMIT_S = 600.0
+
+
+def mission_run_limit_s(mission_path, nominal) -> float:
+    """How long a mission run flies without ``--duration`` [s]: the mission's planned time plus a
+    margin (:mod:`mission.flight_plan`), or :data:`OPEN_MISSION_LIMIT_S` for one that never ends."""
+    from autopilot.core import loiter
+    from autopilot.core.guidance import GuidanceSettings
+    from mission import formats
+    from mission.flight_plan import planned_flight
+
+    g = GuidanceSettings()
+    flight = planned_flight(formats.load(mission_path), cruise_speed_mps=g.cruise_speed_mps,
+                            loiter_radius_m=g.loiter_radius_m,
+                            loiter_speed_mps=lambda r: loiter.max_loiter_speed_mps(nominal, r, g.r_max_radps))
+    return flight.run_limit_s() if math.isfinite(flight.time_s) else OPEN_MISSION_LIMIT_S
 
 
 def _run(cmd: list[str]) -> None:
@@ -429,7 +448,7 @@ class Bridge:
             self.plant.set_inputs(tau, self.current.ned(t))
             self.plant.step(dt)
             if progress is not None and k % 100 == 0:
-                progress(k, steps)
+                progress(k, steps, f"t {t:.0f} s, {len(gcs.reached)} items reached, u {state[5]:.2f} m/s")
             if stop_when_complete and gcs.mission_complete and k % 100 == 0:
                 break
             if mission_timeout_s is not None and t > mission_timeout_s:
@@ -440,7 +459,7 @@ class Bridge:
         """Lock-step tick timing (see :attr:`SilResult.timing`); empty in real time."""
         if not self._tick_s:
             return {}
-        from autopilot.benchmarks.machine import percentile
+        from autopilot.stats import percentile
 
         tick, wait = percentile(self._tick_s, 50), percentile(self._wait_s, 50)
         w = self.wait_policy.summary()
@@ -511,7 +530,8 @@ class GroundStation:
         return {"reached": list(self.reached), "total": self.items_total, "complete": self.mission_complete}
 
 
-def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge) -> SilResult:
+def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, plot, daemon_rc, bridge,
+            origin=(0.0, 0.0)) -> SilResult:
     from .harness import SimResult, summarize, world_summary, write_timeseries_csv
 
     log_rows = _read_flight_log(out / "flight_log.csv")
@@ -522,6 +542,7 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
         res.states.append(state)
         res.refs.append(log_rows[tick]["ref"])
         res.taus.append(log_rows[tick]["tau"])
+        res.applied.append(tau)  # what the bridge's plant was given: the actuator commands' output
         if tick in bridge.navs:
             res.navs.append(bridge.navs[tick])
         if log_rows[tick]["est"] is not None:
@@ -543,6 +564,8 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
     summary["dronecan_peer_transfer_errors"] = None if bridge.dronecan is None else bridge.dronecan.transfer_errors
     failsafe_ticks = [r for r in rows if r[5]]
     summary["failsafe_first_t_s"] = failsafe_ticks[0][1] if failsafe_ticks else None
+    summary["stopped_by"] = ("mission_complete" if mission is not None and gcs["complete"]
+                             else "failsafe" if failsafe_ticks else "duration")
     if mission is not None:
         from mission import formats
 
@@ -556,6 +579,7 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
         summary["mission_complete"] = bool(gcs["complete"])
         from .survey_metrics import survey_summary  # cross-track error along a survey's legs
         summary.update(survey_summary(m, res.states))
+        summary.update(_plan_deviation(m, flight, log_rows))
     (out / "summary.json").write_text(json.dumps(summary, indent=2) + "\n", encoding="utf-8")
     write_timeseries_csv(res, out / "timeseries.csv")
     with open(out / "bridge.csv", "w", encoding="utf-8") as fh:
@@ -566,8 +590,39 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
     if plot:
         from .plots import write_plots
 
-        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)")  # no per-estimate log
+        plan = _plan_for_plots(mission, res.states) if mission is not None else None
+        write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)",  # no per-estimate log
+                    applied=res.applied, plan=plan, fence=_fence_for_plots(mission, origin))
     return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
+
+
+def _plan_for_plots(mission_path, states) -> list[tuple[float, float, float, float]]:
+    """The planned path with acceptance radii (n, e, d, r) [m] from the first flown state."""
+    from mission import formats
+    from mission.deviation import planned_waypoints
+
+    return planned_waypoints(formats.load(mission_path), states[0])
+
+
+def _fence_for_plots(mission_path, origin):
+    """(fence list, origin) of a .plan mission file as the daemon was given it (None: no fence)."""
+    if mission_path is None:
+        return None
+    from mission import model as mm
+    from mission.plan_fence import load_all
+
+    fence = load_all(mission_path)[1]
+    return (fence, mm.Origin(*origin)) if len(fence) else None
+
+
+def _plan_deviation(mission, flight, log_rows) -> dict:
+    """``plan_deviation_*_m`` over the ticks the daemon flew the mission (not the hold after it)."""
+    from mission.deviation import planned_path, plan_deviation
+
+    track = [state for tick, _, state, *_ in flight if log_rows[tick]["mode"] == "MISSION"]
+    if not track:
+        return plan_deviation([], [])
+    return plan_deviation(planned_path(mission, track[0]), track)
 
 
 def _read_flight_log(path: Path) -> dict[int, dict]:
