@@ -9,26 +9,13 @@ import time
 import pytest
 
 from autopilot.links.mavlink.peers import SIGNING_OFF_WARNING
-from autopilot.links.mavlink.server import MavlinkServer, ServerConfig
-from autopilot.links.mavlink.vehicle import StandaloneVehicle
 from mission import model as mm
 from mission.client import MissionClient
-from tests.mavlink_fixtures import Gcs
+from tests.test_fence_action_param import link  # noqa: F401 - the fixture: a standalone server and a GCS
 
 POSITION_MASK = 0b110111111000  # x, y, z only
 FENCE = mm.mission_of([mm.MissionItem(mm.CMD_NAV_FENCE_CIRCLE_INCLUSION, mm.MAV_FRAME_LOCAL_NED, 50.0)],
                       mm.MISSION_TYPE_FENCE)
-
-
-@pytest.fixture
-def inproc(tmp_path):
-    srv = MavlinkServer(StandaloneVehicle((0.0,) * 10),
-                        ServerConfig(connect="udpin:127.0.0.1:0", state_dir=tmp_path)).start()
-    g = Gcs(f"udpout:127.0.0.1:{srv.local_port}", sysid=42)
-    g.connect()
-    yield srv, g
-    g.close()
-    srv.stop()
 
 
 def refusal(srv, g, north_m, east_m=0.0):
@@ -47,8 +34,8 @@ def refusal(srv, g, north_m, east_m=0.0):
     return m.text
 
 
-def test_setpoints_beyond_the_range_or_outside_the_fence_are_refused_with_a_reason(inproc):
-    srv, g = inproc
+def test_setpoints_beyond_the_range_or_outside_the_fence_are_refused_with_a_reason(link):
+    srv, g = link
     assert refusal(srv, g, 1e7).endswith("LIM_RANGE_MAX 20000 m")
     assert "LIM_RANGE_MAX" in refusal(srv, g, 3.4e38)
     assert refusal(srv, g, 0.0, 19_000.0) is None  # inside the range, no fence yet
