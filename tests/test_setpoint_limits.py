@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import time
 
-import pytest
-
 from autopilot.links.mavlink.peers import SIGNING_OFF_WARNING
 from mission import model as mm
 from mission.client import MissionClient
