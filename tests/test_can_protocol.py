@@ -85,7 +85,10 @@ def test_group_roundtrip_over_the_full_range_of_every_signal(group, data, counte
     out = _roundtrip(group, values, counter)
     for name, s in P.codec(group).signals.items():
         if s.physical:
-            assert abs(out[name] - values[name]) <= 0.5 * s.scale * (1 + 1e-9) + 1e-12, name
+            # half a step, plus the float's own representation error of values near 1e7 (a few ulps:
+            # hypothesis found 8796093.8460895, a half step, off by 1e-9 more than half a step)
+            slack = 1e-12 + 8 * math.ulp(max(abs(out[name]), abs(values[name])))
+            assert abs(out[name] - values[name]) <= 0.5 * s.scale * (1 + 1e-9) + slack, name
             assert s.minimum - 0.5 * s.scale <= out[name] <= s.maximum + 0.5 * s.scale
         else:
             assert out[name] == values[name], name
