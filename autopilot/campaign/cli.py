@@ -193,7 +193,7 @@ def cmd_compare(args) -> int:
 COMMANDS = {"run": cmd_run, "report": cmd_report, "replay": cmd_replay, "compare": cmd_compare}
 
 def prepare_compiled_simulator() -> None:
-    """Compile the batched simulator's kernels here, once, and say so: the first campaign on a machine
+    """Compile the control law and the batched loop here, once, and say so: the first campaign on a machine
     spends a minute or two on it (numba, cached on disk for every later run and every local worker)."""
     import time
 

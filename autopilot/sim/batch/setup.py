@@ -2,7 +2,7 @@
 
 :func:`prepare` builds the scenario, the controller, the reference and the plant exactly as
 :func:`autopilot.sim.harness.run_scenario` does (the same constructors validate the same inputs),
-then reads off the numbers the kernels need. A run the kernels do not cover gets a reason instead
+then reads off the numbers the compiled loop needs. A run it does not cover gets a reason instead
 (:data:`UNCOVERED` lists them), and is flown by the scalar harness.
 """
 
@@ -64,7 +64,7 @@ class RunSetup:
 
 
 def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
-    """The run's setup, or why the kernels do not cover it; raises what ``run_scenario`` would raise."""
+    """The run's setup, or why the compiled loop does not cover it; raises what ``run_scenario`` would raise."""
     unknown = set(kwargs) - set(DEFAULTS)
     if unknown:
         raise TypeError(f"prepare: unexpected arguments {sorted(unknown)}")
@@ -121,12 +121,12 @@ def _argument_reason(a: dict[str, Any]) -> str:
 
 
 def _gains_reason(gains: ControllerGains | None) -> str:
-    """A gain added to the controller after the kernels were written, set away from its default."""
+    """A gain the batch does not know yet (not in :data:`KNOWN_GAINS`), set away from its default."""
     g = gains or ControllerGains()
     default = ControllerGains()
     for f in fields(g):
         if f.name not in KNOWN_GAINS and getattr(g, f.name) != getattr(default, f.name):
-            return f"controller gain {f.name} (not transcribed in the kernels)"
+            return f"controller gain {f.name} (not known to the batch)"
     return ""
 
 
@@ -157,7 +157,7 @@ def gains_row(ctrl: AdaptiveController) -> list[float]:
 
 
 def world_row(s: RunSetup) -> list[float]:
-    """The world columns of :mod:`.kernels` (W_CN ... W_NAV)."""
+    """The world columns of the compiled loop (``autopilot.core.law.plant`` W_*)."""
     cur = s.scenario.current
     cn, ce, cd = cur.ned(0.0)
     var = cur.variation

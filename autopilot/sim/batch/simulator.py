@@ -3,7 +3,7 @@
 :func:`fly` packs the runs' numbers into arrays, advances the batch in blocks of steps (each
 distinct reference trajectory is stepped once per block, and the navigation errors' random numbers
 are drawn per block from each run's own generator, so memory stays bounded and the draws are those
-the scalar harness makes), finishes the steps the kernels leave PENDING with the scalar code, and
+the scalar harness makes), finishes the steps the compiled loop leaves PENDING (the active-set allocation) in Python, and
 returns per run a :class:`BatchOutcome`: the summary figures ``run_scenario`` would report, or
 ``failed`` with the error the scalar controller raises on that step's inputs.
 """
