@@ -370,7 +370,7 @@ class AdaptiveController:
                 res = allocate(self.actuators, demand, u)
                 self._last_allocation = (demand, u, res)
                 achieved[:] = res.achieved
-            tick.freeze_flags(np.array(demand), achieved, frozen)
+            tick.freeze_flags(self._out[:3], achieved, frozen)  # out[:3]: this step's demand
         if braked:  # the surge law's torque was overridden: its gradient no longer describes tau_u
             frozen[0] = 1.0
             self.steering_priority_steps += 1
@@ -391,12 +391,6 @@ class AdaptiveController:
         """Set the estimate the next evaluation uses (a known current, in tests and analyses);
         the next adaptation step recomputes it from its parts."""
         self._mem[tick.MEM_CNED:tick.MEM_CNED + 3] = value
-
-    @property
-    def _applied(self) -> tuple[float, float, float]:
-        """The torques the actuators produced for the last demand [N, N m, N m]."""
-        m = self._mem
-        return (m[tick.MEM_APPLIED].item(), m[tick.MEM_APPLIED + 1].item(), m[tick.MEM_APPLIED + 2].item())
 
     def allocation_for(self, layout: ActuatorLayout, demand: Sequence[float], u: float):
         """The allocation this step already made of ``demand`` [N, N m, N m] at surge speed ``u``

@@ -142,7 +142,7 @@ def _allocated(i, ints, w, tau, ach, applied, capp, frozen, closed_form):
 
 
 @njit(cache=True, inline="always")
-def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, rec, rec_on, wk):
+def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, forces, nav, rec, rec_on, wk):
     """The controller tick's second half, metrics, recording and plant step of run ``i``'s step."""
     est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
     w = world[i]
@@ -170,7 +170,7 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, 
         if a > flts[i, F_PU + c]:
             flts[i, F_PU + c] = a
     for j in range(22):
-        ratio = est[i, j] / truth[i, j]
+        ratio = est[i, j] / nom22[i, j]  # the estimate ratio (nom22: the nominal parameter vectors)
         if ratio < flts[i, F_RMIN]:
             flts[i, F_RMIN] = ratio
         if ratio > flts[i, F_RMAX]:
@@ -197,7 +197,7 @@ def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, 
 
 # nogil: a Dask worker started with several threads (dask worker --nthreads N) flies its chunks side by side
 @njit(cache=True, nogil=True)
-def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, ctl, truth, forces, alloc,
+def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, ctl, forces, alloc,
             navp, markov, hist, draws, draw_k0, gid, bsd, bsdd, rec, rec_on):
     """Fly every running run up to step ``k_stop`` (or its last step); a ``PENDING`` run first
     finishes its step with the allocation Python wrote (``_allocated``). Returns the pending count.
@@ -213,7 +213,7 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, c
         stop = min(k_stop, ints[i, I_STEPS])
         if ints[i, I_STATUS] == PENDING:
             ints[i, I_STATUS] = RUNNING
-            phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, rec, rec_on and i == 0, wk)
+            phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, forces, nav, rec, rec_on and i == 0, wk)
         while ints[i, I_STATUS] == RUNNING and ints[i, I_K] < stop:
             st = phase_a(i, ints, flts, s, sd, sdd, nav, nominal, gains, world, ctl, alloc, navp, markov, hist, draws,
                          draw_k0, gid, bsd, bsdd, wk, terms, out)
@@ -221,7 +221,7 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, c
                 ints[i, I_STATUS] = st
                 pending += st == PENDING
                 break
-            phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, truth, forces, nav, rec, rec_on and i == 0, wk)
+            phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, forces, nav, rec, rec_on and i == 0, wk)
     return pending
 
 

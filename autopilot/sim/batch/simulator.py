@@ -74,7 +74,6 @@ class Batch:
         self.hi = np.array([c._hi for c in ctrls]).reshape(n, 22)
         self.gamma = np.array([c._gamma for c in ctrls]).reshape(n, 22)
         self.nom22 = np.array([c._nominal for c in ctrls]).reshape(n, 22)
-        self.truth = np.array([[v for vec in su.controller._true for v in vec] for su in setups]).reshape(n, 22)
         self.mem = np.array([c._mem for c in ctrls]).reshape(n, N_MEM)
         self._allocation(setups)
         self._navigation(setups)
@@ -173,7 +172,7 @@ class Batch:
 
     def _advance(self, k_stop: int, k0: int) -> int:
         return cl.advance(k_stop, self.ints, self.flts, self.s, self.sd, self.sdd, self.nav, self.plant, self.nominal,
-                          self.gains, self.world, self.ctl, self.truth, self.forces,
+                          self.gains, self.world, self.ctl, self.forces,
                           (self.K, self.Brows, self.alo, self.ahi, self.axis), self.navp, self.markov, self.hist,
                           self.draws, k0, self.gid, self.bsd, self.bsdd, self.rec, self.record_first)
 
