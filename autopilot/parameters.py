@@ -76,8 +76,8 @@ def _p(name, default, lo, hi, unit, desc, integer=False) -> ParamDef:
 #: Every parameter, in the order the PARAM protocol lists them (index = position here).
 PARAMETERS: tuple[ParamDef, ...] = (
     # Controller (saturated adaptive backstepping, controller-spec.md)
-    _p("CTL_D0", 0.8, 0.01, 100.0, "m/s", "Along-track error gain d0 of the surge virtual control"),
-    _p("CTL_D1", 0.4, 0.01, 0.95, "", "Yaw transformation gain d1 (bounds the heading excursion asin d1)"),
+    _p("CTL_D0", 2.4, 0.01, 100.0, "m/s", "Along-track error gain d0 of the surge virtual control (paper 0.8)"),
+    _p("CTL_D1", 0.6, 0.01, 0.95, "", "Yaw transformation gain d1 (bounds the heading excursion asin d1; paper 0.4)"),
     _p("CTL_D2", 0.4, 0.01, 0.95, "", "Pitch transformation gain d2 (bounds the pitch excursion asin d2)"),
     _p("CTL_C1", 2.0, 0.01, 100.0, "1/s", "Convergence rate c1 of z1 (yaw-rate virtual control)"),
     _p("CTL_C2", 2.0, 0.01, 100.0, "1/s", "Convergence rate c2 of z2 (pitch-rate virtual control)"),

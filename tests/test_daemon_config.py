@@ -54,7 +54,7 @@ def test_parameter_defaults_come_from_the_config(tmp_path):
     path = tmp_path / "c.yaml"
     path.write_text(yaml.safe_dump({"controller": {"gains": {"c1": 3.0}}, "failsafe": {"nav_timeout_s": 0.2}}))
     table = {p.name: p.default for p in parameter_table(load_config(path))}
-    assert table["CTL_C1"] == 3.0 and table["FS_NAV_TMO"] == 0.2 and table["CTL_D0"] == 0.8
+    assert table["CTL_C1"] == 3.0 and table["FS_NAV_TMO"] == 0.2 and table["CTL_D0"] == 2.4
 
 
 def test_daemon_refuses_an_invalid_file_at_start(tmp_path):

@@ -120,7 +120,7 @@ def test_strangers_get_no_telemetry_and_bad_requests_no_flood(server):
     assert at_gcs == [], [m.get_type() for m in at_gcs]
     assert 1 <= len(to_stranger) <= 10, len(to_stranger)
     with MissionClient(server.url, timeout_s=0.5) as c:
-        assert c.get_param("CTL_D0") == pytest.approx(0.8)  # unchanged
+        assert c.get_param("CTL_D0") == pytest.approx(2.4)  # unchanged (the default config)
     gcs.close()
     stranger.close()
 

@@ -14,6 +14,8 @@ from autopilot.core.dynamics import PythonPlant
 from autopilot.core.law.step import steering_priority
 from autopilot.core.navfilter import extrapolate
 from autopilot.core.params import VehicleParams
+from autopilot.campaign.fly import fly_chunk
+from autopilot.campaign.spec import load_spec
 from autopilot.sim.harness import run_scenario
 from autopilot.sim.navigation_errors import NavErrorModel, NavigationErrors, SignalErrors
 from autopilot.sim.ocean import Current
@@ -63,6 +65,36 @@ def test_steering_priority_brakes_only_a_saturated_axis_losing_to_the_munk_momen
     assert steering_priority(out.tau_u, out.tau_q, out.tau_r, no_slip, row, nominal) == (out.tau_u, False)
     ctrl.step(sliding, ref, 0.01)
     assert ctrl.steering_priority_steps == 1 and ctrl.frozen_steps == 1  # the surge estimates did not adapt
+
+
+def test_a_munk_moment_beyond_twice_its_share_brakes_an_unsaturated_axis_too():
+    """Between its share and twice it, only a saturated axis brakes; beyond, any (the old gate, on the
+    saturation alone, never braked an axis within capacity)."""
+    ctrl = AdaptiveController(P, actuators=default_layout())
+    row, nominal = ctrl.gains_row, ctrl._nominal
+    cap_r, share = ctrl.capacity[2], ctrl.gains.steering_share
+    u = 8.0
+    within = 0.5 * cap_r  # a yaw demand the axis can make
+
+    def sliding(munk_over_share):  # the sideslip whose Munk moment is this many times share * capacity
+        v = munk_over_share * share * cap_r / abs((P.m11 - P.m22) * u)
+        return np.array((0.0, 0.0, 10.0, 0.0, 0.0, u, v, 0.0, 0.0, 0.0))
+
+    assert steering_priority(5000.0, 0.0, within, sliding(1.5), row, nominal) == (5000.0, False)
+    braked, did = steering_priority(5000.0, 0.0, within, sliding(2.2), row, nominal)
+    assert did and braked < 0.0
+    # the brake is towards the speed at which the Munk moment is its share: u / excess
+    assert braked == pytest.approx(-P.m11 * ctrl.gains.rho_u * (u - u / 2.2))
+
+
+def test_robustness_run_5640_no_longer_holds_a_surge_relay():
+    """Issue 19's study, run 5640: diving to a reference 40 m down, the pitch axis saturated against
+    the Munk moment; the brake let go whenever the demand came back within capacity and the surge
+    slammed between +-12 kN at ~1 Hz for 70 s: it ended 101 m behind (0.8 m/s of d0: 117 m steady)."""
+    spec = load_spec("autopilot/campaign/examples/robustness_shipped_10k.yaml")
+    row = fly_chunk(spec, [5640])[0]
+    assert not row["failure"]
+    assert row["final_position_error_m"] < 10.0
 
 
 def test_paper_flies_the_same_with_or_without_steering_priority():

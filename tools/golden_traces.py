@@ -36,6 +36,8 @@ EVERY = 25  #: the decimation of the stored rows (the hashes cover every step)
 SERIES = ("state", "ref", "tau", "applied", "estimates", "current")
 #: summary entries that depend on the machine, not on the numbers
 _WALL_KEYS = ("wall_time_s", "realtime_factor", "steps_per_second")
+#: summary entries that say which loop flew the run, not what the law did
+_LOOP_KEYS = ("simulator", "steps_in_python")
 
 
 def _cases(simulator: str = "scalar") -> dict[str, Callable[[], Any]]:
@@ -88,7 +90,7 @@ def fly(case: str, simulator: str = "scalar") -> dict[str, np.ndarray]:
         "estimates": np.asarray(res.ratios, dtype=np.float64),
         "current": np.asarray(res.current_estimates, dtype=np.float64).reshape(-1, 3),
     }
-    summary = {k: v for k, v in res.summary.items() if k not in _WALL_KEYS and k != "simulator"}
+    summary = {k: v for k, v in res.summary.items() if k not in _WALL_KEYS + _LOOP_KEYS}
     series["summary_json"] = np.array(json.dumps(summary, sort_keys=True, default=str))
     return series
 
@@ -131,7 +133,7 @@ def compare(case: str, series: dict[str, np.ndarray] | None = None, simulator: s
                              else f"shape {new.shape} != {old.shape}")
     # every recorded summary entry unchanged (entries added since are new figures, not changed ones)
     new_summary, old_summary = json.loads(str(series["summary_json"])), json.loads(str(gold["summary_json"]))
-    if any(new_summary.get(k, "<missing>") != v for k, v in old_summary.items()):
+    if any(new_summary.get(k, "<missing>") != v for k, v in old_summary.items() if k not in _LOOP_KEYS):
         mismatched.append("summary")
     return {"equal": not mismatched, "mismatched": mismatched, "largest_difference": largest}
 

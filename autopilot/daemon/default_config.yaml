@@ -26,8 +26,10 @@ controller:
   actuator_aware: true     # part-2 levels from the actuator capacity; no adaptation while saturated;
                            # brakes while a saturated yaw/pitch axis loses to the Munk moment (no spin-out)
   gains:                   # also MAVLink parameters CTL_*; a value set over MAVLink persists and wins
-    d0: 0.8
-    d1: 0.4
+    d0: 2.4                # surge virtual control's reach [m/s] (paper 0.8): how fast a vehicle far behind
+                           # closes on its reference (issue 19's robustness study: 0.8 left 1.5 % of the
+                           # runs more than 1 m off at 150 s)
+    d1: 0.6                # horizontal approach: at most asin(d1) = 37 deg onto the path (paper 0.4: 24 deg)
     d2: 0.4
     c1: 2.0
     c2: 2.0

@@ -21,6 +21,8 @@ controller:                   # as the daemon ships it
   current_compensation: true
   actuator_aware: auto        # on in the runs with actuator limits
   gains:
+    d0: 2.4                   # the daemon's (default_config.yaml; the paper's 0.8 / 0.4)
+    d1: 0.6
     nav_filter_bw: 4.0
 inputs:
   estimate_factor: {uniform: [0.4, 2.0]}

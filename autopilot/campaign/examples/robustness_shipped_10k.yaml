@@ -29,6 +29,8 @@ controller:
   current_compensation: true
   actuator_aware: on
   gains:
+    d0: 2.4                   # the daemon's (default_config.yaml; the paper's 0.8 / 0.4)
+    d1: 0.6
     nav_filter_bw: 4.0
     actuator_lag_s: 0.1       # the pre-filter models the thrusters' lag (as the daemon's config states it)
 inputs:

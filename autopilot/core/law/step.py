@@ -127,18 +127,28 @@ def current_total(gn, mem):
     mem[MEM_CNED], mem[MEM_CNED + 1], mem[MEM_CNED + 2] = c0, c1, c2
 
 
+#: the steering priority brakes, saturated axis or not, once the Munk moment exceeds this many times
+#: its ``steering_share`` of the capacity: gated on the saturation alone, the brake let go as soon as
+#: the demand came back within capacity, the surge went to full thrust, the Munk moment took the
+#: axis again (a +-12 kN relay at ~1 Hz that held a diving vehicle 100 m behind for the whole of
+#: robustness run 5640; issue 19)
+STEERING_ALWAYS = 2.0
+
+
 @njit(cache=True)
 def steering_priority(tau_u, tau_q, tau_r, s, gn, nominal):
     """Brake while a saturated yaw or pitch axis loses to the hull's Munk moment: the surge demand
     at most ``-m11 rho_u (u - u_safe)`` while the yaw or pitch demand is beyond capacity and its Munk
-    moment (nominal coefficients) beyond ``steering_share`` of it. Returns ``(tau_u, braked)``."""
+    moment (nominal coefficients) beyond ``steering_share`` of it, or, saturated or not, beyond
+    :data:`STEERING_ALWAYS` times that. Returns ``(tau_u, braked)``."""
     u, v, w = s[5], s[6], s[7]
     cap_q, cap_r = gn[G_CAP_Q], gn[G_CAP_R]
-    if u <= 0.0 or (abs(tau_r) <= cap_r and abs(tau_q) <= cap_q):
+    if u <= 0.0:
         return tau_u, False
     share = gn[G_STEER]
     excess = max(abs(nominal[NOM_M11_M22] * u * v) / (share * cap_r), abs(nominal[NOM_M33_M11] * u * w) / (share * cap_q))
-    if excess <= 1.0:
+    saturated = abs(tau_r) > cap_r or abs(tau_q) > cap_q
+    if excess <= 1.0 or (excess <= STEERING_ALWAYS and not saturated):
         return tau_u, False
     brake = -nominal[NOM_M11] * gn[G_RHO_U] * (u - u / excess)
     if brake >= tau_u:
