@@ -32,7 +32,10 @@ from .law.numerics import PITCH_SINGULARITY_GUARD_RAD
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import ErrorTerms, VirtualControlGains
 
-CONTROLLER_KINDS = ("saturated", "unsaturated")
+#: the adaptive law's two torque laws (this module); ``CONTROLLER_KINDS`` adds the PID baseline
+#: (autopilot/core/pid.py), which autopilot/core/controller_kinds.py builds
+ADAPTIVE_KINDS = ("saturated", "unsaturated")
+CONTROLLER_KINDS = ADAPTIVE_KINDS + ("pid",)
 
 # Names of the 22 estimates, per channel, in regressor order (spec D.3).
 SURGE_PARAMS = ("m11", "m22", "m33", "d11", "m66")
@@ -247,8 +250,8 @@ class AdaptiveController:
         current_compensation: bool = False,
         actuators: ActuatorLayout | None = None,
     ):
-        if kind not in CONTROLLER_KINDS:
-            raise ConfigError(f"controller: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
+        if kind not in ADAPTIVE_KINDS:
+            raise ConfigError(f"controller: expected one of {', '.join(ADAPTIVE_KINDS)}, got {kind!r}")
         if derivative_mode not in ("fast", "central"):
             raise ConfigError(f"derivative_mode: expected 'fast' or 'central', got {derivative_mode!r}")
         if not (isfinite(estimate_factor) and estimate_factor > 0):

@@ -23,6 +23,7 @@ from typing import Any
 
 from autopilot.core.allocation import ActuatorLayout, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains
+from autopilot.core.controller_kinds import make_controller
 from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import STATE_NAMES, ConfigError
 from autopilot.core.virtual_controls import wrap_angle
@@ -128,9 +129,9 @@ def run_scenario(
     if actuator_aware is None:
         actuator_aware = actuator_limits
     layout = layout or default_layout()   # one object for the controller and the actuators (allocation_for)
-    ctrl = AdaptiveController(sc.nominal, gains, controller, sc.estimate_factor, derivative_mode=derivative_mode,
-                              current_compensation=current_compensation, initial_estimates=initial_estimates,
-                              actuators=layout if actuator_aware else None)
+    ctrl = make_controller(controller, sc.nominal, gains, sc.estimate_factor, derivative_mode=derivative_mode,
+                           current_compensation=current_compensation, initial_estimates=initial_estimates,
+                           actuators=layout if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
     vehicle = make_plant(plant, sc, thrusters=thrusters)
     actuators = layout if actuator_limits else None

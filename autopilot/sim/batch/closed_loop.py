@@ -21,6 +21,7 @@ import numpy as np
 from numba import njit
 
 from autopilot.core.law.numerics import py_pow
+from autopilot.core.law.pid import P_ON, pid_begin, pid_finish
 from autopilot.core.law.plant import (
     W_AWARE, W_CONV, W_DT, W_LIMITS, W_NAV, W_NP, W_THRUST, W_TLAG, W_TRATE, current_ned, plant_step, plant_step_thrusters,
     ref_rate, ref_step,
@@ -91,7 +92,7 @@ def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, gains, world, ctl, alloc, n
             bsd, bsdd, wk, terms, out):
     """Navigation, reference sample, the controller tick's first half and the allocation's float
     paths of run ``i``'s step: its new status (``PENDING``: the active-set solver must allocate)."""
-    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
+    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen, pgain, pmem = ctl
     K, Brows, alo, ahi, axis = alloc
     w = world[i]
     j = ints[i, I_K] - draw_k0
@@ -100,8 +101,11 @@ def phase_a(i, ints, flts, s, sd, sdd, nav, nominal, gains, world, ctl, alloc, n
     for c in range(10):  # the reference sample of this step, shared by the runs of one reference
         sd[i, c] = bsd[g, j, c]
         sdd[i, c] = bsdd[g, j, c]
-    status = controller_begin(nav[i], sd[i], sdd[i], w[W_DT], gains[i], nominal[i], est[i], nom22[i], mem[i], Y[i],
-                              sig[i], terms, cur_rate[i], sused[i], out)
+    if pgain[i, P_ON] != 0.0:  # the PID baseline (autopilot/core/law/pid.py) in place of the adaptive law
+        status = pid_begin(nav[i], sd[i], sdd[i], pgain[i], nominal[i], pmem[i], sused[i], out)
+    else:
+        status = controller_begin(nav[i], sd[i], sdd[i], w[W_DT], gains[i], nominal[i], est[i], nom22[i], mem[i], Y[i],
+                                  sig[i], terms, cur_rate[i], sused[i], out)
     if status != OK:
         return FAILED
     tu, tq, tr = out[0], out[1], out[2]
@@ -144,11 +148,14 @@ def _allocated(i, ints, w, tau, ach, applied, capp, frozen, closed_form):
 @njit(cache=True, inline="always")
 def phase_b(i, ints, flts, s, sd, plant, gains, world, ctl, forces, nav, rec, rec_on, wk):
     """The controller tick's second half, metrics, recording and plant step of run ``i``'s step."""
-    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
+    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen, pgain, pmem = ctl
     w = world[i]
     dt = w[W_DT]
-    _, any_frozen = controller_finish(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], sig[i], frozen[i], dt, gains[i],
-                                      mem[i], cur_rate[i], capp[i])
+    if pgain[i, P_ON] != 0.0:
+        any_frozen = pid_finish(frozen[i], dt, pmem[i])
+    else:
+        _, any_frozen = controller_finish(est[i], lo[i], hi[i], gamma[i], nom22[i], Y[i], sig[i], frozen[i], dt,
+                                          gains[i], mem[i], cur_rate[i], capp[i])
     if any_frozen:
         ints[i, I_FROZEN] += 1
     k = ints[i, I_K]
@@ -204,7 +211,8 @@ def advance(k_stop, ints, flts, s, sd, sdd, nav, plant, nominal, gains, world, c
 
     ``ctl``: the controllers' arrays, one row per run (est, lo, hi, gamma, nominal 22, mem, Y, sig,
     current-estimate rate, the state the law saw, demand, allocation, plant forces, the controller's
-    applied torques, freeze flags); ``alloc``: the layout's (K, Brows, lo, hi, axis)."""
+    applied torques, freeze flags; the PID baseline's gains row, ``P_ON`` 0 for the adaptive law, and
+    its memory); ``alloc``: the layout's (K, Brows, lo, hi, axis)."""
     wk = np.empty((5, 10))
     terms = np.empty(N_TERMS)
     out = np.zeros(14)
@@ -230,7 +238,7 @@ def resolve_allocated(i, flts, world, ctl):
     """A ``PENDING`` run's step after Python's allocation: with awareness, the controller's
     allocation (written into ``ach[i]``) sets its applied torques and freeze; Python has written
     the plant's forces into ``applied[i]``. Then :func:`advance` resumes the run at phase B."""
-    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen = ctl
+    est, lo, hi, gamma, nom22, mem, Y, sig, cur_rate, sused, tau, ach, applied, capp, frozen, pgain, pmem = ctl
     if world[i, W_AWARE] != 0.0:
         freeze_flags(tau[i], ach[i], frozen[i])
         for c in range(3):

@@ -16,6 +16,7 @@ from typing import Any
 
 from autopilot.core.allocation import ActuatorLayout, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains
+from autopilot.core.controller_kinds import make_controller
 from autopilot.core.dynamics import PythonPlant, substeps
 from autopilot.core.reference import CommandedReferenceTorques, PaperReferenceTorques, VirtualVehicle
 from autopilot.sim.scenarios import Scenario, get_scenario, with_overrides
@@ -81,9 +82,9 @@ def prepare(scenario: Scenario | str, **kwargs: Any) -> RunSetup | str:
     limits = bool(a["actuator_limits"])
     aware = limits if a["actuator_aware"] is None else bool(a["actuator_aware"])
     layout = a["layout"] or _default_layout()
-    ctrl = AdaptiveController(sc.nominal, a["gains"], a["controller"], sc.estimate_factor,
-                              derivative_mode=a["derivative_mode"], current_compensation=a["current_compensation"],
-                              initial_estimates=a["initial_estimates"], actuators=layout if aware else None)
+    ctrl = make_controller(a["controller"], sc.nominal, a["gains"], sc.estimate_factor,
+                           derivative_mode=a["derivative_mode"], current_compensation=a["current_compensation"],
+                           initial_estimates=a["initial_estimates"], actuators=layout if aware else None)
     reference = sc.make_reference(max_step=_reference_max_step())
     reason = _world_reason(sc, ctrl, reference, layout, limits or aware, a["nav_errors"], dt, steps)
     if reason:

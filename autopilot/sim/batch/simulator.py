@@ -20,6 +20,7 @@ import numpy as np
 
 from autopilot.core.allocation import allocate
 from autopilot.core.controller import ReferenceSample
+from autopilot.core.law.pid import N_PID_GAINS, N_PID_MEM
 from autopilot.core.law.step import N_MEM
 from autopilot.core.law.plant import N_REF, N_WORLD, W_NR
 from autopilot.core.law.torque import N_GAINS
@@ -75,6 +76,9 @@ class Batch:
         self.gamma = np.array([c._gamma for c in ctrls]).reshape(n, 22)
         self.nom22 = np.array([c._nominal for c in ctrls]).reshape(n, 22)
         self.mem = np.array([c._mem for c in ctrls]).reshape(n, N_MEM)
+        # the PID baseline's gains and memory (autopilot/core/pid.py); zeros (P_ON = 0) for the adaptive law
+        self.pgain = np.array([getattr(c, "pid_row", np.zeros(N_PID_GAINS)) for c in ctrls]).reshape(n, N_PID_GAINS)
+        self.pmem = np.array([getattr(c, "pid_mem", np.zeros(N_PID_MEM)) for c in ctrls]).reshape(n, N_PID_MEM)
         self._allocation(setups)
         self._navigation(setups)
         self.sdd, self.nav = np.zeros((n, 10)), np.zeros((n, 10))
@@ -83,7 +87,7 @@ class Batch:
         self.cur_rate, self.capp, self.sused = np.zeros((n, 3)), np.zeros((n, 3)), np.zeros((n, 10))
         self.forces = np.array([su.plant.forces for su in setups], dtype=float).reshape(n, 3)
         self.ctl = (self.est, self.lo, self.hi, self.gamma, self.nom22, self.mem, self.Y, self.sig, self.cur_rate,
-                    self.sused, self.tau, self.ach, self.applied, self.capp, self.frozen)
+                    self.sused, self.tau, self.ach, self.applied, self.capp, self.frozen, self.pgain, self.pmem)
         steps = np.array([su.steps for su in setups], dtype=np.int64)
         self.ints[:, cl.I_STEPS] = steps
         self.ints[:, cl.I_LAST1] = self.ints[:, cl.I_LAST01] = self.ints[:, cl.I_LASTC] = -1
@@ -204,6 +208,8 @@ class Batch:
         """Run ``i``'s controller state and counters into its controller object (for the summary)."""
         ctrl = su.controller
         ctrl._est[:], ctrl._mem[:] = self.est[i], self.mem[i]
+        if hasattr(ctrl, "pid_mem"):
+            ctrl.pid_mem[:] = self.pmem[i]
         ctrl.frozen_steps = int(self.ints[i, cl.I_FROZEN])
         ctrl.steering_priority_steps = int(self.ints[i, cl.I_BRAKED])
 
