@@ -52,7 +52,10 @@ def write(tmp_path: Path, text: str) -> Path:
     ("runs: 2\ncurrent_variation: {period_s: 600, speed_amplitude_fraction: 1.5}\n",
      "current_variation.speed_amplitude_fraction"),
     ("runs: 2\ncurrent_variation: {period_s: 5}\n", "current_variation"),
-    ("runs: 2\nbaseline: pid\n", "baseline: expected one of"),
+    ("runs: 2\nbaseline: pd\n", "baseline: expected one of"),
+    ("runs: 2\nbaseline: [pid, pd]\n", "baseline[1]: expected one of"),
+    ("runs: 2\nbaseline: [pid, pid]\n", "baseline: a baseline listed twice"),
+    ("runs: 2\ncontroller: {kind: pd}\n", "controller.kind: expected one of saturated, unsaturated, pid"),
 ])
 def test_schema_errors_name_the_key(tmp_path, body, key):
     path = write(tmp_path, body)

@@ -98,26 +98,33 @@ def cmd_run(args) -> int:
     print(f"{table.num_rows} runs: {converged} converged, {failed} failed; wrote {out / 'results.parquet'}"
           + ("" if args.no_report else f" and {out / 'report.html'}"))
     print(python_steps_line(table, spec))
-    if spec.baseline == "paper":
-        return run_paper_baseline(args, spec, out)
+    for i, name in enumerate(spec.baselines()):
+        run_baseline(args, spec, out, name, first=i == 0, several=len(spec.baselines()) > 1)
     return 0
 
 
-def run_paper_baseline(args, spec, out: Path) -> int:
-    """``baseline: paper``: the paper's controller on the same draws, into DIR/baseline-paper, and
-    DIR/compare.html (this campaign as A, the paper's controller as B)."""
+#: what each ``baseline:`` flies, as the terminal says it
+BASELINE_TITLES = {"paper": "the paper's controller", "pid": "the PID baseline"}
+
+
+def run_baseline(args, spec, out: Path, name: str, first: bool = True, several: bool = False) -> None:
+    """``baseline: NAME``: that controller on the same draws, into DIR/baseline-NAME, and
+    DIR/compare.html (this campaign as A, the baseline as B); with several baselines each also
+    gets DIR/compare-NAME.html, and compare.html is the first one's."""
     from .executor import Progress, run_campaign
     from .report import write_compare
 
-    base_dir = out / "baseline-paper"
-    print(f"baseline: the paper's controller on the same {spec.runs} draws -> {base_dir}")
-    base = run_campaign(spec.paper_baseline(), base_dir, args.workers, args.scheduler, Progress(),
+    base_dir, title = out / f"baseline-{name}", BASELINE_TITLES[name]
+    print(f"baseline: {title} on the same {spec.runs} draws -> {base_dir}")
+    base = run_campaign(spec.baseline_spec(name), base_dir, args.workers, args.scheduler, Progress(),
                         report=not args.no_report)
     converged = sum(base.column("converged").to_pylist())
-    print(f"baseline: {base.num_rows} runs: {converged} converged (the paper's controller)")
-    if not args.no_report:
-        print(f"wrote {write_compare(out, base_dir, out / 'compare.html')}")
-    return 0
+    print(f"baseline: {base.num_rows} runs: {converged} converged ({title})")
+    if args.no_report:
+        return
+    pages = ([out / "compare.html"] if first else []) + ([out / f"compare-{name}.html"] if several else [])
+    for page in pages:
+        print(f"wrote {write_compare(out, base_dir, page)}")
 
 
 def python_steps_line(table, spec) -> str:

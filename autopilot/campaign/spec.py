@@ -20,9 +20,11 @@ YAML layout (only ``runs`` is required; errors name the key, e.g. ``inputs.curre
                                   # state, and staying there (from the last 20 % of the run on)
     converged_within_1m_by_s: 150 # ... and within 1 m by this time [s] (default: no such condition)
     baseline: paper               # also fly the paper's controller on the same draws (DIR/baseline-paper)
-                                  # and compare the two (DIR/compare.html); default: none
+                                  # and compare the two (DIR/compare.html); default: none. ``pid``: the
+                                  # PID baseline (docs/pid.md) into DIR/baseline-pid; a list flies each,
+                                  # DIR/compare-NAME.html per baseline, compare.html the first
     controller:
-      kind: saturated             # saturated | unsaturated
+      kind: saturated             # saturated | unsaturated | pid
       current_compensation: false
       actuator_aware: auto        # on | off | auto (on when the run's actuator limits are on)
       gains: {k1: ...}            # ControllerGains overrides
@@ -79,7 +81,7 @@ TOP_KEYS = ("name", "description", "runs", "seed", "scenario", "mission", "durat
             "chunk_size", "nav_model", "controller", "inputs", "thrusters", "current_variation", "converged_below_m",
             "converged_within_1m_by_s", "baseline")
 #: ``baseline:`` values: a second controller flown on the same draws
-BASELINES = ("paper",)
+BASELINES = ("paper", "pid")
 CONTROLLER_KEYS = ("kind", "current_compensation", "actuator_aware", "gains")
 
 
@@ -132,7 +134,8 @@ class CampaignSpec:
     current_variation: Mapping[str, float] | None = None
     converged_below_m: float = 0.1  #: the convergence bound [m] on the true position error
     converged_within_1m_by_s: float | None = None  #: and within 1 m by this time [s] (None: no condition)
-    baseline: str | None = None  #: "paper": the paper's controller flown on the same draws beside this one
+    #: "paper" / "pid" (or a list of them): that controller flown on the same draws beside this one
+    baseline: str | list[str] | None = None
 
     def paper_baseline(self) -> "CampaignSpec":
         """The same campaign (same draws, same world) flown by the paper's controller: the saturated
@@ -141,6 +144,23 @@ class CampaignSpec:
         kw.update(inputs=dict(self.inputs), name=f"{self.name} (paper's controller)", controller_kind="saturated",
                   current_compensation=False, actuator_aware="off", gains={}, baseline=None)
         return CampaignSpec(**kw)
+
+    def pid_baseline(self) -> "CampaignSpec":
+        """The same campaign (same draws, same world) flown by the PID baseline (docs/pid.md), aware
+        of the actuators as this campaign is (its anti-windup reads the allocation)."""
+        kw = asdict(self)
+        kw.update(inputs=dict(self.inputs), name=f"{self.name} (PID baseline)", controller_kind="pid",
+                  current_compensation=False, gains={}, baseline=None)
+        return CampaignSpec(**kw)
+
+    def baselines(self) -> tuple[str, ...]:
+        """The baselines to fly beside this campaign, in order (none: empty)."""
+        b = self.baseline
+        return () if b is None else (b,) if isinstance(b, str) else tuple(b)
+
+    def baseline_spec(self, name: str) -> "CampaignSpec":
+        """The campaign flown by the baseline ``name`` (one of :data:`BASELINES`)."""
+        return self.paper_baseline() if name == "paper" else self.pid_baseline()
 
     def with_overrides(self, runs: int | None = None, seed: int | None = None) -> "CampaignSpec":
         kw = asdict(self)
@@ -229,10 +249,22 @@ def spec_from_dict(data: Any, base_dir: Path = Path(".")) -> CampaignSpec:
     if data.get("current_variation") is not None:
         kw["current_variation"] = _current_variation(data["current_variation"])
     if data.get("baseline") is not None:
-        kw["baseline"] = _one_of(data["baseline"], BASELINES, "baseline")
+        kw["baseline"] = _baseline(data["baseline"])
     spec = CampaignSpec(**kw)
     _check_scenario_loads(spec)
     return spec
+
+
+def _baseline(value: Any) -> str | list[str]:
+    """One baseline name, or a list of distinct ones (``baseline[i]`` named in an error)."""
+    if not isinstance(value, list):
+        return _one_of(value, BASELINES, "baseline")
+    if not value:
+        raise ConfigError("baseline: an empty list (leave the key out for no baseline)")
+    names = [_one_of(v, BASELINES, f"baseline[{i}]") for i, v in enumerate(value)]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"baseline: a baseline listed twice ({', '.join(names)})")
+    return names
 
 
 def _controller(data: Any) -> dict[str, Any]:

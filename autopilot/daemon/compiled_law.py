@@ -65,6 +65,9 @@ def warm_up() -> float:
         ctrl = AdaptiveController(VehicleParams(), **kw)
         ctrl.step(state, ref, 0.01)
         ctrl.step(state, ref, 0.01)
+    from autopilot.core.pid import PidController  # controller.kind: pid (docs/pid.md)
+
+    PidController(VehicleParams(), actuators=default_layout()).step(state, ref, 0.01)
     return time.perf_counter() - t0
 
 

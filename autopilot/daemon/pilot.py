@@ -39,6 +39,7 @@ from typing import Any, Sequence
 
 from autopilot.core.allocation import allocate
 from autopilot.core.controller import AdaptiveController, ControllerGains, ControllerInputError
+from autopilot.core.controller_kinds import make_controller
 from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
 from autopilot.core.params import ConfigError
 from mission import executor as mex
@@ -406,9 +407,9 @@ class Pilot:
 
     def _start_flight(self, state: Sequence[float]) -> None:
         cfg = self.config
-        self.controller = AdaptiveController(cfg.vehicle, self._gains(), cfg.controller_kind, cfg.estimate_factor,
-                                             current_compensation=cfg.current_compensation,
-                                             actuators=cfg.actuators if cfg.actuator_aware else None)
+        self.controller = make_controller(cfg.controller_kind, cfg.vehicle, self._gains(), cfg.estimate_factor,
+                                          current_compensation=cfg.current_compensation,
+                                          actuators=cfg.actuators if cfg.actuator_aware else None)
         self.guidance = WaypointGuidance(cfg.vehicle, state, (), self._guidance_settings(), self.dt)
         self.guidance.hold()
 
