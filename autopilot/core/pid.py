@@ -45,7 +45,9 @@ class PidController:
         self.nominal = nominal
         self.settings = settings or PidSettings()
         self.actuators = actuators
-        self.pid_row = pid_gains_row(self.settings)  #: the compiled law's gains (law.pid P_* columns)
+        self.capacity = None if actuators is None else tuple(actuators.capacity())
+        #: the compiled law's gains (law.pid P_* columns)
+        self.pid_row = pid_gains_row(self.settings, nominal, self.capacity)
         self.pid_mem = np.zeros(law.N_PID_MEM)  #: integrals, errors, saturation flags (law.pid M_*)
         self.frozen_steps = 0  #: steps at which some integral was held (anti-windup)
         self._nom_row = params_row(nominal)

@@ -41,6 +41,8 @@ class PidSettings:
     pitch_max_rad: float = 0.6  #: the pitch command's limit [rad], below the singularity guard
     speed_margin_mps: float = 2.0  #: the speed command stays within this of the reference's speed [m/s]
     los_min_speed_mps: float = 0.5  #: the line of sight's look-ahead uses at least this speed [m/s]
+    #: share of the pitch / yaw capacity the steady Munk moment of a commanded turn may take, in (0, 1]
+    munk_share: float = 0.5
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -50,6 +52,8 @@ class PidSettings:
             object.__setattr__(self, f.name, float(v))
         if self.loop_ratio <= 1.0:
             raise ConfigError(f"loop_ratio: must be > 1 (outer loops slower), got {self.loop_ratio!r}")
+        if self.munk_share > 1.0:
+            raise ConfigError(f"munk_share: must be in (0, 1], got {self.munk_share!r}")
         if self.pitch_max_rad >= PITCH_SINGULARITY_GUARD_RAD:
             raise ConfigError(f"pitch_max_rad: must be below the pitch guard {PITCH_SINGULARITY_GUARD_RAD} rad, "
                               f"got {self.pitch_max_rad!r}")
@@ -84,8 +88,22 @@ def chain_gains(poles) -> tuple[float, ...]:
     return tuple(float(e[j + 1] / e[j]) for j in range(len(poles)))
 
 
-def pid_gains_row(settings: PidSettings | None = None) -> np.ndarray:
-    """The compiled law's gains row (``law.pid.P_*`` columns)."""
+def rate_limits(settings: PidSettings, nominal, capacity) -> tuple[float, float]:
+    """The pitch- and yaw-rate corrections' limits times ``u^2`` [m^2/s^3]: in a steady turn at rate
+    ``r`` the hull sideslips at ``v = -m11 u r / d22`` and its Munk moment ``(m11 - m22) u v`` grows with
+    ``u^2 r``; the limit keeps it within ``munk_share`` of the yaw capacity (pitch: heave, d33, m33).
+    ``capacity`` (tau_u, tau_q, tau_r) [N, N m] of the actuators; None: no limits (inf)."""
+    if capacity is None:
+        return float("inf"), float("inf")
+    p, share = nominal, settings.munk_share
+    q = share * capacity[1] * p.d33 / max(abs(p.m33 - p.m11) * p.m11, 1e-12)
+    r = share * capacity[2] * p.d22 / max(abs(p.m11 - p.m22) * p.m11, 1e-12)
+    return q, r
+
+
+def pid_gains_row(settings: PidSettings | None = None, nominal=None, capacity=None) -> np.ndarray:
+    """The compiled law's gains row (``law.pid.P_*`` columns); ``nominal`` (VehicleParams) and the
+    actuators' ``capacity`` set the rate limits (:func:`rate_limits`; either None: none)."""
     s = settings or PidSettings()
     ku, kxa, kxi = chain_gains(chain_poles(s.surge_bandwidth_radps, s.loop_ratio, 3))
     kq, kth, kz, kzi = chain_gains(chain_poles(s.pitch_bandwidth_radps, s.loop_ratio, 4))
@@ -96,6 +114,7 @@ def pid_gains_row(settings: PidSettings | None = None) -> np.ndarray:
     row[[law.P_KQ, law.P_KTH, law.P_KZ, law.P_KZI]] = kq, kth, kz, kzi
     row[[law.P_KR, law.P_KPSI, law.P_KY, law.P_KYI]] = kr, kpsi, ky, kyi
     row[law.P_THETA_MAX], row[law.P_DU], row[law.P_U_MIN] = s.pitch_max_rad, s.speed_margin_mps, s.los_min_speed_mps
+    row[law.P_QLIM], row[law.P_RLIM] = rate_limits(s, nominal, capacity) if nominal is not None else (np.inf,) * 2
     return row
 
 

@@ -34,10 +34,11 @@ from .torque import BAD_INPUT, BAD_TORQUE, OK, PITCH_GUARD, finite_sum
 # gains-row columns: on (1: this run flies the PID), the surge chain's speed, position and integral
 # gains [1/s]; the pitch chain's rate, angle, position and integral gains [1/s]; the yaw chain's;
 # the pitch command limit [rad], the speed command's margin about the reference speed [m/s], the
-# smallest speed the line of sight divides by [m/s]
+# smallest speed the line of sight divides by [m/s]; the pitch- and yaw-rate corrections' limits
+# times u^2 [m^2/s^3] (inf: none)
 (P_ON, P_KU, P_KXA, P_KXI, P_KQ, P_KTH, P_KZ, P_KZI, P_KR, P_KPSI, P_KY, P_KYI, P_THETA_MAX, P_DU,
- P_U_MIN) = range(15)
-N_PID_GAINS = 15
+ P_U_MIN, P_QLIM, P_RLIM) = range(17)
+N_PID_GAINS = 17
 
 # mem slots: the integrals of the along-track, vertical and cross-track errors [m s] (channel order:
 # surge, pitch, yaw), this tick's errors [m], and 1 where the chain's command stage saturated
@@ -51,6 +52,16 @@ def _los(error, integral, k, ki, speed):
     ``e`` [m] and its integral; saturated beyond the arctangent's near-linear range (45 degrees)."""
     arg = k * (error + ki * integral) / speed
     return atan(arg), abs(arg) > 1.0
+
+
+@njit(cache=True)
+def _rate_command(ref_rate, correction, lim_u2, u):
+    """``(ref_rate + correction, saturated)`` [rad/s], the correction limited to ``lim_u2 / u^2``: the
+    turn whose steady Munk moment the actuators hold at the surge speed ``u`` (pid_gains.rate_limits)."""
+    lim = lim_u2 / max(u * u, 1e-9)
+    if abs(correction) <= lim:
+        return ref_rate + correction, False
+    return ref_rate + (lim if correction > 0.0 else -lim), True
 
 
 @njit(cache=True)
@@ -79,11 +90,13 @@ def pid_eval(s, sd, sdd, gp, nom, mem, out):
     if abs(th_c) > lim:
         th_c = lim if th_c > 0.0 else -lim
         sat_q = True
-    q_c = qd + gp[P_KTH] * (th_c - th)
+    q_c, sat = _rate_command(qd, gp[P_KTH] * (th_c - th), gp[P_QLIM], u)
+    sat_q = sat_q or sat
     # yaw: cross track -> heading command (integral line of sight) -> yaw-rate command
     b, sat_r = _los(ye, mem[M_XI + 2], gp[P_KY], gp[P_KYI], speed)
     heading_error = wrap_angle(psd - b - ps)
-    r_c = rd + gp[P_KPSI] * heading_error
+    r_c, sat = _rate_command(rd, gp[P_KPSI] * heading_error, gp[P_RLIM], u)
+    sat_r = sat_r or sat
     # turn first: the speed command shrinks with the cosine of the heading error (none beyond 90 deg)
     u_c = u_c * max(0.0, cos(heading_error))
     # the rate loops demand an acceleration (the reference's plus a proportional correction); the
