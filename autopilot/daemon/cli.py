@@ -84,7 +84,7 @@ def main(argv: list[str] | None = None) -> int:
         return 3
 
     # compile (or load) the law now: the loop must never stall on a first call
-    log.info("control law compiled and loaded in %.2f s", warm_up())
+    log.info("control law compiled and loaded in %.2f s", warm_up((config.controller_kind,)))
 
     def on_signal(signum, _frame):
         log.info("signal %d: stopping", signum)

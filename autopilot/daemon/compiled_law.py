@@ -50,9 +50,10 @@ def use_state_dir_cache(state_dir: str | os.PathLike | None) -> Path | None:
     return target
 
 
-def warm_up() -> float:
-    """Compile (or load from the cache) every compiled function a tick calls; returns the seconds
-    it took (about 0.2 s from a warm cache, several seconds cold)."""
+def warm_up(kinds=("saturated",)) -> float:
+    """Compile (or load from the cache) every compiled function a tick of a controller of ``kinds``
+    calls (the adaptive law always, as before; with ``"pid"`` the baseline
+    too); returns the seconds it took (about 0.2 s from a warm cache, several seconds cold)."""
     t0 = time.perf_counter()
     from autopilot.core.allocation import default_layout
     from autopilot.core.controller import AdaptiveController, ControllerGains, ReferenceSample
@@ -65,14 +66,15 @@ def warm_up() -> float:
         ctrl = AdaptiveController(VehicleParams(), **kw)
         ctrl.step(state, ref, 0.01)
         ctrl.step(state, ref, 0.01)
-    from autopilot.core.pid import PidController  # controller.kind: pid (docs/pid.md)
+    if "pid" in kinds:  # controller.kind: pid (docs/pid.md)
+        from autopilot.core.pid import PidController
 
-    PidController(VehicleParams(), actuators=default_layout()).step(state, ref, 0.01)
+        PidController(VehicleParams(), actuators=default_layout()).step(state, ref, 0.01)
     return time.perf_counter() - t0
 
 
 def precompile_report() -> str:
     """``auv-autopilot --precompile``: warm the cache and say where it is and what it cost."""
-    seconds = warm_up()
+    seconds = warm_up(("saturated", "pid"))
     where = os.environ.get(CACHE_ENV) or str(law_dir() / "__pycache__")
     return f"compiled control law ready in {seconds:.2f} s (cache: {where})"
