@@ -1,6 +1,6 @@
 """``auv-bench SUBJECT [--json] ...``: benchmarks, one module per subject.
 
-Subjects: controller, fmu, can, mavlink, loop, sil, ocean, campaign. Each prints a table with the machine noted, or one JSON
+Subjects: controller, fmu, can, mavlink, loop, sil, ocean, campaign, pid. Each prints a table with the machine noted, or one JSON
 object with ``--json``. These machines are shared and noisy: read medians and ratios.
 """
 
@@ -18,6 +18,7 @@ SUBJECTS = {
     "sil": "lock-step software-in-the-loop speed over the hub, and where one tick goes",
     "ocean": "tracking under currents, actuator limits and navigation noise (issue 11's tables)",
     "campaign": "batched closed-loop simulator: runs/s and real-time factor per core, 1 and 2 Dask workers",
+    "pid": "the PID baseline beside the adaptive law on the paper vehicle (docs/pid.md's table)",
 }
 
 
