@@ -106,7 +106,7 @@ def test_the_whole_coupled_nominal_model_is_stable_under_the_pid(vehicle, speed)
     assert np.linalg.eigvals(a).real.max() < -1e-3
 
 
-@pytest.mark.parametrize("scenario, bound_1m, bound_01m", [("line", 60.0, 120.0), ("depth_step", 60.0, 100.0),
+@pytest.mark.parametrize("scenario, bound_1m, bound_01m", [("line", 80.0, 120.0), ("depth_step", 60.0, 100.0),
                                                             ("paper", 200.0, 230.0)])
 def test_the_pid_settles_on_the_paper_vehicle_with_the_actuator_limits_on(scenario, bound_1m, bound_01m):
     s = run_scenario(scenario, controller="pid", actuator_limits=True, record_estimates=False).summary

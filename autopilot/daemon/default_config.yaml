@@ -19,7 +19,7 @@ vehicle:
   G: 69.42       # pitch restoring moment rho g nabla GM_L [N m]
 
 controller:
-  kind: saturated          # saturated (paper part 2) | unsaturated (part 1)
+  kind: saturated          # saturated (paper part 2) | unsaturated (part 1) | pid (the baseline, docs/pid.md)
   estimate_factor: 0.4     # initial parameter estimates as a fraction of the nominal values
   # Beyond the paper (docs/controller-current.md; measured with auv-bench ocean, README):
   current_compensation: true  # a current estimate in the design: 0.3 m/s leaves ~1 cm, not 0.3-0.6 m

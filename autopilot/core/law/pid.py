@@ -22,7 +22,7 @@ each chain's command stage saturated (the clamping anti-windup reads both).
 
 from __future__ import annotations
 
-from math import atan, cos, isfinite, sin
+from math import atan, cos, isfinite, sin, sqrt
 
 from numba import njit
 
@@ -65,6 +65,14 @@ def _rate_command(ref_rate, correction, lim_u2, u):
 
 
 @njit(cache=True)
+def _turning_speed(q_corr, r_corr, gp):
+    """The largest surge speed [m/s] at which the pitch- and yaw-rate corrections [rad/s] are within
+    :func:`_rate_command`'s limits (``lim_u2 / u^2``), and at least the line of sight's least speed."""
+    u2 = min(gp[P_QLIM] / max(abs(q_corr), 1e-12), gp[P_RLIM] / max(abs(r_corr), 1e-12))
+    return max(gp[P_U_MIN], sqrt(u2))
+
+
+@njit(cache=True)
 def pid_eval(s, sd, sdd, gp, nom, mem, out):
     """The torques ``out[0:3]`` (tau_u [N], tau_q, tau_r [N m]) for the state ``s`` and the reference
     ``(sd, sdd)``; ``mem`` gets this tick's errors and saturation flags, its integrals are read only.
@@ -90,15 +98,18 @@ def pid_eval(s, sd, sdd, gp, nom, mem, out):
     if abs(th_c) > lim:
         th_c = lim if th_c > 0.0 else -lim
         sat_q = True
-    q_c, sat = _rate_command(qd, gp[P_KTH] * (th_c - th), gp[P_QLIM], u)
+    q_corr = gp[P_KTH] * (th_c - th)
+    q_c, sat = _rate_command(qd, q_corr, gp[P_QLIM], u)
     sat_q = sat_q or sat
     # yaw: cross track -> heading command (integral line of sight) -> yaw-rate command
     b, sat_r = _los(ye, mem[M_XI + 2], gp[P_KY], gp[P_KYI], speed)
     heading_error = wrap_angle(psd - b - ps)
-    r_c, sat = _rate_command(rd, gp[P_KPSI] * heading_error, gp[P_RLIM], u)
+    r_corr = gp[P_KPSI] * heading_error
+    r_c, sat = _rate_command(rd, r_corr, gp[P_RLIM], u)
     sat_r = sat_r or sat
-    # turn first: the speed command shrinks with the cosine of the heading error (none beyond 90 deg)
-    u_c = u_c * max(0.0, cos(heading_error))
+    # turn first: the speed command shrinks with the cosine of the heading error (none beyond 90 deg),
+    # and stays below the speed at which the turns asked for are within the rate limits
+    u_c = min(u_c * max(0.0, cos(heading_error)), _turning_speed(q_corr, r_corr, gp))
     # the rate loops demand an acceleration (the reference's plus a proportional correction); the
     # nominal model turns it into a force: its inertia, its damping and restoring moment at the
     # measured state, its Coriolis and Munk terms (what the cross-coupled hull adds) fed forward
