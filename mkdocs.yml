@@ -29,6 +29,7 @@ nav:
   - Controller:
       - The controller: controller.md
       - "Currents, limits and noise: extensions beyond the paper": controller-current.md
+      - "The PID baseline": pid.md
   - User guides:
       - Running the daemon: guides/daemon.md
       - Missions: guides/missions.md
