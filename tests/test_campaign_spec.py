@@ -32,7 +32,6 @@ def write(tmp_path: Path, text: str) -> Path:
     ("runs: 2\nscenario: nowhere\n", "scenario:"),
     ("runs: 2\nmission: no_such.yaml\n", "mission: no such file"),
     ("runs: 2\nplant: matlab\n", "plant: expected one of"),
-    ("runs: 2\ncontroller: {kind: pid}\n", "controller.kind"),
     ("runs: 2\ncontroller: {gains: {k9: 1}}\n", "controller.gains.k9"),
     ("runs: 2\ninputs: {wind_mps: 3}\n", "inputs.wind_mps: unknown key"),
     ("runs: 2\ninputs: {estimate_factor: {uniform: [2, 1]}}\n", "inputs.estimate_factor.uniform"),

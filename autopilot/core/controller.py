@@ -111,16 +111,7 @@ class ControllerGains:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "gains") -> "ControllerGains":
         """Build from a mapping; missing keys take the defaults, unknown keys are refused."""
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}: unknown gain (expected one of {', '.join(sorted(names))})")
-        try:
-            return cls(**dict(data))
-        except ConfigError as exc:
-            raise ConfigError(f"{where}.{exc}") from None
+        return settings_from_dict(cls, data, where, "gain")
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -128,6 +119,21 @@ class ControllerGains:
     @property
     def virtual(self) -> VirtualControlGains:
         return VirtualControlGains(self.d0, self.d1, self.d2, self.c1, self.c2)
+
+
+def settings_from_dict(cls, data: Mapping[str, Any], where: str, noun: str):
+    """The dataclass ``cls`` of numbers from a mapping (missing keys: the defaults); an unknown key or
+    a bad value is refused, the message prefixed with ``where`` (``noun``: what a key is called)."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}.{unknown[0]}: unknown {noun} (expected one of {', '.join(sorted(names))})")
+    try:
+        return cls(**dict(data))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc}") from None
 
 
 def true_parameter_vectors(p: VehicleParams) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:

@@ -25,6 +25,7 @@ from typing import Any, Mapping
 
 import numpy as np
 
+from .controller import settings_from_dict
 from .law import pid as law
 from .law.numerics import PITCH_SINGULARITY_GUARD_RAD
 from .params import ConfigError
@@ -61,16 +62,7 @@ class PidSettings:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "pid") -> "PidSettings":
         """Build from a mapping; missing keys take the defaults, unknown keys are refused."""
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}: unknown setting (expected one of {', '.join(sorted(names))})")
-        try:
-            return cls(**dict(data))
-        except ConfigError as exc:
-            raise ConfigError(f"{where}.{exc}") from None
+        return settings_from_dict(cls, data, where, "setting")
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
