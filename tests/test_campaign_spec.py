@@ -32,7 +32,6 @@ def write(tmp_path: Path, text: str) -> Path:
     ("runs: 2\nscenario: nowhere\n", "scenario:"),
     ("runs: 2\nmission: no_such.yaml\n", "mission: no such file"),
     ("runs: 2\nplant: matlab\n", "plant: expected one of"),
-    ("runs: 2\ncontroller: {kind: pid}\n", "controller.kind"),
     ("runs: 2\ncontroller: {gains: {k9: 1}}\n", "controller.gains.k9"),
     ("runs: 2\ninputs: {wind_mps: 3}\n", "inputs.wind_mps: unknown key"),
     ("runs: 2\ninputs: {estimate_factor: {uniform: [2, 1]}}\n", "inputs.estimate_factor.uniform"),
@@ -52,7 +51,10 @@ def write(tmp_path: Path, text: str) -> Path:
     ("runs: 2\ncurrent_variation: {period_s: 600, speed_amplitude_fraction: 1.5}\n",
      "current_variation.speed_amplitude_fraction"),
     ("runs: 2\ncurrent_variation: {period_s: 5}\n", "current_variation"),
-    ("runs: 2\nbaseline: pid\n", "baseline: expected one of"),
+    ("runs: 2\nbaseline: pd\n", "baseline: expected one of"),
+    ("runs: 2\nbaseline: [pid, pd]\n", "baseline[1]: expected one of"),
+    ("runs: 2\nbaseline: [pid, pid]\n", "baseline: a baseline listed twice"),
+    ("runs: 2\ncontroller: {kind: pd}\n", "controller.kind: expected one of saturated, unsaturated, pid"),
 ])
 def test_schema_errors_name_the_key(tmp_path, body, key):
     path = write(tmp_path, body)

@@ -32,7 +32,10 @@ from .law.numerics import PITCH_SINGULARITY_GUARD_RAD
 from .params import STATE_NAMES, ConfigError, VehicleParams
 from .virtual_controls import ErrorTerms, VirtualControlGains
 
-CONTROLLER_KINDS = ("saturated", "unsaturated")
+#: the adaptive law's two torque laws (this module); ``CONTROLLER_KINDS`` adds the PID baseline
+#: (autopilot/core/pid.py), which autopilot/core/controller_kinds.py builds
+ADAPTIVE_KINDS = ("saturated", "unsaturated")
+CONTROLLER_KINDS = ADAPTIVE_KINDS + ("pid",)
 
 # Names of the 22 estimates, per channel, in regressor order (spec D.3).
 SURGE_PARAMS = ("m11", "m22", "m33", "d11", "m66")
@@ -108,16 +111,7 @@ class ControllerGains:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], where: str = "gains") -> "ControllerGains":
         """Build from a mapping; missing keys take the defaults, unknown keys are refused."""
-        if not isinstance(data, Mapping):
-            raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
-        names = {f.name for f in fields(cls)}
-        unknown = sorted(set(data) - names)
-        if unknown:
-            raise ConfigError(f"{where}.{unknown[0]}: unknown gain (expected one of {', '.join(sorted(names))})")
-        try:
-            return cls(**dict(data))
-        except ConfigError as exc:
-            raise ConfigError(f"{where}.{exc}") from None
+        return settings_from_dict(cls, data, where, "gain")
 
     def to_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -125,6 +119,21 @@ class ControllerGains:
     @property
     def virtual(self) -> VirtualControlGains:
         return VirtualControlGains(self.d0, self.d1, self.d2, self.c1, self.c2)
+
+
+def settings_from_dict(cls, data: Mapping[str, Any], where: str, noun: str):
+    """The dataclass ``cls`` of numbers from a mapping (missing keys: the defaults); an unknown key or
+    a bad value is refused, the message prefixed with ``where`` (``noun``: what a key is called)."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"{where}: expected a mapping, got {type(data).__name__}")
+    names = {f.name for f in fields(cls)}
+    unknown = sorted(set(data) - names)
+    if unknown:
+        raise ConfigError(f"{where}.{unknown[0]}: unknown {noun} (expected one of {', '.join(sorted(names))})")
+    try:
+        return cls(**dict(data))
+    except ConfigError as exc:
+        raise ConfigError(f"{where}.{exc}") from None
 
 
 def true_parameter_vectors(p: VehicleParams) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, ...]]:
@@ -247,8 +256,8 @@ class AdaptiveController:
         current_compensation: bool = False,
         actuators: ActuatorLayout | None = None,
     ):
-        if kind not in CONTROLLER_KINDS:
-            raise ConfigError(f"controller: expected one of {', '.join(CONTROLLER_KINDS)}, got {kind!r}")
+        if kind not in ADAPTIVE_KINDS:
+            raise ConfigError(f"controller: expected one of {', '.join(ADAPTIVE_KINDS)}, got {kind!r}")
         if derivative_mode not in ("fast", "central"):
             raise ConfigError(f"derivative_mode: expected 'fast' or 'central', got {derivative_mode!r}")
         if not (isfinite(estimate_factor) and estimate_factor > 0):
