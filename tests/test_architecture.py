@@ -135,6 +135,35 @@ def test_the_checker_finds_a_planted_cycle(tmp_path):
     assert cycles(import_graph(tmp_path, ("autopilot",))) == [["autopilot.sim.cli", "autopilot.sim.sil"]]
 
 
+#: Folders whose every module keeps to a line budget: the MAVLink package is a file per microservice,
+#: each under 400 lines (a file that grows past it has two services in it, or a seam to split on).
+LINE_BUDGETS = {"autopilot/links/mavlink": 400}
+
+
+def over_budget(root: Path, budgets=LINE_BUDGETS) -> list[str]:
+    """``"file: N lines (budget B)"`` for each module of a budgeted folder that is longer than its budget."""
+    found = []
+    for folder, budget in budgets.items():
+        for path in sorted((root / folder).rglob("*.py")):
+            n = len(path.read_text(encoding="utf-8").splitlines())
+            if n > budget:
+                found.append(f"{path.relative_to(root).as_posix()}: {n} lines (budget {budget})")
+    return found
+
+
+def test_the_mavlink_package_keeps_to_its_line_budget():
+    found = over_budget(REPO)
+    assert found == [], "over budget:\n" + "\n".join(found)
+
+
+def test_the_line_budget_finds_a_planted_long_module(tmp_path):
+    pkg = tmp_path / "autopilot" / "links" / "mavlink"
+    pkg.mkdir(parents=True)
+    (pkg / "short.py").write_text("x = 1\n" * 400)
+    (pkg / "long.py").write_text("x = 1\n" * 401)
+    assert over_budget(tmp_path) == ["autopilot/links/mavlink/long.py: 401 lines (budget 400)"]
+
+
 # --- the pure core -----------------------------------------------------------------------------------
 #: Top-level modules a core module must not import: files, OS and processes, sockets, serialisation
 #: formats, clocks, threads, process-wide randomness, and the links' libraries.

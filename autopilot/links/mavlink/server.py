@@ -1,7 +1,8 @@
 """MAVLink 2 vehicle side: the server (life cycle, threads, dispatch), one module per microservice.
 
 The protocol handling lives in mixins, one module each: :mod:`.mission_protocol` (mission, fence,
-rally), :mod:`.parameter_protocol`, :mod:`.commands` (arming, modes, message requests and intervals),
+rally transfers; the accepted lists, their persistence and progress in :mod:`.mission_lists`),
+:mod:`.parameter_protocol`, :mod:`.commands` (arming, modes, message requests and intervals),
 :mod:`.setpoints` (offboard), :mod:`.telemetry` (streams), :mod:`.signing` (keys, persisted
 timestamps), :mod:`.ftp`; :mod:`.peers` decides who gets what on a udpin link.
 
@@ -50,7 +51,8 @@ from autopilot.links.mavlink import signing, storage
 from autopilot.links.mavlink.access import AccessControl
 from autopilot.links.mavlink.commands import ARDUSUB_MODES, CommandProtocol, decode_mode  # noqa: F401
 from autopilot.links.mavlink.ftp import FtpProtocol
-from autopilot.links.mavlink.mission_protocol import STORE_FILES, ActiveMission, MissionProtocol, _Upload  # noqa: F401
+from autopilot.links.mavlink.mission_lists import ActiveMission  # noqa: F401 - part of this module's API
+from autopilot.links.mavlink.mission_protocol import MissionProtocol, _Upload
 from autopilot.links.mavlink.parameter_protocol import ParameterProtocol
 from autopilot.links.mavlink.peers import (DAEMON_TEXT_BURST, DAEMON_TEXT_RATE_PER_S, DEFAULT, GROUND,  # noqa: F401
                                           PEER_TIMEOUT_S, REPLY_BURST, REPLY_RATE_PER_S, STATUS_BURST,
@@ -58,6 +60,7 @@ from autopilot.links.mavlink.peers import (DAEMON_TEXT_BURST, DAEMON_TEXT_RATE_P
 from autopilot.links.mavlink.setpoints import (TM_VX, TM_VY, TM_VZ, TM_X, TM_Y, TM_YAW,  # noqa: F401
                                                TM_YAW_RATE, TM_Z, Setpoint, SetpointProtocol)
 from autopilot.links.mavlink.signing import load_signing_key  # noqa: F401 - part of this module's API
+from autopilot.links.mavlink.storage import STORE_FILES
 from autopilot.links.mavlink.telemetry import (CAPABILITIES, DEFAULT_INTERVALS, MIN_INTERVAL_S,  # noqa: F401
                                                TelemetryStreams)
 from autopilot.links.mavlink.vehicle import VehicleInterface
