@@ -165,11 +165,12 @@ def run(args) -> int:
     if args.cmd == "survey":
         return _survey(args)
     if args.cmd == "plot":
-        from mission import plot
+        from mission import plot, survey_file
 
         m, fence, _rally = plan_fence.load_all(args.file)
         origin = args.origin or formats.file_origin(args.file) or mm.Origin()
-        plot.plot_mission(m, fence, origin, args.output, title=args.file)
+        plot.plot_mission(m, fence, origin, args.output, title=args.file,
+                          polygon=survey_file.load_polygon(args.file))
         print(f"{args.file} -> {args.output}")
         return 0
     if args.cmd == "upload":
@@ -282,7 +283,7 @@ def _turn_warnings(path: str, m: mm.Mission, origin: mm.Origin) -> None:
 
 
 def _survey(args) -> int:
-    from mission import survey
+    from mission import survey, survey_file
 
     try:
         polygon = [tuple(float(v) for v in pair.split(",")) for pair in args.polygon.split()]
@@ -302,7 +303,7 @@ def _survey(args) -> int:
         comment = (f"auv-mission survey: {len(plan.lines)} lines {args.spacing:g} m apart at {args.depth:g} m, "
                    f"turn radius {plan.turn_radius_m:.1f} m\nsurvey legs (items, polygon edge to edge): {legs}")
         with open(args.output, "w", encoding="utf-8") as fh:
-            fh.write(formats.format_yaml(plan.mission, comment=comment))
+            fh.write(formats.format_yaml(plan.mission, comment=comment, sections=survey_file.section(plan.polygon)))
     else:
         _save(plan.mission, fence, mm.Mission((), mm.MISSION_TYPE_RALLY), args.output, None)
     print(f"{args.output}: {len(plan.lines)} lines x {args.repeat}, {len(plan.mission)} items, "

@@ -241,8 +241,11 @@ def _yaml_item(it: mm.MissionItem) -> dict:
     return d
 
 
-def format_yaml(mission: mm.Mission, comment: str | None = None) -> str:
-    doc = {"format": "auv-mission/1", "items": [_yaml_item(it) for it in mission.items]}
+def format_yaml(mission: mm.Mission, comment: str | None = None, sections: dict[str, Any] | None = None) -> str:
+    """The YAML mission; ``sections``: more top-level keys before the items, which no vehicle reads (a
+    survey's polygon: :mod:`mission.survey_file`)."""
+    doc: dict[str, Any] = {"format": "auv-mission/1", **(sections or {})}
+    doc["items"] = [_yaml_item(it) for it in mission.items]
     head = "".join(f"# {line}\n" for line in comment.splitlines()) if comment else ""
     return head + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120)
 

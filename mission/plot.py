@@ -1,9 +1,10 @@
-"""``auv-mission plot``: a planned mission as a PNG: plan view (east right, north up, fence drawn) and
-depth profile along the path (depth down)."""
+"""``auv-mission plot``: a planned mission as a PNG: plan view (east right, north up, fence drawn, a
+survey's polygon drawn) and depth profile along the path (depth down)."""
 
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 from mission import fence as geofence
 from mission import model as mm
@@ -14,7 +15,24 @@ def path_points(mission: mm.Mission, origin: mm.Origin) -> list[geofence.NavPoin
     return geofence.nav_points(mission, origin)
 
 
-def plot_mission(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, path: str, title: str = "") -> None:
+#: The survey polygon's colour (no other line of the plan view has it).
+POLYGON_COLOR = "tab:purple"
+
+
+def plot_mission(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, path: str, title: str = "",
+                 polygon: Sequence[tuple[float, float]] = ()) -> None:
+    """Write the mission's plan view and depth profile to ``path`` (PNG); ``polygon`` (north, east m):
+    the survey area the operator gave (``auv-mission survey``), drawn under the path."""
+    import matplotlib.pyplot as plt
+
+    fig = mission_figure(mission, fence, origin, title, polygon)
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def mission_figure(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, title: str = "",
+                   polygon: Sequence[tuple[float, float]] = ()):
+    """The figure :func:`plot_mission` saves (plan view, depth profile)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -23,6 +41,10 @@ def plot_mission(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, path
     pts = path_points(mission, origin)
     fig, (ax, prof) = plt.subplots(1, 2, figsize=(12, 5.5), gridspec_kw={"width_ratios": [3, 2]})
     draw_fence(ax, fence, origin)
+    if polygon:
+        ring = list(polygon) + [polygon[0]]
+        ax.fill([e for _, e in ring], [n for n, _ in ring], color=POLYGON_COLOR, alpha=0.12, lw=0)
+        ax.plot([e for _, e in ring], [n for n, _ in ring], "-", color=POLYGON_COLOR, lw=1.5, label="survey polygon")
     east = [0.0] + [p.east_m for p in pts]
     north = [0.0] + [p.north_m for p in pts]
     ax.plot(east, north, "-", color="tab:blue", lw=1.2, label="path")
@@ -58,8 +80,7 @@ def plot_mission(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, path
     prof.set_title("depth profile")
     fig.suptitle(title or "mission")
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return fig
 
 
 def draw_fence(ax, fence: mm.Mission, origin: mm.Origin) -> None:

@@ -76,6 +76,7 @@ class SurveyPlan:
     approach_m: float  #: the first line's lead-in (the vehicle comes from anywhere) [m]
     order: tuple[int, ...]  #: the lines (0 = least across) in the order flown
     length_m: float  #: the whole path from the first point, repeats included [m]
+    polygon: tuple[Point, ...] = ()  #: the operator's polygon (north, east m), as given
 
 
 def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, heading_deg: float | None = None,
@@ -126,7 +127,7 @@ def plan_survey(polygon: Sequence[Point], spacing_m: float, depth_m: float, head
         items.append(mm.MissionItem(CMD_DO_JUMP, mm.MAV_FRAME_MISSION, float(first), float(repeat - 1)))
     mission = mm.Mission(tuple(items))
     return SurveyPlan(mission, tuple(flown), tuple(legs), radius, ext, approach, order,
-                      _path_length(mission, first, repeat))
+                      _path_length(mission, first, repeat), tuple(poly))
 
 
 def turn_point_acceptance_m(turn_radius_m: float) -> float:

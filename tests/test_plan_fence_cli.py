@@ -143,6 +143,40 @@ def test_survey_files_by_extension_validate_and_plot(tmp_path):
     assert tool(*args, "--fence-margin", 20, "-o", tmp_path / "f.yaml").returncode == 1
 
 
+def purple_pixels(png) -> int:
+    """Pixels of the survey polygon's colour (tab:purple, #9467bd, its line) in a PNG."""
+    import matplotlib.image as mpimg
+
+    img = mpimg.imread(png)[..., :3]
+    return int((abs(img - (0x94 / 255, 0x67 / 255, 0xBD / 255)).max(axis=-1) < 0.06).sum())
+
+
+def test_survey_plot_draws_the_operators_polygon(tmp_path):
+    from mission import plot, survey_file
+
+    polygon = [(0.0, 0.0), (180.0, -20.0), (240.0, 90.0), (120.0, 160.0), (10.0, 120.0)]   # not the lines' hull
+    text = " ".join(f"{n:g},{e:g}" for n, e in polygon)
+    out = tmp_path / "s.yaml"
+    assert tool("survey", "--polygon", text, "--spacing", 30, "--depth", 5, "-o", out).returncode == 0
+    assert survey_file.load_polygon(out) == polygon   # the file keeps it
+    fig = plot.mission_figure(formats.load(out), mm.Mission((), mm.MISSION_TYPE_FENCE), mm.Origin(),
+                              polygon=survey_file.load_polygon(out))
+    lines = [ln for ln in fig.axes[0].lines if ln.get_label() == "survey polygon"]
+    assert len(lines) == 1
+    ring = polygon + polygon[:1]
+    assert list(lines[0].get_xdata()) == [e for _, e in ring] and list(lines[0].get_ydata()) == [n for n, _ in ring]
+    # the command draws it: its colour is in the PNG, and not in the plot of the same items without it
+    r = tool("plot", out, "-o", tmp_path / "s.png")
+    assert r.returncode == 0, r.stderr
+    formats.save(formats.load(out), tmp_path / "plain.yaml")
+    assert tool("plot", tmp_path / "plain.yaml", "-o", tmp_path / "plain.png").returncode == 0
+    assert purple_pixels(tmp_path / "s.png") > 300 and purple_pixels(tmp_path / "plain.png") == 0
+    # a broken polygon is refused, naming the file and the key
+    out.write_text(out.read_text().replace("  - [10.0, 120.0]\n", "  - [10.0]\n"))
+    r = tool("plot", out, "-o", tmp_path / "bad.png")
+    assert r.returncode == 1 and f"{out}: survey.polygon" in r.stderr, r.stderr
+
+
 def test_validate_warns_about_a_leg_it_cannot_turn_into(tmp_path):
     f = tmp_path / "tight.yaml"
     f.write_text("items:\n" + "".join(f"  - waypoint: {{north: {n}, east: {e}, depth: 5}}\n"
