@@ -135,6 +135,42 @@ def test_the_checker_finds_a_planted_cycle(tmp_path):
     assert cycles(import_graph(tmp_path, ("autopilot",))) == [["autopilot.sim.cli", "autopilot.sim.sil"]]
 
 
+#: What the pilot may take from the core's guidance: its value types. Everything it flies goes through
+#: the pilot's guidance interface, ``autopilot/daemon/guidance.py`` (a plan or a target in, a
+#: reference and progress out), so the nav state enters the guidance in one place.
+PILOT_GUIDANCE_TYPES = frozenset({"GuidanceSettings", "Waypoint"})
+CORE_GUIDANCE_MODULES = ("autopilot.core.guidance", "autopilot.core.flyby", "autopilot.core.loiter")
+
+
+def pilot_reaches_into_guidance(root: Path) -> list[str]:
+    """``"line: what"`` for each import of the pilot into the core guidance beyond its value types."""
+    tree = ast.parse((root / "autopilot/daemon/pilot.py").read_text(encoding="utf-8"))
+    found = []
+    for node in ast.walk(tree):
+        for target in _targets(node, "autopilot.daemon.pilot", False):
+            module, _, name = target.rpartition(".")
+            whole = target in CORE_GUIDANCE_MODULES  # the module itself
+            beyond = module in CORE_GUIDANCE_MODULES and (module != CORE_GUIDANCE_MODULES[0]
+                                                          or name not in PILOT_GUIDANCE_TYPES)
+            if whole or beyond:
+                found.append(f"{node.lineno}: {target}")
+    return found
+
+
+def test_the_pilot_flies_through_its_guidance_interface():
+    found = pilot_reaches_into_guidance(REPO)
+    assert found == [], "autopilot/daemon/pilot.py reaches into the core guidance:\n" + "\n".join(found)
+
+
+def test_the_guidance_rule_finds_a_planted_import(tmp_path):
+    (tmp_path / "autopilot/daemon").mkdir(parents=True)
+    (tmp_path / "autopilot/daemon/pilot.py").write_text(
+        "from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance\n"
+        "def f():\n    from autopilot.core import loiter\n    import autopilot.core.flyby\n")
+    assert pilot_reaches_into_guidance(tmp_path) == ["1: autopilot.core.guidance.WaypointGuidance",
+                                                    "3: autopilot.core.loiter", "4: autopilot.core.flyby"]
+
+
 #: Folders whose every module keeps to a line budget: the MAVLink package is a file per microservice,
 #: each under 400 lines (a file that grows past it has two services in it, or a seam to split on).
 LINE_BUDGETS = {"autopilot/links/mavlink": 400}

@@ -75,7 +75,7 @@ def test_hold_after_a_mission_stays_on_the_loiter_circle():
             break
         fly(pilot, plant, inputs, 1.0)
     assert pilot.mode == Mode.HOLD
-    centre = pilot.guidance._loiter.centre  # the last waypoint, or where the reference was (hold())
+    centre = pilot.guidance.flown._loiter.centre  # the last waypoint, or where the reference was (hold())
     assert math.dist(centre, (40, 50, 8)) < 5.0
     assert_held(distances_while(pilot, plant, inputs, 90.0, centre), "after the mission")
     assert abs(plant.state[2] - 8.0) < 0.5
@@ -88,11 +88,11 @@ def test_hold_after_a_guided_stream_stops_in_a_turn():
     fly(pilot, plant, GroundInputs(setpoint=target, setpoint_age_s=0.05), 150.0)
     turn = setpoint(vn=1.2, ve=0.5)
     fly(pilot, plant, GroundInputs(setpoint=turn, setpoint_age_s=0.05), 30.0)
-    assert abs(pilot.guidance.vehicle.sd[9]) > 0.05  # still turning when the stream stops
+    assert abs(pilot.guidance.flown.vehicle.sd[9]) > 0.05  # still turning when the stream stops
     lost = GroundInputs(setpoint=turn, setpoint_age_s=5.0)
     fly(pilot, plant, lost, DT)
     assert pilot.mode == Mode.HOLD and pilot.failsafe == "setpoint_lost"
-    assert_held(distances_while(pilot, plant, lost, 90.0, pilot.guidance._loiter.centre), "after the stream")
+    assert_held(distances_while(pilot, plant, lost, 90.0, pilot.guidance.flown._loiter.centre), "after the stream")
 
 
 def test_position_setpoint_is_approached_to_the_configured_distance_then_circled():
@@ -104,7 +104,7 @@ def test_position_setpoint_is_approached_to_the_configured_distance_then_circled
     inputs = GroundInputs(setpoint=setpoint(*target), setpoint_age_s=0.05)
     dists = distances_while(pilot, plant, inputs, 90.0, target)  # horizontal; the depth is reached first
     assert min(dists) <= 0.5
-    assert pilot.guidance.finished  # the reference has switched to the circle
+    assert pilot.guidance.flown.finished  # the reference has switched to the circle
     assert_held(distances_while(pilot, plant, inputs, 80.0, target), "about the setpoint")
 
 

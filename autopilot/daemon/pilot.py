@@ -39,11 +39,11 @@ from typing import Any, Sequence
 
 from autopilot.core.allocation import allocate
 from autopilot.core.controller import AdaptiveController, ControllerGains, ControllerInputError
-from autopilot.core.guidance import GuidanceSettings, Waypoint, WaypointGuidance
-from autopilot.core.params import ConfigError
+from autopilot.core.guidance import GuidanceSettings, Waypoint
 from mission import executor as mex
 
 from .config import DaemonConfig
+from .guidance import HOLD, GoTo, Guidance, PositionTarget, VelocityTarget
 from mission import fence as geofence
 from mission import model as mission_model
 from .navloss import BlindAscent, critical_speed, predict
@@ -138,8 +138,8 @@ class Pilot:
         self.armed = False
         self.failsafe: str | None = None  #: cause of the active failsafe
         self.controller: AdaptiveController | None = None
-        self.guidance = None
-        self._executor: mex.MissionExecutor | None = None
+        #: the reference and the mission flown (guidance.py)
+        self.guidance = Guidance(config.vehicle, self.dt, self._guidance_settings)
         self._progress: mex.Progress | None = None
         self._overruns_in_a_row = 0
         self._setpoint_seen: Any = None
@@ -224,17 +224,17 @@ class Pilot:
         if self.armed and nav_ok and self.mode != Mode.FAILSAFE:
             self._follow_inputs(state, inputs, events)
             try:
-                ref = self.guidance.sample()
+                ref = self.guidance.reference()
                 out = self.controller.step(state, ref, self.dt)
                 tau = (out.tau_u, out.tau_q, out.tau_r)
                 reference = ref.sd
-                self.guidance.step(self.dt)
             except ControllerInputError as exc:
                 faults |= FAULT_CONTROLLER
                 events.append(f"controller refused its input: {exc}")
                 self._trigger("controller_error", self.config.failsafe.controller_error, state, events)
                 tau = (0.0, 0.0, 0.0)
-            reached = self._mission_progress(state, events)
+            else:  # the reference was taken: it moves on, and so does the mission
+                reached = self._mission_progress(self.guidance.step(state, time_s), events)
         surge_mps = state[5] if state is not None else 0.0
         if self.armed and self.mode == Mode.FAILSAFE and self._ascent is not None:
             tau = self._ascent.step()
@@ -409,23 +409,20 @@ class Pilot:
         self.controller = AdaptiveController(cfg.vehicle, self._gains(), cfg.controller_kind, cfg.estimate_factor,
                                              current_compensation=cfg.current_compensation,
                                              actuators=cfg.actuators if cfg.actuator_aware else None)
-        self.guidance = WaypointGuidance(cfg.vehicle, state, (), self._guidance_settings(), self.dt)
-        self.guidance.hold()
+        self.guidance.start(state)
 
     def _enter(self, mode: Mode, state: Sequence[float], events: list[str]) -> None:
-        if not isinstance(self.guidance, WaypointGuidance):  # leaving a reference scenario
-            self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings(), self.dt)
-        g = self.guidance
-        if mode == Mode.HOLD:
-            g.hold()
+        target = None
+        if mode in (Mode.HOLD, Mode.GUIDED):
+            target = HOLD
         elif mode == Mode.RETURN:  # where the mission's RTL item goes too
             home = mex.return_point(self._rally, state)
             events.append(f"return to {home[0]:.0f} N {home[1]:.0f} E")
-            g.set_waypoints([Waypoint(home[0], home[1], home[2], self.config.acceptance_radius_m)])
+            target = GoTo(home, self.config.acceptance_radius_m)
         elif mode == Mode.SURFACE:
-            g.set_waypoints([Waypoint(state[0], state[1], 0.0, self.config.acceptance_radius_m)])
-        elif mode == Mode.GUIDED:
-            g.hold()
+            target = GoTo((state[0], state[1], 0.0), self.config.acceptance_radius_m)
+        self.guidance.set_target(target, state)
+        if mode == Mode.GUIDED:
             self._setpoint_seen = self._position_target = None
             self._guided_since = self._time
         self._set_mode(mode, events)
@@ -435,23 +432,12 @@ class Pilot:
         if self.config.reference_scenario is not None:
             from autopilot.world.scenarios import get_scenario
 
-            self.guidance = get_scenario(self.config.reference_scenario).make_reference(max_step=self.dt)
-            self._executor = None
+            self.guidance.set_reference(get_scenario(self.config.reference_scenario).make_reference(max_step=self.dt))
             self._set_mode(Mode.MISSION, events)
             events.append("mission started: reference scenario")
             return
-        if not isinstance(self.guidance, WaypointGuidance):
-            self.guidance = WaypointGuidance(self.config.vehicle, state, (), self._guidance_settings(), self.dt)
-        plan = inputs.plan
-        if plan is None:
-            plan = mex.plan_from_waypoints(inputs.waypoints, self.guidance.settings.cruise_speed_mps,
-                                           self.guidance.settings.min_speed_mps)
-        elif first_seq is not None and first_seq != plan.start_seq:
-            plan = replace(plan, start_jumps=())  # a start elsewhere than the resume point: counters afresh
-        self._executor = mex.MissionExecutor(plan, self._min_loiter_radius, first_seq,
-                                             self.guidance.settings.loiter_radius_m,
-                                             self.guidance.settings.turn_radius_m)
-        self._current_seq = self._executor.current_seq
+        plan = self.guidance.set_plan(inputs.plan, first_seq, state, inputs.waypoints)
+        self._current_seq = self.guidance.current_seq
         self._set_mode(Mode.MISSION, events)
         events.append(f"mission started at item {self._current_seq} ({len(plan.steps)} items)")
 
@@ -460,59 +446,34 @@ class Pilot:
         if self.mode != Mode.GUIDED or sp is None or sp is self._setpoint_seen:
             return
         self._setpoint_seen = sp
-        g = self.guidance
+        target = None
         if sp.north_m is not None and sp.east_m is not None:
             depth = sp.depth_m if sp.depth_m is not None else state[2]
             # a 20 Hz stream repeats the target: only a new one restarts the leg
             if self._position_target != (sp.north_m, sp.east_m, depth):
                 self._position_target = (sp.north_m, sp.east_m, depth)
                 approach = self._param("GUI_APPR_DIST", self.config.guidance.approach_distance_m)
-                g.set_position_target(sp.north_m, sp.east_m, depth, self.config.acceptance_radius_m, approach)
+                target = PositionTarget(sp.north_m, sp.east_m, depth, self.config.acceptance_radius_m, approach)
         elif sp.vn_mps is not None and sp.ve_mps is not None:
-            g.set_velocity_target(sp.vn_mps, sp.ve_mps, sp.vd_mps or 0.0, sp.yaw_rad)
+            target = VelocityTarget(sp.vn_mps, sp.ve_mps, sp.vd_mps or 0.0, sp.yaw_rad)
         elif sp.yaw_rad is not None:
             speed = self._param("GUI_CRUISE_SPD", self.config.guidance.cruise_speed_mps)
-            g.set_velocity_target(speed * math.cos(sp.yaw_rad), speed * math.sin(sp.yaw_rad), 0.0, sp.yaw_rad)
+            target = VelocityTarget(speed * math.cos(sp.yaw_rad), speed * math.sin(sp.yaw_rad), 0.0, sp.yaw_rad)
+        if target is not None:
+            self.guidance.set_target(target, state)
 
-    def _mission_progress(self, state, events: list[str]) -> list[int]:
-        ex = self._executor
-        if self.mode != Mode.MISSION or ex is None:
+    def _mission_progress(self, step, events: list[str]) -> list[int]:
+        """The items reached by this tick's :class:`~autopilot.daemon.guidance.MissionStep` (None: no
+        mission flown); the current item and the progress for the ground link; HOLD at the end."""
+        if step is None or self.mode != Mode.MISSION:
             return []
-        g = self.guidance
-        g.update_vehicle_progress(state[:3])  # the guidance tracks the vehicle about its loiter circle
-        up = ex.update(self._time, state[:3])
-        if up.command is not None:
-            self._fly_command(up.command, events)
-        events.extend(up.events)
-        self._current_seq = up.current_seq
-        self._progress = ex.progress()
-        if up.finished:
+        events.extend(step.events)
+        self._current_seq = step.current_seq
+        self._progress = step.progress
+        if step.finished:
             events.append("mission complete: holding")
-            self._executor = None
             self._set_mode(Mode.HOLD, events)
-            g.hold()
-        return up.reached
-
-    def _fly_command(self, cmd, events: list[str]) -> None:
-        """Hand the executor's command to the guidance (its loiter API: loiter_at, set_speed)."""
-        g = self.guidance
-        if isinstance(cmd, mex.Leg):
-            wps = [Waypoint(n, e, d, acc, cmd.speed_mps if i == 0 else None)
-                   for i, (n, e, d, acc) in enumerate(cmd.points)]
-            g.set_waypoints(wps, start=cmd.start)
-            return
-        g.set_speed(cmd.speed_mps)
-        if isinstance(cmd, mex.HoldHere):
-            g.hold()
-            return
-        try:
-            g.loiter_at(*cmd.centre, radius_m=cmd.radius_m, clockwise=cmd.clockwise)
-        except ConfigError as exc:  # tighter than the guidance can circle: its tightest circle instead
-            events.append(f"loiter radius {cmd.radius_m:g} m: {exc}")
-            g.loiter_at(*cmd.centre, radius_m=g.min_loiter_radius_m(), clockwise=cmd.clockwise)
-
-    def _min_loiter_radius(self, speed_mps: float) -> float:
-        return self.guidance.min_loiter_radius_m(speed_mps)
+        return step.reached
 
     # --- helpers -----------------------------------------------------------------------------------
     def _allocate(self, tau, u: float) -> tuple[tuple[float, ...], tuple[float, ...], bool]:
