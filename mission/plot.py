@@ -41,10 +41,7 @@ def mission_figure(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, ti
     pts = path_points(mission, origin)
     fig, (ax, prof) = plt.subplots(1, 2, figsize=(12, 5.5), gridspec_kw={"width_ratios": [3, 2]})
     draw_fence(ax, fence, origin)
-    if polygon:
-        ring = list(polygon) + [polygon[0]]
-        ax.fill([e for _, e in ring], [n for n, _ in ring], color=POLYGON_COLOR, alpha=0.12, lw=0)
-        ax.plot([e for _, e in ring], [n for n, _ in ring], "-", color=POLYGON_COLOR, lw=1.5, label="survey polygon")
+    draw_polygon(ax, polygon)
     east = [0.0] + [p.east_m for p in pts]
     north = [0.0] + [p.north_m for p in pts]
     ax.plot(east, north, "-", color="tab:blue", lw=1.2, label="path")
@@ -81,6 +78,15 @@ def mission_figure(mission: mm.Mission, fence: mm.Mission, origin: mm.Origin, ti
     fig.suptitle(title or "mission")
     fig.tight_layout()
     return fig
+
+
+def draw_polygon(ax, polygon: Sequence[tuple[float, float]]) -> None:
+    """A survey's polygon (north, east m) on a plan view (east right, north up), shaded; none: nothing."""
+    if not polygon:
+        return
+    ring = list(polygon) + [polygon[0]]
+    ax.fill([e for _, e in ring], [n for n, _ in ring], color=POLYGON_COLOR, alpha=0.12, lw=0)
+    ax.plot([e for _, e in ring], [n for n, _ in ring], "-", color=POLYGON_COLOR, lw=1.5, label="survey polygon")
 
 
 def draw_fence(ax, fence: mm.Mission, origin: mm.Origin) -> None:

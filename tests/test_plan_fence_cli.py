@@ -177,6 +177,19 @@ def test_survey_plot_draws_the_operators_polygon(tmp_path):
     assert r.returncode == 1 and f"{out}: survey.polygon" in r.stderr, r.stderr
 
 
+def test_a_flown_surveys_plan_view_draws_its_polygon_too(tmp_path):
+    from autopilot.sim.plots import write_plots
+
+    track = [(n, 10.0, 5.0, 0.0, 0.0, 1.5, 0.0, 0.0, 0.0, 0.0) for n in range(0, 100, 5)]
+    args = ([0.1 * k for k in range(len(track))], track, track, [(0.0, 0.0, 0.0)] * len(track), [])
+    (tmp_path / "with").mkdir()
+    (tmp_path / "without").mkdir()
+    write_plots(*args, tmp_path / "with", polygon=[(0.0, 0.0), (100.0, 0.0), (100.0, 40.0), (0.0, 40.0)])
+    write_plots(*args, tmp_path / "without")
+    assert purple_pixels(tmp_path / "with/trajectory_plan.png") > 300
+    assert purple_pixels(tmp_path / "without/trajectory_plan.png") == 0
+
+
 def test_validate_warns_about_a_leg_it_cannot_turn_into(tmp_path):
     f = tmp_path / "tight.yaml"
     f.write_text("items:\n" + "".join(f"  - waypoint: {{north: {n}, east: {e}, depth: 5}}\n"

@@ -3,7 +3,7 @@ lines), flown twice (DO_JUMP), by the real daemon against the plant FMU in lock 
 without a duration (the run ends when the mission does): every navigation item reached on both
 passes, every survey leg flown over its length, no failsafe, and the cross-track error along the
 survey legs in summary.json (rms <= 0.2 m, max <= 1 m). The suite's one SIL survey; the README's
-(200 m x 150 m, 6 lines, 3345 s simulated) is the same planner and the same assertions at twice
+(200 m x 150 m, 6 lines, 3378 s simulated) is the same planner and the same assertions at twice
 the length, so the test flies the smaller one."""
 
 import os

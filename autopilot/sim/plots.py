@@ -16,14 +16,15 @@ PLAN_STYLE = {"color": "0.35", "lw": 1.0, "label": "planned path", "zorder": 1}
 
 
 def write_plots(t, states, refs, taus, ratios, out_dir: str | Path, title: str = "", applied=None,
-                plan: Sequence[Sequence[float]] | None = None, fence=None) -> list[Path]:
+                plan: Sequence[Sequence[float]] | None = None, fence=None, polygon=()) -> list[Path]:
     """Write trajectory_3d, trajectory_plan, position_errors, angle_errors, torques, estimates PNGs.
 
     ``states``/``refs`` are sequences of 10-state tuples (SI), ``taus`` of (tau_u, tau_q, tau_r) the
     controller demanded, ``applied`` what the actuators produced (None: not known), ``ratios`` of the
     22 estimate ratios per step (may be empty), ``plan`` a mission's planned path as (north, east,
     depth, acceptance radius) [m], from the start (radius 0) on: drawn with its waypoints and their
-    acceptance circles; ``fence`` a (fence list, origin) drawn on the plan view. Returns the paths written.
+    acceptance circles; ``fence`` a (fence list, origin) and ``polygon`` a survey's area (north, east)
+    [m] drawn on the plan view. Returns the paths written.
     """
     import matplotlib
 
@@ -60,9 +61,10 @@ def write_plots(t, states, refs, taus, ratios, out_dir: str | Path, title: str =
     fig, ax = plt.subplots(figsize=(7, 6))
     if plan:
         _draw_plan(ax, plan, plt)
-    if fence is not None:
-        from mission.plot import draw_fence
+    from mission.plot import draw_fence, draw_polygon
 
+    draw_polygon(ax, polygon)
+    if fence is not None:
         draw_fence(ax, *fence)
     ax.plot(col(states, 1), col(states, 0), **VEHICLE_STYLE)
     ax.plot(col(refs, 1), col(refs, 0), **REFERENCE_STYLE)

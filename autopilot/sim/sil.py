@@ -588,11 +588,13 @@ def _finish(out, rows, wall, scenario, name, controller, rate_hz, gcs, mission, 
             fh.write(",".join([str(tick), repr(t), *map(repr, state), *map(repr, tau), str(int(en)), str(int(fs)),
                                "+".join(kinds)]) + "\n")
     if plot:
+        from mission import survey_file
         from .plots import write_plots
 
         plan = _plan_for_plots(mission, res.states) if mission is not None else None
         write_plots(res.t, res.states, res.refs, res.taus, [], out, title=f"{name} (daemon)",  # no per-estimate log
-                    applied=res.applied, plan=plan, fence=_fence_for_plots(mission, origin))
+                    applied=res.applied, plan=plan, fence=_fence_for_plots(mission, origin),
+                    polygon=survey_file.load_polygon(mission) if mission is not None else ())
     return SilResult(summary, rows, ok=daemon_rc == 0 and not math.isnan(summary["final_position_error_m"]))
 
 
