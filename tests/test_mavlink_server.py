@@ -296,30 +296,41 @@ def test_daemon_api_mission_progress_params(inproc):
     assert srv.current_request() == (n0 + 1, 3)
 
 
+def _daemon_reads(srv):
+    """Everything the control loop reads from the MAVLink server each tick."""
+    return (srv.active_mission().waypoints, srv.latest_setpoint(), srv.setpoint_age(), srv.params.get("CTL_D0"),
+            srv.gcs_heartbeat_age())
+
+
 def test_control_loop_never_waits_on_mavlink(inproc):
-    """A 100 Hz loop reading the server's outputs while a GCS process uploads and downloads 1000 items:
-    no read blocks (everything the daemon reads is published lock-free)."""
+    """No read of the control loop can wait on the MAVLink side: each one completes while another
+    thread holds every lock the server and its parameter store have (a read that took one would
+    wait until the timeout), and a loop reading them throughout a GCS process's upload and download
+    of 1000 items sees the new mission arrive whole. No wall-clock bound (those belong in auv-bench:
+    this test once asserted 5 ms and failed under load)."""
     import subprocess
     import sys
 
     srv, _, _ = inproc
-    worst = [0.0]
-    late = [0.0]
-    stop = threading.Event()
+    locks = [srv._lock, srv._send_lock, srv.params._lock]
+    for lock in locks:
+        lock.acquire()
+    try:
+        done = threading.Event()
+        reader = threading.Thread(target=lambda: (_daemon_reads(srv), done.set()), daemon=True)
+        reader.start()
+        assert done.wait(10.0), "a control-loop read waited on a lock the MAVLink side holds"
+    finally:
+        for lock in locks:
+            lock.release()
+
+    seen, stop = [], threading.Event()
 
     def loop():
-        nxt = time.perf_counter()
         while not stop.is_set():
-            t0 = time.perf_counter()
-            srv.active_mission().waypoints
-            srv.latest_setpoint()
-            srv.setpoint_age()
-            srv.params.get("CTL_D0")
-            srv.gcs_heartbeat_age()
-            worst[0] = max(worst[0], time.perf_counter() - t0)
-            nxt += 0.01
-            late[0] = max(late[0], time.perf_counter() - nxt)
-            time.sleep(max(0.0, nxt - time.perf_counter()))
+            _daemon_reads(srv)
+            seen.append(len(srv.active_mission().mission))
+            time.sleep(0.01)
 
     t = threading.Thread(target=loop)
     t.start()
@@ -334,8 +345,8 @@ def test_control_loop_never_waits_on_mavlink(inproc):
         t.join()
     assert r.returncode == 0, r.stderr
     assert len(srv.active_mission().mission) == 1000
-    assert worst[0] < 0.005, worst[0]
-    assert late[0] < 0.05, late[0]
+    # the loop saw the old mission, then the new one whole: never a partly uploaded list
+    assert set(seen) <= {seen[0], 1000} and seen[-1] == 1000, sorted(set(seen))
 
 
 def test_decode_mode():
