@@ -99,7 +99,11 @@ def _torques(torques: TorqueLaw, t: float, sd: Sequence[float], p: VehicleParams
 
 
 class VirtualVehicle:
-    """The reference trajectory: nominal model + reference torques, RK4 with sub-steps of ``max_step`` [s]."""
+    """The reference trajectory: nominal model + reference torques, RK4 with sub-steps of ``max_step`` [s].
+
+    Per control tick the sample's rate is computed once: ``sample`` keeps it until the state, the
+    time or the torque law's settings change, and ``advance`` reuses it as the first RK4 stage (the
+    same compiled call on the same inputs, so the same floats as computing it again)."""
 
     def __init__(self, nominal: VehicleParams, sd0: Sequence[float], torques: TorqueLaw, max_step: float = 0.0025):
         self.params = nominal
@@ -111,17 +115,27 @@ class VirtualVehicle:
         self.max_step = max_step
         self._p = params_row(nominal)
         self._wk = np.empty((5, 10))
+        self._sd_arr, self._sd_of = np.array(self.sd, dtype=np.float64), self.sd  #: ``sd`` as the law reads it
+        self._settings: tuple = ()  #: (row, depth schedule) the arrays below were built from
+        self._rc = self._sched = None
+        self._sample: ReferenceSample | None = None  #: the sample at (``time``, ``sd``); its rate is ``_wk[0]``
+        self._sample_key: tuple = ()
 
     def rate(self, t: float, sd: Sequence[float], t_step: float | None = None) -> State:
         """Exact ``sd'`` at ``(t, sd)`` (discrete branches chosen at ``t_step``, default ``t``)."""
         out = np.empty(10)
-        law.ref_rate(t, np.array(sd, dtype=np.float64), self._p, np.array(self.torques.row()), self.torques.schedule(),
-                     t if t_step is None else t_step, out)
+        rc, sched = self._law_arrays()
+        law.ref_rate(t, np.array(sd, dtype=np.float64), self._p, rc, sched, t if t_step is None else t_step, out)
         return tuple(out.tolist())
 
     def sample(self) -> ReferenceSample:
         """Reference state and its derivative at the current time."""
-        return ReferenceSample(self.sd, self.rate(self.time, self.sd))
+        rc, sched = self._law_arrays()
+        if not self._holds_sample(rc):
+            k1 = self._wk[0]
+            law.ref_rate(self.time, self._state_array(), self._p, rc, sched, self.time, k1)
+            self._sample, self._sample_key = ReferenceSample(self.sd, tuple(k1.tolist())), (self.time, self.sd, rc)
+        return self._sample
 
     def step(self, dt: float) -> ReferenceSample:
         """Advance by ``dt`` [s] and return the new sample (the interface guidance also has)."""
@@ -130,7 +144,30 @@ class VirtualVehicle:
 
     def advance(self, dt: float) -> None:
         """``ceil(dt / max_step)`` RK4 sub-steps of the nominal model under the reference torques."""
-        sd = np.array(self.sd, dtype=np.float64)
-        self.time = law.ref_step(sd, self.time, self._p, np.array(self.torques.row()), self.torques.schedule(), dt,
-                                 substeps(dt, self.max_step), self._wk)
-        self.sd = tuple(sd.tolist())
+        rc, sched = self._law_arrays()
+        k1_given = self._holds_sample(rc)  # _wk[0] is the rate at (time, sd) under these settings
+        sd = self._state_array()
+        self.time = law.ref_step(sd, self.time, self._p, rc, sched, dt, substeps(dt, self.max_step), self._wk,
+                                 k1_given)
+        self.sd = self._sd_of = tuple(sd.tolist())
+        self._sample = None
+
+    def _holds_sample(self, rc: np.ndarray) -> bool:
+        """The held sample is the one at (``time``, ``sd``) under the settings ``rc``."""
+        key = self._sample_key
+        return self._sample is not None and key[0] == self.time and key[1] is self.sd and key[2] is rc
+
+    def _state_array(self) -> np.ndarray:
+        """``sd`` as a float64 vector (rebuilt only if ``sd`` was replaced from outside)."""
+        if self._sd_of is not self.sd:
+            self._sd_arr, self._sd_of = np.array(self.sd, dtype=np.float64), self.sd
+        return self._sd_arr
+
+    def _law_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """The torque law's settings and depth schedule as the compiled law reads them, rebuilt
+        only when guidance has changed them (a new row array: a held sample is then stale)."""
+        settings = (self.torques.row(), getattr(self.torques, "depth_schedule", None))
+        if settings != self._settings:
+            self._settings = settings
+            self._rc, self._sched = np.array(settings[0]), self.torques.schedule()
+        return self._rc, self._sched

@@ -105,13 +105,14 @@ def timeseries_source(path: Path, clock: RunClock) -> tuple[list[Channel], list[
     groups["/timeseries/other"] = ([c for c in header if c not in used], "further columns of timeseries.csv")
     chans = _csv_channels("", header, groups)
     recs = []
+    picks = [(ch.topic, [c for c in ch.fields if c != "t"]) for ch in chans]  # once, not per row
     for seq, row in enumerate(rows):
         t = _number(row["t"])
         if t is None:
             continue
-        for ch in chans:
-            cols = [c for c in ch.fields if c != "t"]
-            recs.append(Record(clock.ns(t), seq, ch.topic, _pick(row, cols)))
+        ns = clock.ns(t)
+        for topic, cols in picks:
+            recs.append(Record(ns, seq, topic, _pick(row, cols)))
     return chans, recs
 
 
@@ -130,12 +131,13 @@ def flight_log_source(path: Path, clock: RunClock) -> tuple[list[Channel], list[
                       "armed": "boolean", "failsafe": "string", "faults": "number"},
                       "mode, arming, failsafe and fault flags; one message per change")
     recs, last = [], None
+    picks = [(ch.topic, [c for c in ch.fields if c != "t"]) for ch in chans]  # once, not per row
     for seq, row in enumerate(rows):
         t = _number(row["t"])
         if t is None:
             continue
-        for ch in chans:
-            recs.append(Record(clock.ns(t), seq, ch.topic, _pick(row, [c for c in ch.fields if c != "t"])))
+        for topic, cols in picks:
+            recs.append(Record(clock.ns(t), seq, topic, _pick(row, cols)))
         state = tuple(row.get(c, "") for c in mode_cols)
         if state != last:
             last = state

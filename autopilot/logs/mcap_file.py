@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, BinaryIO, Iterable
 
+import orjson
 from mcap.writer import CompressionType, Writer
 
 
@@ -43,7 +44,9 @@ class Record:
 def write_mcap(path: Path | str, channels: Iterable[Channel], records: Iterable[Record]) -> dict[str, int]:
     """Write ``records`` (any order) to ``path`` sorted by time; returns the message count per topic.
 
-    A record whose topic has no channel is an error (ValueError), not dropped.
+    A record whose topic has no channel is an error (ValueError), not dropped. Messages are
+    serialised with orjson (a tenth of ``json.dumps``' cost: a 200 s run has 100,000 of them); a
+    non-finite number, which the sources already turn into None, would be written as null.
     """
     chans = {c.topic: c for c in channels}
     ordered = sorted(records)
@@ -55,7 +58,7 @@ def write_mcap(path: Path | str, channels: Iterable[Channel], records: Iterable[
             if rec.topic not in ids:
                 raise ValueError(f"record for topic {rec.topic!r}, which has no channel")
             writer.add_message(channel_id=ids[rec.topic], log_time=rec.log_time_ns, publish_time=rec.log_time_ns,
-                               sequence=seq, data=json.dumps(rec.data, allow_nan=False).encode())
+                               sequence=seq, data=orjson.dumps(rec.data))
             counts[rec.topic] += 1
         writer.finish()
     return counts
