@@ -285,6 +285,10 @@ class AdaptiveController:
         self._cur_rate, self._s, self._out = np.zeros(3), np.empty(10), np.zeros(14)
         self._frozen, self._achieved = np.zeros(3), np.zeros(3)
         self._linear = _linear_arrays(actuators)
+        #: the tick is one compiled call (law.step.controller_tick) unless a solver may be needed
+        self._one_call = actuators is None or self._linear is not None
+        self._flags = np.zeros(3)
+        self._alloc = self._linear if self._linear is not None else _NO_LAYOUT
 
     def _init_estimates(self, names, truth, initial_estimates) -> None:
         """The 22 estimates in one array (regressor order), their boxes, gains and nominal values."""
@@ -344,15 +348,28 @@ class AdaptiveController:
         """
         meas, sd, sdd = _inputs(state, ref)
         out = self._out
-        status = tick.controller_begin(meas, sd, sdd, dt, self.gains_row, self._nom_row, self._est, self._nominal,
-                                       self._mem, self._Y, self._sig, self._terms, self._cur_rate, self._s, out)
-        if status != law.OK:
+        if self._one_call:
+            status = tick.controller_tick(meas, sd, sdd, dt, self.gains_row, self._nom_row, self._est, self._lo,
+                                          self._hi, self._gamma, self._nominal, self._mem, self._Y, self._sig,
+                                          self._terms, self._cur_rate, self._s, out, self.actuators is not None,
+                                          *self._alloc, self._achieved, self._frozen, self._flags)
+        else:
+            status = tick.controller_begin(meas, sd, sdd, dt, self.gains_row, self._nom_row, self._est,
+                                           self._nominal, self._mem, self._Y, self._sig, self._terms,
+                                           self._cur_rate, self._s, out)
+        if status != law.OK and status != tick.NEEDS_SOLVER:
             raise _refusal(status, state if status == law.BAD_INPUT else self._s.tolist(), ref, out[:3].tolist())
         t = self._terms.tolist()
         result = ControlOutput(out[0].item(), out[1].item(), out[2].item(), ErrorTerms._make(t[:19]),
                                t[19], t[20], t[21])
         if dt > 0.0:
-            self._allocate_and_adapt(result, self._s[5].item(), out[3] != 0.0, dt)
+            if status == tick.NEEDS_SOLVER or not self._one_call:
+                self._allocate_and_adapt(result, self._s[5].item(), out[3] != 0.0, dt)
+            else:
+                flags = self._flags.tolist()
+                self.projection_active = flags[tick.FLAG_CLIPPED] != 0.0
+                self.frozen_steps += flags[tick.FLAG_FROZEN] != 0.0
+                self.steering_priority_steps += flags[tick.FLAG_BRAKED] != 0.0
         return result
 
     def _allocate_and_adapt(self, out: ControlOutput, u: float, braked: bool, dt: float) -> None:
@@ -429,6 +446,10 @@ class AdaptiveController:
             raise _refusal(status, state, ref, (tau_u, tau_q, tau_r))
         t = self._terms.tolist()
         return ControlOutput(tau_u, tau_q, tau_r, ErrorTerms._make(t[:19]), t[19], t[20], t[21])
+
+
+#: the allocation arrays controller_tick is given without actuators (typed as a layout's, never read)
+_NO_LAYOUT = (np.zeros((0, 3)), np.zeros((6, 0)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
 
 
 def _linear_arrays(layout: ActuatorLayout | None):

@@ -1,7 +1,8 @@
 """One controller tick, compiled: pre-filter, latency, torques, steering priority, allocation, adaptation.
 
-A tick is two calls around the allocation, so that a layout without a closed form (the active-set
-solver, numpy) can be allocated by the caller in between:
+Where the allocation needs no solver (no actuators, or a layout with a closed form) the whole tick
+is one call, :func:`controller_tick`; otherwise it is two calls around the allocation, so that a
+layout without a closed form (the active-set solver, numpy) can be allocated by the caller in between:
 
 * :func:`controller_begin`: the navigation pre-filter and the latency extrapolation (when on), the
   current estimate the design uses, the torque law (:func:`.torque.controller_eval`) and, with
@@ -205,3 +206,40 @@ def controller_finish(est, lo, hi, gamma, nominal, Y, sig, frozen, dt, gn, mem, 
         mem[MEM_CINT], mem[MEM_CINT + 1], mem[MEM_CINT + 2] = c0, c1, c2
         current_total(gn, mem)
     return clipped, any_frozen
+
+
+#: :func:`controller_tick`'s status when the allocation needs the active-set solver: the first half
+#: has run, the caller allocates and finishes the tick (:func:`freeze_flags`, :func:`controller_finish`)
+NEEDS_SOLVER = 100
+#: :func:`controller_tick`'s ``flags``: the projection acted, a channel was frozen, the surge braked
+FLAG_CLIPPED, FLAG_FROZEN, FLAG_BRAKED = 0, 1, 2
+
+
+@njit(cache=True)
+def controller_tick(meas, sd, sdd, dt, gn, nom, est, lo, hi, gamma, nominal, mem, Y, sig, terms, cur_rate, s, out,
+                    aware, K, B, alo, ahi, axis, achieved, frozen, flags):
+    """A whole tick in one call, the same steps as the two-call path: :func:`controller_begin`, then
+    (``dt > 0``) the demand produced as it is (``aware`` False: no actuators) or by the closed-form
+    allocation, the freeze of what the actuators cannot reproduce and of a braked surge, and
+    :func:`controller_finish`. ``flags`` (FLAG_*) = 1.0 where true. Returns the status of
+    :func:`controller_begin`, or :data:`NEEDS_SOLVER` after it."""
+    flags[FLAG_CLIPPED] = flags[FLAG_FROZEN] = flags[FLAG_BRAKED] = 0.0
+    status = controller_begin(meas, sd, sdd, dt, gn, nom, est, nominal, mem, Y, sig, terms, cur_rate, s, out)
+    if status != OK or dt <= 0.0:
+        return status
+    if aware:
+        if allocate_decoupled(out[0], out[1], out[2], K, B, alo, ahi, axis, achieved) == ALLOC_SOLVER:
+            return NEEDS_SOLVER
+        freeze_flags(out[:3], achieved, frozen)
+    else:
+        for j in range(3):
+            achieved[j] = out[j]
+            frozen[j] = 0.0
+    if out[3] != 0.0:  # the surge law's torque was overridden: its gradient no longer describes tau_u
+        frozen[0] = 1.0
+        flags[FLAG_BRAKED] = 1.0
+    clipped, any_frozen = controller_finish(est, lo, hi, gamma, nominal, Y, sig, frozen, dt, gn, mem, cur_rate,
+                                            achieved)
+    flags[FLAG_CLIPPED] = 1.0 if clipped else 0.0
+    flags[FLAG_FROZEN] = 1.0 if any_frozen else 0.0
+    return OK
