@@ -335,6 +335,13 @@ class AdaptiveController:
         return {"surge": tuple(self.surge.theta_hat), "pitch": tuple(self.pitch.theta_hat),
                 "yaw": tuple(self.yaw.theta_hat)}
 
+    def estimate_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """The surge, pitch and yaw estimates as new lists, from one copy of the 22 (a snapshot another
+        thread may keep: the controller never changes a list it has handed out)."""
+        e = self._est.tolist()
+        (a, b), (c, d), (f, g) = law.CHANNELS
+        return e[a:b], e[c:d], e[f:g]
+
     def estimate_ratios(self) -> list[float]:
         """All 22 ``theta_hat / theta_nominal`` ratios (surge, pitch, yaw order)."""
         return (self._est / self._nominal).tolist()

@@ -175,14 +175,14 @@ class Daemon:
 
     def _log_mcap(self, tick: int, now_s: float, nav, out, feedback=None) -> None:
         """Hand this tick to the MCAP writer thread (a tuple and a deque append; timed, it is the
-        log's whole cost to the tick). The estimates go as references: the controller replaces its
-        lists each step, never changes one. Loop timing is the previous tick's: this one is not over."""
+        log's whole cost to the tick). The estimates go as one copy of the 22, split per channel
+        (``estimate_lists``). Loop timing is the previous tick's: this one is not over."""
         start = time.perf_counter()
         s, ctl = self.stats, self.pilot.controller
         self.mcap_log.put((now_s, tick, out.mode.value, out.armed, out.failsafe, out.faults,
                            nav.state if nav is not None else None, out.reference, out.tau, out.thrusts, out.fins,
-                           (ctl.nominal, ctl.surge.theta_hat, ctl.pitch.theta_hat, ctl.yaw.theta_hat)
-                           if ctl is not None and out.reference is not None else None,
+                           (ctl.nominal, *ctl.estimate_lists()) if ctl is not None and out.reference is not None
+                           else None,
                            out.events, s.exec_s[-1] if s.exec_s else 0.0, s.jitter_s[-1] if s.jitter_s else 0.0,
                            self.mcap_enqueue_s[-1] if self.mcap_enqueue_s else 0.0, s.overruns)
                           + ((feedback,) if feedback is not None else ()))
