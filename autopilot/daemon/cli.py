@@ -10,6 +10,7 @@ the flag or the config key; 3 any other operating-system error at start.
 from __future__ import annotations
 
 import argparse
+import gc
 import logging
 import signal
 import sys
@@ -85,6 +86,7 @@ def main(argv: list[str] | None = None) -> int:
 
     # compile (or load) the law now: the loop must never stall on a first call
     log.info("control law compiled and loaded in %.2f s", warm_up())
+    log.info("start-up heap frozen: %d objects out of the collector's generations", freeze_start_up_heap())
 
     def on_signal(signum, _frame):
         log.info("signal %d: stopping", signum)
@@ -109,6 +111,17 @@ def main(argv: list[str] | None = None) -> int:
             Path(args.stats_out).write_text(json.dumps({**daemon.stats.summary_ms(), **daemon.mcap_summary()}),
                                             encoding="utf-8")
     return 0
+
+
+def freeze_start_up_heap() -> int:
+    """Collect once, then move every object alive (modules, the compiled law, config, links: about
+    135,000, kept for the whole flight) out of the collector's generations (``gc.freeze``). A full
+    collection of that heap took 118-185 ms (Intel Xeon, 2 shared cores): one in flight would miss a
+    dozen ticks. After the freeze one scans only what the flight itself has allocated (0.01 ms).
+    Returns how many objects are frozen."""
+    gc.collect()
+    gc.freeze()
+    return gc.get_freeze_count()
 
 
 def write_signing_key(path: Path) -> int:
