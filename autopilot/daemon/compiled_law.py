@@ -65,7 +65,24 @@ def warm_up() -> float:
         ctrl = AdaptiveController(VehicleParams(), **kw)
         ctrl.step(state, ref, 0.01)
         ctrl.step(state, ref, 0.01)
+    _warm_reference(ref.sd)
     return time.perf_counter() - t0
+
+
+def _warm_reference(sd0) -> None:
+    """The reference generator the guidance advances every tick (with and without a depth schedule),
+    and the angle wrap the guidance calls (without it the first tick after arming compiled it)."""
+    from autopilot.core.params import VehicleParams
+    from autopilot.core.reference import CommandedReferenceTorques, PaperReferenceTorques, VirtualVehicle
+    from autopilot.core.virtual_controls import wrap_angle
+
+    wrap_angle(1.0)
+    for torques in (CommandedReferenceTorques(), CommandedReferenceTorques(depth_schedule=((0.0, 5.0),)),
+                    PaperReferenceTorques()):
+        reference = VirtualVehicle(VehicleParams(), sd0, torques, 0.01)
+        reference.sample()
+        reference.step(0.01)
+        reference.rate(0.0, sd0)
 
 
 def precompile_report() -> str:
