@@ -38,6 +38,7 @@ nav:
       - "The ocean and the vehicle as they are": guides/ocean.md
       - Robustness campaigns: guides/campaigns.md
       - Tests on a kernel SocketCAN: guides/testing.md
+      - "Performance: what a tick costs and what stalls it": guides/performance.md
   - Reference:
       - MAVLink support: reference/mavlink.md
       - Parameters: reference/parameters.md
