@@ -288,7 +288,7 @@ class AdaptiveController:
         #: the tick is one compiled call (law.step.controller_tick) unless a solver may be needed
         self._one_call = actuators is None or self._linear is not None
         self._flags = np.zeros(3)
-        self._alloc = self._linear if self._linear is not None else _NO_LAYOUT
+        self._alloc = self._linear if self._linear is not None else _no_layout()
 
     def _init_estimates(self, names, truth, initial_estimates) -> None:
         """The 22 estimates in one array (regressor order), their boxes, gains and nominal values."""
@@ -455,8 +455,9 @@ class AdaptiveController:
         return ControlOutput(tau_u, tau_q, tau_r, ErrorTerms._make(t[:19]), t[19], t[20], t[21])
 
 
-#: the allocation arrays controller_tick is given without actuators (typed as a layout's, never read)
-_NO_LAYOUT = (np.zeros((0, 3)), np.zeros((6, 0)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64))
+def _no_layout() -> tuple[np.ndarray, ...]:
+    """The allocation arrays controller_tick is given without actuators (typed as a layout's, never read)."""
+    return np.zeros((0, 3)), np.zeros((6, 0)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
 
 
 def _linear_arrays(layout: ActuatorLayout | None):
