@@ -64,6 +64,10 @@ UNITS: dict[str, dict[str, int]] = {
     "kg.m2/s": {"kg": 1, "m": 2, "s": -1},
     "N/s": {"kg": 1, "m": 1, "s": -3},
     "N.m/s": {"kg": 1, "m": 2, "s": -3},
+    "kg/m3": {"kg": 1, "m": -3},
+    "m2": {"m": 2},
+    "1/rad": {"rad": -1},
+    "1": {},
 }
 LOG_CATEGORIES = (
     ("logStatusError", "errors (always reported)"),
@@ -79,7 +83,7 @@ class BuildError(RuntimeError):
 class Variable:
     vr: int
     c_name: str
-    kind: str  # AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP, AUV_FORCE, AUV_ACT
+    kind: str  # AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP, AUV_FORCE, AUV_ACT, ...
     start: float
     unit: str
     description: str
@@ -230,6 +234,9 @@ def _attrs(v: Variable) -> tuple[str, str, str]:
         "AUV_STEP": ("parameter", "fixed", "exact"),
         "AUV_FORCE": ("output", "discrete", "calculated"),  # changes at each step, not continuously
         "AUV_ACT": ("parameter", "fixed", "exact"),
+        "AUV_SHARP": ("parameter", "fixed", "exact"),
+        "AUV_FREE": ("parameter", "fixed", "exact"),
+        "AUV_FIN": ("local", "discrete", "calculated"),  # the servos' deflections, readable, not outputs
     }[v.kind]
 
 
@@ -262,7 +269,7 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
             real = f'unit="{escape(v.unit)}"'
             if v.kind == "AUV_DER":
                 real += f' derivative="{by_name[v.c_name[4:]].vr + 1}"'
-            if v.kind not in ("AUV_STATE", "AUV_DER", "AUV_FORCE"):
+            if v.kind not in ("AUV_STATE", "AUV_DER", "AUV_FORCE", "AUV_FIN"):
                 real += f' start="{_fmt(v.start)}"'
             init_attr = f' initial="{init}"' if init else ""
             body.append(
@@ -301,7 +308,7 @@ def model_description(fmi_version: int, token: str, sources: list[str]) -> str:
         extra = ""
         if v.kind == "AUV_DER":
             extra += f' derivative="{by_name[v.c_name[4:]].vr}"'
-        if v.kind not in ("AUV_STATE", "AUV_DER", "AUV_FORCE"):
+        if v.kind not in ("AUV_STATE", "AUV_DER", "AUV_FORCE", "AUV_FIN"):
             extra += f' start="{_fmt(v.start)}"'
         init_attr = f' initial="{init}"' if init else ""
         body.append(

@@ -97,7 +97,7 @@ Status inst_set_reals(Instance *inst, const unsigned int *vr, size_t n, const do
             inst_log(inst, ST_ERROR, "logStatusError", "set real: unknown value reference %u", vr[i]);
             return ST_ERROR;
         }
-        if (kind == AUV_STATE || kind == AUV_DER || kind == AUV_FORCE) {
+        if (kind == AUV_STATE || kind == AUV_DER || kind == AUV_FORCE || kind == AUV_FIN) {
             inst_log(inst, ST_ERROR, "logStatusError", "set real: %s is an output and cannot be set",
                      var_name(vr[i]));
             return ST_ERROR;

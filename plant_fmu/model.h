@@ -12,6 +12,13 @@
  * default) make the acting forces the commanded ones exactly, as before. In model exchange the
  * derivatives use the commanded forces (the lag and the limit are a co-simulation feature).
  *
+ * The true plant's actuators (autopilot/core/plant_actuators.py, term for term): up to four fins
+ * (slot k: finK_*; area 0 = no fin) whose deflections finK_angle follow the commands finK_cmd
+ * (clipped to the travel) through the servos' lag and rate limit, and whose speed-squared lift, with
+ * stall past fin_stall_angle, adds pitch and yaw moments; the surge force limited to thrust_max_u;
+ * the net buoyancy. With no fin, no limit and no buoyancy the plant is the one above, bit for bit.
+ * In model exchange the fins sit at their commands within their travel.
+ *
  * AUV_VARIABLES is the single table of variables: the C code builds its enum and start values from it
  * and the Python build script (plant_fmu/build.py) parses it to write modelDescription.xml.
  * Columns: value reference, C name, kind, start value, unit, description.
@@ -76,7 +83,47 @@
     X(51, thruster_time_constant, AUV_ACT, 0.0, "s", "first-order lag of the thrusters' forces (0: none)") \
     X(52, thruster_rate_u, AUV_ACT, 0.0, "N/s",     "rate limit of the surge force (0: none)") \
     X(53, thruster_rate_q, AUV_ACT, 0.0, "N.m/s",   "rate limit of the pitch moment (0: none)") \
-    X(54, thruster_rate_r, AUV_ACT, 0.0, "N.m/s",   "rate limit of the yaw moment (0: none)")
+    X(54, thruster_rate_r, AUV_ACT, 0.0, "N.m/s",   "rate limit of the yaw moment (0: none)") \
+    X(55, rho, AUV_ACT, 1025.0, "kg/m3", "water density (fin lift)") \
+    X(56, fin_stall_angle, AUV_ACT, 0.0, "rad", "fin stall angle of the effective angle of attack (0: no stall)") \
+    X(57, fin_stall_sharpness, AUV_SHARP, 50.0, "1/rad", "how fast the fin lift blends into the flat-plate lift past the stall angle") \
+    X(58, fin_normal_coefficient, AUV_ACT, 1.2, "1", "normal-force coefficient C_N90 of the fins' flat-plate lift beyond stall") \
+    X(59, fin_time_constant, AUV_ACT, 0.0, "s", "first-order lag of the fin servos (0: none)") \
+    X(60, fin_rate_limit, AUV_ACT, 0.0, "rad/s", "rate limit of the fin servos (0: none)") \
+    X(61, thrust_max_u, AUV_ACT, 0.0, "N", "largest |surge force| of the propeller/thrusters (0: no limit)") \
+    X(62, net_buoyancy, AUV_FREE, 0.0, "N", "net buoyancy B - W (> 0 floats up)") \
+    X(63, fin1_x, AUV_FREE, 0.0, "m", "fin 1: position on the hull axis (aft < 0)") \
+    X(64, fin1_ly, AUV_FREE, 0.0, "1", "fin 1: lift direction of a positive deflection, y (unit with lz)") \
+    X(65, fin1_lz, AUV_FREE, 0.0, "1", "fin 1: lift direction of a positive deflection, z") \
+    X(66, fin1_area, AUV_ACT, 0.0, "m2", "fin 1: planform area (0: no fin in this slot)") \
+    X(67, fin1_lift_slope, AUV_ACT, 0.0, "1/rad", "fin 1: lift-curve slope C_La") \
+    X(68, fin1_max_angle, AUV_ACT, 0.0, "rad", "fin 1: deflection limit (travel +-)") \
+    X(69, fin1_cmd, AUV_INPUT, 0.0, "rad", "fin 1: commanded deflection") \
+    X(70, fin1_angle, AUV_FIN, 0.0, "rad", "fin 1: deflection of the servo (after lag, rate limit and travel)") \
+    X(71, fin2_x, AUV_FREE, 0.0, "m", "fin 2: position on the hull axis (aft < 0)") \
+    X(72, fin2_ly, AUV_FREE, 0.0, "1", "fin 2: lift direction of a positive deflection, y (unit with lz)") \
+    X(73, fin2_lz, AUV_FREE, 0.0, "1", "fin 2: lift direction of a positive deflection, z") \
+    X(74, fin2_area, AUV_ACT, 0.0, "m2", "fin 2: planform area (0: no fin in this slot)") \
+    X(75, fin2_lift_slope, AUV_ACT, 0.0, "1/rad", "fin 2: lift-curve slope C_La") \
+    X(76, fin2_max_angle, AUV_ACT, 0.0, "rad", "fin 2: deflection limit (travel +-)") \
+    X(77, fin2_cmd, AUV_INPUT, 0.0, "rad", "fin 2: commanded deflection") \
+    X(78, fin2_angle, AUV_FIN, 0.0, "rad", "fin 2: deflection of the servo (after lag, rate limit and travel)") \
+    X(79, fin3_x, AUV_FREE, 0.0, "m", "fin 3: position on the hull axis (aft < 0)") \
+    X(80, fin3_ly, AUV_FREE, 0.0, "1", "fin 3: lift direction of a positive deflection, y (unit with lz)") \
+    X(81, fin3_lz, AUV_FREE, 0.0, "1", "fin 3: lift direction of a positive deflection, z") \
+    X(82, fin3_area, AUV_ACT, 0.0, "m2", "fin 3: planform area (0: no fin in this slot)") \
+    X(83, fin3_lift_slope, AUV_ACT, 0.0, "1/rad", "fin 3: lift-curve slope C_La") \
+    X(84, fin3_max_angle, AUV_ACT, 0.0, "rad", "fin 3: deflection limit (travel +-)") \
+    X(85, fin3_cmd, AUV_INPUT, 0.0, "rad", "fin 3: commanded deflection") \
+    X(86, fin3_angle, AUV_FIN, 0.0, "rad", "fin 3: deflection of the servo (after lag, rate limit and travel)") \
+    X(87, fin4_x, AUV_FREE, 0.0, "m", "fin 4: position on the hull axis (aft < 0)") \
+    X(88, fin4_ly, AUV_FREE, 0.0, "1", "fin 4: lift direction of a positive deflection, y (unit with lz)") \
+    X(89, fin4_lz, AUV_FREE, 0.0, "1", "fin 4: lift direction of a positive deflection, z") \
+    X(90, fin4_area, AUV_ACT, 0.0, "m2", "fin 4: planform area (0: no fin in this slot)") \
+    X(91, fin4_lift_slope, AUV_ACT, 0.0, "1/rad", "fin 4: lift-curve slope C_La") \
+    X(92, fin4_max_angle, AUV_ACT, 0.0, "rad", "fin 4: deflection limit (travel +-)") \
+    X(93, fin4_cmd, AUV_INPUT, 0.0, "rad", "fin 4: commanded deflection") \
+    X(94, fin4_angle, AUV_FIN, 0.0, "rad", "fin 4: deflection of the servo (after lag, rate limit and travel)")
 
 enum {
 #define AUV_ENUM_(vr, name, kind, start, unit, desc) AUV_VR_##name = vr,
@@ -91,9 +138,14 @@ enum {
 #define AUV_VR_START0 AUV_VR_x0    /* initial-state parameters 37..46 */
 #define AUV_VR_FORCE0 AUV_VR_thrust_tau_u  /* acting forces 48..50 */
 #define AUV_VR_RATE0 AUV_VR_thruster_rate_u  /* their rate limits 52..54 */
+#define AUV_NFINS 4                 /* fin slots, 8 variables each from fin1_x: */
+#define AUV_VR_FIN0 AUV_VR_fin1_x
+#define AUV_FIN_STRIDE 8
+enum { AUV_FIN_X, AUV_FIN_LY, AUV_FIN_LZ, AUV_FIN_AREA, AUV_FIN_SLOPE, AUV_FIN_MAX, AUV_FIN_CMD, AUV_FIN_ANGLE };
 
 /* Variable kinds (what the glue may set and when). */
-enum { AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP, AUV_FORCE, AUV_ACT };
+enum { AUV_STATE, AUV_DER, AUV_INPUT, AUV_MASS, AUV_DAMP, AUV_START, AUV_STEP, AUV_FORCE, AUV_ACT,
+       AUV_SHARP, AUV_FREE, AUV_FIN };
 
 /* All model data: plain old data, so an FMU state is a memcpy of it. */
 typedef struct {

@@ -8,7 +8,9 @@
     plant.close()
 
 ``thrusters=ThrusterDynamics(time_constant_s=0.2, rate_limit=(5000.0, 4000.0, 8000.0))`` sets the
-FMU's thruster lag and rate limits (off by default: the commanded forces act at once).
+FMU's thruster lag and rate limits (off by default: the commanded forces act at once);
+``actuators=PlantActuators(...)`` (:mod:`autopilot.core.plant_actuators`) its fins, servos, stall,
+thrust limit and net buoyancy, the fins commanded by ``set_inputs(..., fin_cmd=(...))``.
 
 Per step it makes exactly one set-real call (the 6 inputs), one doStep and one get-real call (the 10
 outputs). The value references and the ctypes buffers are built once, and the calls go straight to
@@ -30,6 +32,7 @@ from pathlib import Path
 from typing import Sequence
 
 from autopilot.core.params import STATE_NAMES, VehicleParams
+from autopilot.core.plant_actuators import PlantActuators
 
 from .build import cached_fmu
 
@@ -114,6 +117,7 @@ class FmuPlant:
         fmu_path: str | os.PathLike[str] | None = None,
         instance_name: str = "auv",
         thrusters: ThrusterDynamics | None = None,
+        actuators: PlantActuators | None = None,
     ):
         from fmpy.fmi2 import FMU2Slave
         from fmpy.fmi3 import FMU3Slave
@@ -163,6 +167,15 @@ class FmuPlant:
         values = {**params.to_dict(), **dict(zip(START_NAMES, state0)), "h": self.max_step}
         if thrusters is not None:
             values.update(thrusters.fmu_values())
+        n_fins = 0
+        #: the plant's actuators beyond ideal forces (None: none), as PythonPlant's
+        self.actuators = None if actuators is None or actuators.is_ideal else actuators
+        if self.actuators is not None:
+            values.update(actuators.fmu_values())
+            n_fins = len(actuators.fins)
+        #: the fins' commands and deflections [rad] (the servos' outputs), in the fins' order
+        self.fin_cmd: tuple[float, ...] = (0.0,) * n_fins
+        self.fin_angles: tuple[float, ...] = (0.0,) * n_fins
         self._vr = vr
         names = list(values)
         setter = fmu.setReal if fmi_version == 2 else fmu.setFloat64
@@ -177,9 +190,11 @@ class FmuPlant:
             self.close()
             raise
 
-        n_in, n_out = len(INPUT_NAMES), len(STATE_NAMES)
-        self._in_vr = (ctypes.c_uint32 * n_in)(*[vr[n] for n in INPUT_NAMES])
-        self._out_vr = (ctypes.c_uint32 * n_out)(*[vr[n] for n in STATE_NAMES])
+        in_names = INPUT_NAMES + tuple(f"fin{k}_cmd" for k in range(1, n_fins + 1))
+        out_names = STATE_NAMES + tuple(f"fin{k}_angle" for k in range(1, n_fins + 1))
+        n_in, n_out = len(in_names), len(out_names)
+        self._in_vr = (ctypes.c_uint32 * n_in)(*[vr[n] for n in in_names])
+        self._out_vr = (ctypes.c_uint32 * n_out)(*[vr[n] for n in out_names])
         self._in = (ctypes.c_double * n_in)()
         self._out = (ctypes.c_double * n_out)()
         f = fmu._functions
@@ -218,12 +233,18 @@ class FmuPlant:
             raise self._fail(getattr(fn, "__name__", "FMI call"), getattr(exc, "status", -1)) from None
 
     # -- PythonPlant interface ---------------------------------------------------------------------
-    def set_inputs(self, tau: Sequence[float], current_ned: Sequence[float] = (0.0, 0.0, 0.0)) -> None:
+    def set_inputs(self, tau: Sequence[float], current_ned: Sequence[float] = (0.0, 0.0, 0.0),
+                   fin_cmd: Sequence[float] | None = None) -> None:
         tu, tq, tr = tau
         cn, ce, cd = current_ned
         self.tau = (float(tu), float(tq), float(tr))
         self.current_ned = (float(cn), float(ce), float(cd))
-        self._in[:] = (*self.tau, *self.current_ned)
+        if fin_cmd is not None:
+            cmd = tuple(float(v) for v in fin_cmd)
+            if len(cmd) != len(self.fin_cmd):
+                raise ValueError(f"fin_cmd: expected {len(self.fin_cmd)} fin angles [rad], got {fin_cmd!r}")
+            self.fin_cmd = cmd
+        self._in[:] = (*self.tau, *self.current_ned, *self.fin_cmd)
 
     def step(self, dt: float) -> State:
         """Advance one communication step of ``dt`` [s]: one set-inputs, one doStep, one get-outputs."""
@@ -239,7 +260,11 @@ class FmuPlant:
         rc = self._get(*self._get_args)
         if rc > 1:
             raise self._fail("get outputs", rc)
-        self.state = tuple(self._out)
+        if self.fin_angles:
+            out = tuple(self._out)
+            self.state, self.fin_angles = out[:10], out[10:]
+        else:
+            self.state = tuple(self._out)
         return self.state
 
     def thrust_forces(self) -> tuple[float, float, float]:
@@ -251,7 +276,8 @@ class FmuPlant:
         rc = self._get(*self._get_args)
         if rc > 1:
             raise self._fail("get outputs", rc)
-        self.state = tuple(self._out)
+        out = tuple(self._out)
+        self.state, self.fin_angles = out[:10], out[10:]
         return self.state
 
     def close(self) -> None:

@@ -21,15 +21,15 @@ from dataclasses import dataclass, field
 from math import sqrt
 from typing import Any
 
-from autopilot.core.allocation import ActuatorLayout, default_layout
+from autopilot.core.allocation import ActuatorLayout, achieved_tau, allocate, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains
-from autopilot.core.dynamics import PythonPlant
+from autopilot.core.dynamics import PythonPlant, fin_moments
 from autopilot.core.params import STATE_NAMES, ConfigError
 from autopilot.core.virtual_controls import wrap_angle
 
 from .loop_shared import REFERENCE_MAX_STEP_S, STEADY_FRACTION, through_actuators
 from .ocean import Current
-from .scenarios import Scenario, get_scenario, with_overrides
+from .scenarios import Scenario, get_scenario, on_vehicle, with_overrides
 
 PLANTS = ("python", "fmu")
 #: ``run_scenario(simulator=...)``: the compiled loop where it covers the run, or always the Python loop.
@@ -57,20 +57,24 @@ class SimResult:
     current_estimates: list[tuple[float, float, float]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
     waypoint_events: list[tuple[float, str, int]] = field(default_factory=list)
+    #: the plant's fin deflections [rad] per step (a vehicle with fins in its plant)
+    fin_angles: list[tuple[float, ...]] = field(default_factory=list)
 
 
-def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2, thrusters=None):
-    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`): the thrusters' lag and rate limit."""
+def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2, thrusters=None,
+               actuators=None):
+    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`): the thrusters' lag and rate
+    limit; ``actuators`` (:class:`~autopilot.core.plant_actuators.PlantActuators`): fins, thrust limit, buoyancy."""
     if kind == "python":
         if thrusters is not None and not thrusters.is_off:
             return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step,
-                               thrusters.time_constant_s, thrusters.rate_limit)
-        return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step)
+                               thrusters.time_constant_s, thrusters.rate_limit, actuators=actuators)
+        return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step, actuators=actuators)
     if kind == "fmu":
         from plant_fmu.plant import FmuPlant
 
         return FmuPlant(scenario.plant, scenario.vehicle_initial_state, max_step=max_step, fmi_version=fmi_version,
-                        thrusters=thrusters)
+                        thrusters=thrusters, actuators=actuators)
     raise ConfigError(f"plant: expected one of {', '.join(PLANTS)}, got {kind!r}")
 
 
@@ -95,6 +99,7 @@ def run_scenario(
     initial_estimates=None,
     simulator: str = "auto",
     converged_below_m: float = 0.1,
+    vehicle=None,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
@@ -102,12 +107,25 @@ def run_scenario(
     :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation);
     ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only); ``initial_estimates``
     the controller's starting estimates per channel (default ``estimate_factor`` x nominal);
-    ``converged_below_m`` [m] the bound of the summary's ``settle_time_converged_s``.
+    ``converged_below_m`` [m] the bound of the summary's ``settle_time_converged_s``; ``vehicle`` a
+    vehicle file's name or path or a :class:`autopilot.vehicle_files.Vehicle`: its nominal model,
+    true plant and plant actuators, layout, gains and guidance fly the scenario (:func:`on_vehicle`)
+    where the arguments do not say otherwise.
     ``simulator``: ``"auto"`` flies the run with the compiled loop of :mod:`autopilot.sim.batch`
     when it covers the options (the same time series and summary, bit for bit, several times
     faster), else with the loop below; ``"scalar"`` always with the loop below."""
     if simulator not in SIMULATORS:
         raise ConfigError(f"simulator: expected one of {', '.join(SIMULATORS)}, got {simulator!r}")
+    plant_actuators = None
+    if vehicle is not None:
+        vehicle = _vehicle(vehicle)
+        scenario = on_vehicle(get_scenario(scenario) if isinstance(scenario, str) else scenario, vehicle)
+        layout, gains = layout or vehicle.actuators, gains or vehicle.gains
+        thrusters = thrusters if thrusters is not None else vehicle_thrusters(vehicle)
+        if actuator_aware is None and vehicle.actuator_aware is not None:
+            actuator_aware = vehicle.actuator_aware and actuator_limits
+        if vehicle.has_plant_actuators:
+            plant_actuators, simulator = vehicle.plant_actuators, "scalar"  # the compiled loop has no fins
     if simulator == "auto":
         batched = run_batched(dict(
             scenario=scenario, controller=controller, plant=plant, rate_hz=rate_hz, duration=duration,
@@ -132,8 +150,9 @@ def run_scenario(
                               current_compensation=current_compensation, initial_estimates=initial_estimates,
                               actuators=layout if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
-    vehicle = make_plant(plant, sc, thrusters=thrusters)
+    vehicle = make_plant(plant, sc, thrusters=thrusters, actuators=plant_actuators)
     actuators = layout if actuator_limits else None
+    fins = bool(getattr(vehicle, "fin_angles", ()))  # the plant's own fins take the fin commands
     if nav_errors is not None:
         nav_errors.reset(dt)
     res = SimResult(sc)
@@ -148,7 +167,12 @@ def run_scenario(
             out = ctrl.step(nav, ref, dt)
             tau = (out.tau_u, out.tau_q, out.tau_r)
             applied = tau
-            if actuators is not None:
+            if fins:
+                applied, saturated = fly_finned_plant(vehicle, actuators, tau, nav, state, sc.current.ned(t),
+                                                      ctrl.allocation_for(actuators, tau, nav[5]) if actuators else None)
+                res.saturated_steps += saturated
+                res.fin_angles.append(vehicle.fin_angles)
+            elif actuators is not None:
                 applied, saturated = through_actuators(actuators, tau, nav[5], state[5], ctrl.allocation_for(actuators, tau, nav[5]))
                 res.saturated_steps += saturated
             res.t.append(t)
@@ -164,7 +188,8 @@ def run_scenario(
                 res.current_estimates.append(ctrl.current_ned)
             if tracks_waypoints:
                 res.waypoint_events += [(t, kind, i) for kind, i in reference.update_vehicle_progress(nav[:3])]
-            vehicle.set_inputs(applied, sc.current.ned(t))
+            if not fins:
+                vehicle.set_inputs(applied, sc.current.ned(t))
             state = vehicle.step(dt)
             ref = reference.step(dt)
             if progress is not None and k % 100 == 0:
@@ -192,6 +217,37 @@ def run_scenario(
     return res
 
 
+def _vehicle(vehicle):
+    """A :class:`~autopilot.vehicle_files.Vehicle` from itself, a name or a file."""
+    from autopilot.vehicle_files import Vehicle, load_vehicle
+
+    return vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
+
+
+def vehicle_thrusters(vehicle):
+    """The vehicle file's thruster dynamics in the plant (a ThrusterDynamics), None when it has none."""
+    from plant_fmu.plant import ThrusterDynamics
+
+    td = ThrusterDynamics(vehicle.thruster_time_constant_s, vehicle.thruster_rate_limit)
+    return None if td.is_off else td
+
+
+def fly_finned_plant(plant, layout, tau, nav, state, current, allocation=None):
+    """Give a plant with its own fins its inputs for the step: with ``layout`` (actuator limits on),
+    the allocation's thrusts as forces and its fin angles as the fins' commands; without, ``tau``
+    as ideal forces. Returns ``((tau_u, tau_q, tau_r) acting at the step's start, saturated)``:
+    the thrusts' forces plus the plant's fins' moments at their deflections then."""
+    saturated = False
+    if layout is None:
+        plant.set_inputs(tau, current)
+    else:
+        res = allocation if allocation is not None else allocate(layout, tau, nav[5])
+        plant.set_inputs(achieved_tau(layout, res.thrust, (), u=0.0), current, res.fin_angle)
+        saturated = res.saturated
+    mq, nr = fin_moments(state, plant.actuators, plant.fin_angles)
+    return (plant.tau[0], plant.tau[1] + mq, plant.tau[2] + nr), saturated
+
+
 def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, wall: float, actuator_limits: bool,
                    nav_errors, thrusters, ctrl: AdaptiveController, converged_below_m: float = 0.1) -> None:
     """``res.summary`` of a flown run (both simulators)."""
@@ -200,6 +256,15 @@ def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, 
     res.summary["thruster_dynamics"] = None if thrusters is None else {
         "time_constant_s": thrusters.time_constant_s, "rate_limit": list(thrusters.rate_limit)}
     res.summary.update(controller_summary(ctrl, res))
+    if res.fin_angles:
+        res.summary.update(fin_summary(res.fin_angles, 1.0 / rate_hz))
+
+
+def fin_summary(angles: list[tuple[float, ...]], dt: float) -> dict[str, float]:
+    """The largest fin deflection [rad] and deflection rate [rad/s] of the run (the plant's servos)."""
+    rates = [abs(b - a) / dt for p, n in zip(angles, angles[1:]) for a, b in zip(p, n)]
+    return {"peak_fin_angle_rad": max(abs(a) for row in angles for a in row),
+            "peak_fin_rate_radps": max(rates, default=0.0)}
 
 
 def run_batched(arguments: dict[str, Any]) -> SimResult | None:

@@ -168,6 +168,21 @@ def _positive(value: Any, key: str) -> float:
     return float(value)
 
 
+def on_vehicle(s: Scenario, vehicle) -> Scenario:
+    """``s`` flown by ``vehicle`` (an :class:`autopilot.vehicle_files.Vehicle`): its nominal model and
+    true plant; a waypoint run's guidance settings under the scenario's own; a commanded run at the
+    vehicle's ``scenario_speed_mps`` (reference and settings) when the file gives one."""
+    kw: dict = {"plant": vehicle.plant, "nominal": vehicle.nominal}
+    settings = dict(s.reference_settings)
+    if s.reference_kind == "waypoints":
+        settings["guidance"] = {**vehicle.guidance, **settings.get("guidance", {})}
+    speed = vehicle.scenario_speed_mps
+    if s.reference_kind == "commanded" and speed is not None:
+        settings["speed_mps"] = speed
+        kw["reference_initial_state"] = s.reference_initial_state[:5] + (speed,) + s.reference_initial_state[6:]
+    return replace(s, reference_settings=settings, **kw)
+
+
 def with_overrides(s: Scenario, duration_s: float | None = None, estimate_factor: float | None = None,
                    current: Current | None = None) -> Scenario:
     kw: dict = {} if current is None else {"current": current}

@@ -7,7 +7,7 @@ row ``w`` the ocean current (``W_*``). The state is ``(x, y, z, theta, psi, u, v
 
 from __future__ import annotations
 
-from math import cos, pi, sin, tanh
+from math import atan2, cos, exp, pi, sin, tanh
 
 from numba import njit
 
@@ -180,3 +180,100 @@ def plant_step_thrusters(s, forces, command, rate_limit, lag_gain, p, cn, ce, cd
     for _ in range(n):
         thruster_update(forces, command, rate_limit, lag_gain, h)
         plant_step(s, forces[0], forces[1], forces[2], p, cn, ce, cd, h, 1, wk)
+
+
+# --- the true plant's actuators (autopilot/core/plant_actuators.py): fins, propeller limit, buoyancy ---
+# fin row columns and settings row columns (PlantActuators.rows)
+F_X, F_LY, F_LZ, F_LIFT, F_SLOPE, F_MAX = range(6)
+A_STALL, A_SHARP, A_CN90, A_SERVO_T, A_SERVO_RATE, A_THRUST_MAX, A_BUOY = range(7)
+
+
+@njit(cache=True)
+def lift_curve(alpha, a0, m, cn):
+    """The normalised lift ``s(alpha)`` [rad] for the stall angle ``a0`` [rad]: ``alpha`` below
+    it, blended (Beard & McLain 2012, eq. 4.10, sharpness ``m`` [1/rad]) into the flat plate's
+    normal-force lift ``cn sin(alpha) cos(alpha)`` beyond it (``cn = C_N90 / C_La`` [rad])."""
+    e1 = exp(-m * (alpha - a0))
+    e2 = exp(m * (alpha + a0))
+    sigma = (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
+    return (1.0 - sigma) * alpha + sigma * cn * sin(alpha) * cos(alpha)
+
+
+@njit(cache=True)
+def fin_moments(s, angles, fins, a):
+    """``(M, N)`` [N m] of the fins at deflections ``angles`` [rad] in state ``s`` (speed-squared
+    lift; with stall, the increment of the lift curve at the fin's flow angle)."""
+    u, v, w, q, r = s[5], s[6], s[7], s[8], s[9]
+    uu = u * abs(u)
+    mq = 0.0
+    nr = 0.0
+    for k in range(fins.shape[0]):
+        x, ly, lz = fins[k, F_X], fins[k, F_LY], fins[k, F_LZ]
+        d = angles[k]
+        if a[A_STALL] > 0.0:
+            alpha = atan2(-(ly * (v + x * r) + lz * (w - x * q)), abs(u))
+            a0, m, cn = a[A_STALL], a[A_SHARP], a[A_CN90] / fins[k, F_SLOPE]
+            d = lift_curve(d + alpha, a0, m, cn) - lift_curve(alpha, a0, m, cn)
+        lift = fins[k, F_LIFT] * uu * d
+        mq = mq - x * lz * lift
+        nr = nr + x * ly * lift
+    return mq, nr
+
+
+@njit(cache=True)
+def plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out):
+    """:func:`plant_rate` with the fins' moments and the net buoyancy ``B - W`` added to the forces."""
+    mq, nr = fin_moments(s, angles, fins, a)
+    buoy = a[A_BUOY]
+    plant_rate(s, tu + buoy * sin(s[3]), tq + mq, tr + nr, p, cn, ce, cd, out)
+    out[7] = out[7] - buoy * cos(s[3]) / p[M33]
+
+
+@njit(cache=True)
+def servo_update(angles, command, fins, a, lag_gain, h):
+    """The fins' deflections one sub-step ``h`` [s] later, in place: the command clipped to each
+    fin's travel, the servo's lag (``lag_gain = 1 - exp(-h / T)``, 1 for none), then at most
+    ``rate * h`` of change (rate 0: none)."""
+    rate = a[A_SERVO_RATE]
+    for k in range(angles.shape[0]):
+        lim = fins[k, F_MAX]
+        cmd = min(max(command[k], -lim), lim)
+        f = angles[k]
+        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
+        if rate > 0.0:
+            step = rate * h
+            if nxt > f + step:
+                nxt = f + step
+            if nxt < f - step:
+                nxt = f - step
+        angles[k] = nxt
+
+
+@njit(cache=True)
+def plant_step_actuated(s, forces, command, rate_limit, lag_gain, angles, fin_cmd, fins, a, servo_gain, p,
+                        cn, ce, cd, dt, n, wk):
+    """The plant over ``dt`` [s] with the true actuators: per sub-step the thrusters' forces follow
+    the command (surge clipped to the propeller's limit; :func:`thruster_update`) and the fins
+    their servos (:func:`servo_update`), held over the sub-step; the fins' lift and the buoyancy in
+    the right-hand side (:func:`plant_rate_actuated`), integrated by RK4."""
+    h = dt / n
+    h2 = 0.5 * h
+    k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
+    lim = a[A_THRUST_MAX]
+    if lim > 0.0:
+        command[0] = min(max(command[0], -lim), lim)
+    for _ in range(n):
+        thruster_update(forces, command, rate_limit, lag_gain, h)
+        servo_update(angles, fin_cmd, fins, a, servo_gain, h)
+        tu, tq, tr = forces[0], forces[1], forces[2]
+        plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k1)
+        for j in range(10):
+            tmp[j] = s[j] + h2 * k1[j]
+        plant_rate_actuated(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k2)
+        for j in range(10):
+            tmp[j] = s[j] + h2 * k2[j]
+        plant_rate_actuated(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k3)
+        for j in range(10):
+            tmp[j] = s[j] + h * k3[j]
+        plant_rate_actuated(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k4)
+        _rk4_combine(s, h, k1, k2, k3, k4)
