@@ -47,6 +47,9 @@ def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
     limits = bool(inputs.get("actuator_limits", True))
     aware = limits if spec.actuator_aware == "auto" else spec.actuator_aware == "on"
     factor = inputs.get("estimate_factor", sc.estimate_factor)
+    vehicle = vehicle_run_arguments(spec, limits)
+    if spec.actuator_aware == "auto" and vehicle.get("actuator_aware") is not None:
+        aware = vehicle["actuator_aware"]
     return {
         "scenario": sc,
         "controller": spec.controller_kind,
@@ -55,15 +58,28 @@ def run_arguments(spec: CampaignSpec, run_id: int) -> dict[str, Any]:
         "duration": spec.duration_s,
         "estimate_factor": factor,
         "initial_estimates": initial_estimates(sc.nominal, factor, inputs),
-        "gains": ControllerGains.from_dict(spec.gains, "controller.gains") if spec.gains else None,
+        "gains": (ControllerGains.from_dict({**vehicle.get("file_gains", {}), **spec.gains}, "controller.gains")
+                  if spec.gains or vehicle else None),
         "current": run_current(sc.current, inputs, spec.current_variation),
         "actuator_limits": limits,
         "nav_errors": run_nav_errors(spec, inputs, spec.run_seed(run_id)),
         "current_compensation": spec.current_compensation,
         "actuator_aware": aware,
-        "thrusters": run_thrusters(spec),
+        "thrusters": run_thrusters(spec) if spec.thrusters is not None or not vehicle else vehicle["thrusters"],
         "converged_below_m": spec.converged_below_m,
+        **({"layout": vehicle["layout"], "plant_actuators": vehicle["plant_actuators"]} if vehicle else {}),
     }
+
+
+def vehicle_run_arguments(spec: CampaignSpec, limits: bool) -> dict[str, Any]:
+    """What the campaign's vehicle file gives every run (nothing without one; its scenario: base_scenario)."""
+    if spec.vehicle is None:
+        return {}
+    from autopilot.sim.harness import vehicle_arguments
+    from autopilot.vehicle_files import load_vehicle
+
+    v = load_vehicle(spec.vehicle)
+    return {**vehicle_arguments(v, limits), "file_gains": v.file_gains}
 
 
 def run_thrusters(spec: CampaignSpec):

@@ -9,7 +9,7 @@ from __future__ import annotations
 from dataclasses import replace
 from pathlib import Path
 
-from autopilot.sim.scenarios import SCENARIOS, Scenario, get_scenario
+from autopilot.sim.scenarios import SCENARIOS, Scenario, get_scenario, on_vehicle
 
 #: Guidance defaults a mission file is flown with (the daemon's: 1.5 m/s, 4 m acceptance radius).
 MISSION_CRUISE_MPS = 1.5
@@ -17,10 +17,14 @@ MISSION_ACCEPTANCE_M = 4.0
 
 
 def base_scenario(spec) -> Scenario:
-    """The scenario every run of ``spec`` (a :class:`.spec.CampaignSpec`) starts from, before its sampled inputs."""
-    if spec.mission is not None:
-        return mission_scenario(spec.mission)
-    return get_scenario(spec.scenario or "paper")
+    """The scenario every run of ``spec`` (a :class:`.spec.CampaignSpec`) starts from, before its
+    sampled inputs: on the campaign's vehicle when it names one."""
+    sc = mission_scenario(spec.mission) if spec.mission is not None else get_scenario(spec.scenario or "paper")
+    if getattr(spec, "vehicle", None) is not None:
+        from autopilot.vehicle_files import load_vehicle
+
+        sc = on_vehicle(sc, load_vehicle(spec.vehicle))
+    return sc
 
 
 def mission_scenario(path: str) -> Scenario:

@@ -5,6 +5,8 @@ YAML layout (only ``runs`` is required; errors name the key, e.g. ``inputs.curre
     name: default                 # used in the report
     runs: 24                      # run ids 0 .. runs-1 (``--runs`` overrides)
     seed: 1                       # campaign seed (``--seed`` overrides)
+    vehicle: remus100             # a vehicle file (autopilot/vehicles/NAME.yaml or a path): its nominal
+                                  # model, true plant, actuators, gains and guidance (default: the paper's)
     scenario: paper               # a named scenario (auv-sim scenarios) or a scenario YAML file ...
     mission: FILE                 # ... or a mission file (QGC WPL, .plan, YAML) flown by waypoint guidance
     duration_s: 30                # simulated time per run [s] (default: the scenario's)
@@ -75,7 +77,7 @@ GROUP_INPUTS = {
     "plant_factors": (VehicleParams.names(), "plant_factor_"),
     "nav_sigma": (STATE_NAMES, "nav_sigma_"),
 }
-TOP_KEYS = ("name", "description", "runs", "seed", "scenario", "mission", "duration_s", "rate_hz", "plant",
+TOP_KEYS = ("name", "description", "runs", "seed", "vehicle", "scenario", "mission", "duration_s", "rate_hz", "plant",
             "chunk_size", "nav_model", "controller", "inputs", "thrusters", "current_variation", "converged_below_m",
             "converged_within_1m_by_s", "baseline")
 #: ``baseline:`` values: a second controller flown on the same draws
@@ -133,6 +135,7 @@ class CampaignSpec:
     converged_below_m: float = 0.1  #: the convergence bound [m] on the true position error
     converged_within_1m_by_s: float | None = None  #: and within 1 m by this time [s] (None: no condition)
     baseline: str | None = None  #: "paper": the paper's controller flown on the same draws beside this one
+    vehicle: str | None = None  #: a vehicle file's name or absolute path (None: the scenario's own, the paper's)
 
     def paper_baseline(self) -> "CampaignSpec":
         """The same campaign (same draws, same world) flown by the paper's controller: the saturated
@@ -211,6 +214,8 @@ def spec_from_dict(data: Any, base_dir: Path = Path(".")) -> CampaignSpec:
     kw["name"] = _text(data.get("name", "campaign"), "name")
     kw["description"] = _text(data.get("description", ""), "description")
     kw["scenario"] = _scenario_ref(data.get("scenario"), base_dir)
+    if data.get("vehicle") is not None:
+        kw["vehicle"] = _vehicle_ref(data["vehicle"], base_dir)
     kw["mission"] = _file(data["mission"], "mission", base_dir) if data.get("mission") is not None else None
     if data.get("duration_s") is not None:
         kw["duration_s"] = _positive(data["duration_s"], "duration_s")
@@ -412,6 +417,21 @@ def _file(v: Any, key: str, base_dir: Path) -> str:
     if not p.is_file():
         raise ConfigError(f"{key}: no such file {str(v)!r}")
     return str(p.resolve())
+
+
+def _vehicle_ref(v: Any, base_dir: Path) -> str:
+    """A shipped vehicle's name, or a vehicle file (absolute), checked now (errors name its key)."""
+    from autopilot.vehicle_files import load_vehicle, vehicle_names
+
+    if not isinstance(v, str) or not v:
+        raise ConfigError(f"vehicle: expected a vehicle name ({', '.join(vehicle_names())}) or a vehicle YAML file, "
+                          f"got {v!r}")
+    ref = v if v in vehicle_names() else _file(v, "vehicle", base_dir)
+    try:
+        load_vehicle(ref)
+    except ConfigError as exc:
+        raise ConfigError(f"vehicle: {exc}") from None
+    return ref
 
 
 def _scenario_ref(v: Any, base_dir: Path) -> str | None:

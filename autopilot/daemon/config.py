@@ -97,6 +97,8 @@ class DaemonConfig:
     current_compensation: bool = False  #: adapt an ocean-current estimate (docs/controller-current.md)
     actuator_aware: bool = True  #: part-2 levels from the actuator capacity, adaptation frozen while saturated
     mcap_log: str | None = None  #: ``logging.mcap``: ``auto``, a path, or None (no live MCAP log)
+    #: the vehicle file the config named (``vehicle: NAME|FILE``), None: the ``vehicle`` mapping
+    vehicle_file: str | None = None
     source: str = "default"
     raw: dict[str, Any] = field(default_factory=dict, compare=False, repr=False)
 
@@ -130,12 +132,15 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
         if not isinstance(user, Mapping):
             raise ConfigError(f"{path}: expected a mapping at the top level")
         try:
+            data, user = _with_vehicle(data, user, Path(path).parent, overrides)
             data = _merge(data, user, "")
         except ConfigError as exc:
             raise ConfigError(f"{path}: {exc}") from None
         source = str(path)
+    elif isinstance((overrides or {}).get("vehicle"), str):
+        data, _ = _with_vehicle(data, {}, Path("."), overrides)
     for dotted, value in (overrides or {}).items():
-        if value is None:
+        if value is None or (dotted == "vehicle" and isinstance(value, str)):
             continue
         node = data
         *parents, leaf = dotted.split(".")
@@ -147,6 +152,34 @@ def load_config(path: str | Path | None = None, overrides: Mapping[str, Any] | N
     except ConfigError as exc:  # name the file, unless an override (a command-line flag) set the key
         flagged = any(str(exc).startswith(f"{k}:") for k, v in (overrides or {}).items() if v is not None)
         raise ConfigError(f"{path}: {exc}" if path is not None and not flagged else str(exc)) from None
+
+
+def _with_vehicle(data: dict, user: Mapping, base_dir: Path, overrides: Mapping | None) -> tuple[dict, dict]:
+    """``vehicle: NAME|FILE`` (the user file's, or an override's): the vehicle file's sections
+    (nominal model, actuators, gains, guidance, limits) over the shipped defaults, under the user's
+    own keys. A mapping under ``vehicle`` is the nominal model itself, as before."""
+    ref = (overrides or {}).get("vehicle")
+    if not isinstance(ref, str):
+        ref = user.get("vehicle")
+        if not isinstance(ref, str):
+            return data, dict(user)
+        if ref not in _vehicle_names() and not Path(ref).is_absolute():
+            ref = str(base_dir / ref)
+    from autopilot.vehicle_files import load_vehicle
+
+    try:
+        vehicle = load_vehicle(ref)
+    except ConfigError as exc:
+        raise ConfigError(f"vehicle: {exc}") from None
+    data = _merge(data, vehicle.daemon_sections(), "")
+    data["vehicle_file"] = str(vehicle.path)
+    return data, {k: v for k, v in user.items() if k != "vehicle"}
+
+
+def _vehicle_names() -> list[str]:
+    from autopilot.vehicle_files import vehicle_names
+
+    return vehicle_names()
 
 
 def _merge(base: dict, user: Mapping, where: str) -> dict:
@@ -164,7 +197,7 @@ def _merge(base: dict, user: Mapping, where: str) -> dict:
 
 def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfig:
     known = {"vehicle", "controller", "guidance", "actuators", "loop", "can", "mavlink", "origin", "limits",
-             "failsafe", "state_dir", "reference_scenario", "logging"}
+             "failsafe", "state_dir", "reference_scenario", "logging", "vehicle_file"}
     _no_unknown(data, known, "")
     ctl = _section(data, "controller", {"kind", "estimate_factor", "gains", "current_compensation", "actuator_aware"})
     kind = ctl.get("kind", "saturated")
@@ -197,6 +230,7 @@ def parse_config(data: Mapping[str, Any], source: str = "config") -> DaemonConfi
         current_compensation=_flag(ctl.get("current_compensation", False), "controller.current_compensation"),
         actuator_aware=_flag(ctl.get("actuator_aware", True), "controller.actuator_aware"),
         mcap_log=_path_or_null(_section(data, "logging", {"mcap"}).get("mcap"), "logging.mcap"),
+        vehicle_file=data.get("vehicle_file"),
         source=source,
         raw=dict(data),
     )

@@ -100,6 +100,7 @@ def run_scenario(
     simulator: str = "auto",
     converged_below_m: float = 0.1,
     vehicle=None,
+    plant_actuators=None,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
@@ -110,29 +111,30 @@ def run_scenario(
     ``converged_below_m`` [m] the bound of the summary's ``settle_time_converged_s``; ``vehicle`` a
     vehicle file's name or path or a :class:`autopilot.vehicle_files.Vehicle`: its nominal model,
     true plant and plant actuators, layout, gains and guidance fly the scenario (:func:`on_vehicle`)
-    where the arguments do not say otherwise.
+    where the arguments do not say otherwise; ``plant_actuators`` a
+    :class:`~autopilot.core.plant_actuators.PlantActuators` (fins, thrust limit, buoyancy: the
+    scalar loop flies those).
     ``simulator``: ``"auto"`` flies the run with the compiled loop of :mod:`autopilot.sim.batch`
     when it covers the options (the same time series and summary, bit for bit, several times
     faster), else with the loop below; ``"scalar"`` always with the loop below."""
     if simulator not in SIMULATORS:
         raise ConfigError(f"simulator: expected one of {', '.join(SIMULATORS)}, got {simulator!r}")
-    plant_actuators = None
     if vehicle is not None:
         vehicle = _vehicle(vehicle)
         scenario = on_vehicle(get_scenario(scenario) if isinstance(scenario, str) else scenario, vehicle)
-        layout, gains = layout or vehicle.actuators, gains or vehicle.gains
-        thrusters = thrusters if thrusters is not None else vehicle_thrusters(vehicle)
-        if actuator_aware is None and vehicle.actuator_aware is not None:
-            actuator_aware = vehicle.actuator_aware and actuator_limits
-        if vehicle.has_plant_actuators:
-            plant_actuators, simulator = vehicle.plant_actuators, "scalar"  # the compiled loop has no fins
+        args = vehicle_arguments(vehicle, actuator_limits)
+        layout, gains = layout or args["layout"], gains or args["gains"]
+        thrusters = thrusters if thrusters is not None else args["thrusters"]
+        actuator_aware = args["actuator_aware"] if actuator_aware is None else actuator_aware
+        plant_actuators = plant_actuators if plant_actuators is not None else args["plant_actuators"]
     if simulator == "auto":
         batched = run_batched(dict(
             scenario=scenario, controller=controller, plant=plant, rate_hz=rate_hz, duration=duration,
             estimate_factor=estimate_factor, gains=gains, record_estimates=record_estimates, progress=progress,
             derivative_mode=derivative_mode, current=current, actuator_limits=actuator_limits, layout=layout,
             nav_errors=nav_errors, current_compensation=current_compensation, actuator_aware=actuator_aware,
-            thrusters=thrusters, initial_estimates=initial_estimates, converged_below_m=converged_below_m))
+            thrusters=thrusters, initial_estimates=initial_estimates, converged_below_m=converged_below_m,
+            plant_actuators=plant_actuators))
         if batched is not None:
             return batched
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -224,12 +226,16 @@ def _vehicle(vehicle):
     return vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
 
 
-def vehicle_thrusters(vehicle):
-    """The vehicle file's thruster dynamics in the plant (a ThrusterDynamics), None when it has none."""
+def vehicle_arguments(vehicle, actuator_limits: bool) -> dict[str, Any]:
+    """``run_scenario``'s arguments a vehicle file gives (its scenario: :func:`on_vehicle`): the
+    layout, the gains, the plant's thruster dynamics and actuators, actuator awareness (None: the
+    harness's default, on with the actuator limits)."""
     from plant_fmu.plant import ThrusterDynamics
 
     td = ThrusterDynamics(vehicle.thruster_time_constant_s, vehicle.thruster_rate_limit)
-    return None if td.is_off else td
+    aware = None if vehicle.actuator_aware is None else vehicle.actuator_aware and actuator_limits
+    return {"layout": vehicle.actuators, "gains": vehicle.gains, "thrusters": None if td.is_off else td,
+            "actuator_aware": aware, "plant_actuators": vehicle.plant_actuators if vehicle.has_plant_actuators else None}
 
 
 def fly_finned_plant(plant, layout, tau, nav, state, current, allocation=None):

@@ -57,7 +57,11 @@ plant_actuators:
   servo_time_constant_s: 0.1       # PVS remus100.py / actuator.py fin lag
   servo_rate_limit_radps: 0.52     # 30 deg/s: no REMUS figure is published (an inference, see the page)
   thrust_max_n: 10.0               # holds ~2.5 m/s, the top speed, against Prestero's drag 1.62 u^2 (inference)
-  net_buoyancy_n: 3.3              # B - W = 0.75 lbf (DSTO's trim); transcriptions give 3.3 to 9 N
+  # B - W: the transcriptions give +3.3 to +9 N, but on this diagonal model (Munk moment 34.57 kg,
+  # none of the body's and fins' lift moment that trims the real hull) 3.3 N alone needs 3.7 N m of
+  # fin moment for level flight at 1.5 m/s, more than the fins have: the file flies it trimmed
+  # neutral; set it (or draw it in a campaign) to study it. See docs/vehicles/remus100.md.
+  net_buoyancy_n: 0.0
   thruster_time_constant_s: 1.0    # the propeller's thrust lag (PVS remus100.py T_n)
 
 # The autopilot's actuators: the propeller and the fins, each fin's lift_coefficient 1/2 rho S C_La

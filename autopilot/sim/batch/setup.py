@@ -24,6 +24,7 @@ from autopilot.sim.scenarios import Scenario, get_scenario, with_overrides
 UNCOVERED = (
     "plant other than 'python' (the FMU)", "derivative_mode 'central'",
     "waypoint guidance (missions) and depth schedules", "actuator layouts with fins",
+    "a plant with fins, a thrust limit or net buoyancy (plant_actuators)",
     "a controller gain the batch does not know, set to other than its default",
 )
 
@@ -39,7 +40,7 @@ DEFAULTS: dict[str, Any] = dict(
     controller="saturated", plant="python", rate_hz=100.0, duration=None, estimate_factor=None, gains=None,
     record_estimates=True, progress=None, derivative_mode="fast", current=None, actuator_limits=False,
     layout=None, nav_errors=None, current_compensation=False, actuator_aware=None, thrusters=None,
-    initial_estimates=None, simulator="auto", converged_below_m=0.1,
+    initial_estimates=None, simulator="auto", converged_below_m=0.1, plant_actuators=None, vehicle=None,
 )
 
 
@@ -117,6 +118,10 @@ def _argument_reason(a: dict[str, Any]) -> str:
         return "plant other than 'python'"
     if a["derivative_mode"] != "fast":
         return "derivative_mode 'central'"
+    if a["vehicle"] is not None:
+        return "a vehicle file (run_scenario resolves it first)"
+    if a["plant_actuators"] is not None and not a["plant_actuators"].is_ideal:
+        return "a plant with fins, a thrust limit or net buoyancy"
     return _gains_reason(a["gains"])
 
 
