@@ -37,7 +37,11 @@ nav:
       - The plant FMU: guides/fmu.md
       - "The ocean and the vehicle as they are": guides/ocean.md
       - Robustness campaigns: guides/campaigns.md
+      - Adding your own vehicle: guides/adding-a-vehicle.md
       - Tests on a kernel SocketCAN: guides/testing.md
+  - Vehicles:
+      - "The paper's AUV": vehicles/paper.md
+      - REMUS 100 class torpedo: vehicles/remus100.md
   - Reference:
       - MAVLink support: reference/mavlink.md
       - Parameters: reference/parameters.md

@@ -75,7 +75,7 @@ def vehicle_run_arguments(spec: CampaignSpec, limits: bool) -> dict[str, Any]:
     """What the campaign's vehicle file gives every run (nothing without one; its scenario: base_scenario)."""
     if spec.vehicle is None:
         return {}
-    from autopilot.sim.harness import vehicle_arguments
+    from autopilot.sim.vehicle_runs import vehicle_arguments
     from autopilot.vehicle_files import load_vehicle
 
     v = load_vehicle(spec.vehicle)

@@ -430,7 +430,7 @@ def _vehicle_ref(v: Any, base_dir: Path) -> str:
     try:
         load_vehicle(ref)
     except ConfigError as exc:
-        raise ConfigError(f"vehicle: {exc}") from None
+        raise ConfigError(str(exc) if str(exc).startswith("vehicle:") else f"vehicle: {exc}") from None
     return ref
 
 

@@ -170,7 +170,7 @@ def _with_vehicle(data: dict, user: Mapping, base_dir: Path, overrides: Mapping 
     try:
         vehicle = load_vehicle(ref)
     except ConfigError as exc:
-        raise ConfigError(f"vehicle: {exc}") from None
+        raise ConfigError(str(exc) if str(exc).startswith("vehicle:") else f"vehicle: {exc}") from None
     data = _merge(data, vehicle.daemon_sections(), "")
     data["vehicle_file"] = str(vehicle.path)
     return data, {k: v for k, v in user.items() if k != "vehicle"}

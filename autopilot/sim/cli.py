@@ -1,6 +1,6 @@
 """``auv-sim``: closed-loop simulation runs.
 
-    auv-sim run --scenario NAME|FILE.yaml [--controller saturated|unsaturated] [--plant fmu|python]
+    auv-sim run --scenario NAME|FILE.yaml [--vehicle NAME|FILE.yaml] [--controller saturated|unsaturated] [--plant fmu|python]
                 [--loop in-process|daemon] [--duration S] [--estimate-factor F] [--rate HZ]
                 [--current SPEED[@DIRECTION_DEG]] [--actuator-limits on|off]
                 [--nav-noise off|default|FILE.yaml] [--nav-seed N]
@@ -9,6 +9,7 @@
                 [--out DIR] [--no-plot]
                 [--loop daemon [--mission FILE] [--realtime] [--gcs [URL]] [--fault KIND@T[:D]] ...]
     auv-sim scenarios
+    auv-sim vehicles
 """
 
 from __future__ import annotations
@@ -37,6 +38,10 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="run one scenario in closed loop")
     run.add_argument("--scenario", default=None, help="a named scenario (auv-sim scenarios) or a scenario YAML file")
+    run.add_argument("--vehicle", default=None, metavar="NAME|FILE",
+                     help="a vehicle file: a shipped one by name (auv-sim vehicles) or a path; its nominal model, "
+                          "true plant and actuators, gains and guidance fly the scenario (default: the scenario's, "
+                          "the paper's vehicle)")
     run.add_argument("--controller", choices=CONTROLLER_KINDS, default="saturated")
     run.add_argument("--plant", choices=PLANTS, default="fmu")
     run.add_argument("--loop", choices=LOOPS, default="in-process")
@@ -52,6 +57,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_world_options(run)
     add_daemon_options(run)
     sub.add_parser("scenarios", help="list the named scenarios")
+    sub.add_parser("vehicles", help="list the shipped vehicle files")
     return p
 
 
@@ -150,7 +156,7 @@ def run_daemon_loop(args) -> int:
         faults=[Fault.parse(f) for f in args.fault], overrides=overrides, plot=not args.no_plot, hub_mode=args.can_hub,
         current=args.current, nav_errors=_nav_errors_from_args(args), thrusters=thruster_dynamics(args),
         gcs_url=args.gcs, progress=ProgressBar(f"SIL {args.mission or args.scenario or 'mission'}"),
-        can_protocol=args.can_protocol,
+        can_protocol=args.can_protocol, vehicle=args.vehicle,
     )
     print_summary(result.summary, Path(args.out), plots=not args.no_plot)
     write_mcap_log(args)
@@ -179,6 +185,12 @@ def _nav_errors_from_args(args):
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    if args.command == "vehicles":
+        from autopilot.vehicle_files import load_vehicle, vehicle_names
+
+        for name in vehicle_names():
+            print(f"{name:<10}  {load_vehicle(name).description}")
+        return 0
     if args.command == "scenarios":
         width = max(len(n) for n in SCENARIOS)
         for name, sc in SCENARIOS.items():
@@ -224,7 +236,9 @@ def run_in_process(args) -> int:
         current=args.current, actuator_limits=args.actuator_limits == "on",
         nav_errors=navigation_errors.from_choice(args.nav_noise, args.nav_seed), thrusters=thruster_dynamics(args),
         current_compensation=bool(args.current_compensation),
-        actuator_aware=(args.actuator_limits == "on") if args.actuator_aware is None else args.actuator_aware == "on",
+        actuator_aware=None if args.actuator_aware is None and args.vehicle else
+        (args.actuator_limits == "on") if args.actuator_aware is None else args.actuator_aware == "on",
+        vehicle=args.vehicle,
     )
     bar.done()
     write_outputs(res.summary, res, out, plot=not args.no_plot)

@@ -21,15 +21,16 @@ from dataclasses import dataclass, field
 from math import sqrt
 from typing import Any
 
-from autopilot.core.allocation import ActuatorLayout, achieved_tau, allocate, default_layout
+from autopilot.core.allocation import ActuatorLayout, default_layout
 from autopilot.core.controller import AdaptiveController, ControllerGains
-from autopilot.core.dynamics import PythonPlant, fin_moments
+from autopilot.core.dynamics import PythonPlant
 from autopilot.core.params import STATE_NAMES, ConfigError
 from autopilot.core.virtual_controls import wrap_angle
 
 from .loop_shared import REFERENCE_MAX_STEP_S, STEADY_FRACTION, through_actuators
 from .ocean import Current
 from .scenarios import Scenario, get_scenario, on_vehicle, with_overrides
+from .vehicle_runs import fin_summary, fly_finned_plant, load, vehicle_arguments
 
 PLANTS = ("python", "fmu")
 #: ``run_scenario(simulator=...)``: the compiled loop where it covers the run, or always the Python loop.
@@ -120,7 +121,7 @@ def run_scenario(
     if simulator not in SIMULATORS:
         raise ConfigError(f"simulator: expected one of {', '.join(SIMULATORS)}, got {simulator!r}")
     if vehicle is not None:
-        vehicle = _vehicle(vehicle)
+        vehicle = load(vehicle)
         scenario = on_vehicle(get_scenario(scenario) if isinstance(scenario, str) else scenario, vehicle)
         args = vehicle_arguments(vehicle, actuator_limits)
         layout, gains = layout or args["layout"], gains or args["gains"]
@@ -219,41 +220,6 @@ def run_scenario(
     return res
 
 
-def _vehicle(vehicle):
-    """A :class:`~autopilot.vehicle_files.Vehicle` from itself, a name or a file."""
-    from autopilot.vehicle_files import Vehicle, load_vehicle
-
-    return vehicle if isinstance(vehicle, Vehicle) else load_vehicle(vehicle)
-
-
-def vehicle_arguments(vehicle, actuator_limits: bool) -> dict[str, Any]:
-    """``run_scenario``'s arguments a vehicle file gives (its scenario: :func:`on_vehicle`): the
-    layout, the gains, the plant's thruster dynamics and actuators, actuator awareness (None: the
-    harness's default, on with the actuator limits)."""
-    from plant_fmu.plant import ThrusterDynamics
-
-    td = ThrusterDynamics(vehicle.thruster_time_constant_s, vehicle.thruster_rate_limit)
-    aware = None if vehicle.actuator_aware is None else vehicle.actuator_aware and actuator_limits
-    return {"layout": vehicle.actuators, "gains": vehicle.gains, "thrusters": None if td.is_off else td,
-            "actuator_aware": aware, "plant_actuators": vehicle.plant_actuators if vehicle.has_plant_actuators else None}
-
-
-def fly_finned_plant(plant, layout, tau, nav, state, current, allocation=None):
-    """Give a plant with its own fins its inputs for the step: with ``layout`` (actuator limits on),
-    the allocation's thrusts as forces and its fin angles as the fins' commands; without, ``tau``
-    as ideal forces. Returns ``((tau_u, tau_q, tau_r) acting at the step's start, saturated)``:
-    the thrusts' forces plus the plant's fins' moments at their deflections then."""
-    saturated = False
-    if layout is None:
-        plant.set_inputs(tau, current)
-    else:
-        res = allocation if allocation is not None else allocate(layout, tau, nav[5])
-        plant.set_inputs(achieved_tau(layout, res.thrust, (), u=0.0), current, res.fin_angle)
-        saturated = res.saturated
-    mq, nr = fin_moments(state, plant.actuators, plant.fin_angles)
-    return (plant.tau[0], plant.tau[1] + mq, plant.tau[2] + nr), saturated
-
-
 def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, wall: float, actuator_limits: bool,
                    nav_errors, thrusters, ctrl: AdaptiveController, converged_below_m: float = 0.1) -> None:
     """``res.summary`` of a flown run (both simulators)."""
@@ -264,13 +230,6 @@ def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, 
     res.summary.update(controller_summary(ctrl, res))
     if res.fin_angles:
         res.summary.update(fin_summary(res.fin_angles, 1.0 / rate_hz))
-
-
-def fin_summary(angles: list[tuple[float, ...]], dt: float) -> dict[str, float]:
-    """The largest fin deflection [rad] and deflection rate [rad/s] of the run (the plant's servos)."""
-    rates = [abs(b - a) / dt for p, n in zip(angles, angles[1:]) for a, b in zip(p, n)]
-    return {"peak_fin_angle_rad": max(abs(a) for row in angles for a in row),
-            "peak_fin_rate_radps": max(rates, default=0.0)}
 
 
 def run_batched(arguments: dict[str, Any]) -> SimResult | None:

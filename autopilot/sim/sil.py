@@ -94,6 +94,20 @@ class SilResult:
     timing: dict = field(default_factory=dict)
 
 
+def sil_vehicle(ref):
+    """The vehicle file of ``run_sil(vehicle=...)``, which the daemon loads too (its layout, gains,
+    guidance, limits; the reference scenario flies as the daemon knows it). Its plant
+    actuators (fins, thrust limit, buoyancy) are not flown in the loop yet: the bridge would need
+    to hand the fin commands to the FMU (issue 23, the REMUS missions in SIL)."""
+    from autopilot.vehicle_files import load_vehicle
+
+    vehicle = load_vehicle(ref)
+    if vehicle.has_plant_actuators:
+        raise ConfigError(f"--vehicle {ref}: its plant has fins, a thrust limit or net buoyancy, which --loop daemon "
+                          "does not fly yet (in-process does)")
+    return vehicle
+
+
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))
@@ -116,7 +130,7 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
             faults=(), overrides=None, plot=True, progress=None, mission_timeout_s=None,
             daemon_args=(), hub_mode="bridge", lockstep_spin_s=None, current=None, nav_errors=None,
             thrusters=None, gcs_url=None, true_plant=None, initial_state=None,
-            stop_at_mission_end=True, can_protocol="dbc") -> SilResult:
+            stop_at_mission_end=True, can_protocol="dbc", vehicle=None) -> SilResult:
     """Fly ``scenario`` (named reference) or ``mission`` (file) with the daemon; write OUT/ files.
 
     ``hub_mode``: ``bridge`` (the bridge hosts the loopback hub) or ``process`` (``auv-can-hub``
@@ -154,6 +168,10 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         reference_scenario = sc.name if (scenario or "paper") in SCENARIOS else str(Path(scenario).resolve())
         T, ef = duration or sc.duration_s, estimate_factor or sc.estimate_factor
         current = sc.current if current is None else current
+    gains = ControllerGains()
+    if vehicle is not None:  # the daemon loads the same file; the bridge flies its true plant
+        vehicle = sil_vehicle(vehicle)
+        plant_params, nominal, gains = vehicle.plant, vehicle.nominal, vehicle.gains
     plant_params = plant_params if true_plant is None else true_plant
     state0 = state0 if initial_state is None else tuple(initial_state)
     dt = 1.0 / rate_hz
@@ -181,12 +199,12 @@ def run_sil(scenario=None, mission=None, out: Path = Path("runs/sil"), controlle
         bus = {"interface": can_interface, "channel": can_channel}
     mav_port = free_udp_port()
     cfg = {
-        "vehicle": nominal.to_dict(),
+        "vehicle": nominal.to_dict() if vehicle is None else str(vehicle.path),
         # the simulation flies the paper's controller unless asked (--current-compensation, --set), as
         # in-process does: all of the in-process gains, since the daemon's own defaults are the
         # vehicle's (pre-filter, current gains: docs/controller-current.md) and change with it
         "controller": {"kind": controller, "estimate_factor": ef, "current_compensation": False,
-                       "gains": dataclasses.asdict(ControllerGains())},
+                       "gains": dataclasses.asdict(gains)},
         "loop": {"rate_hz": rate_hz, "clock": "wall" if realtime else "lockstep",
                  # two processes in lock step: each may poll its CPU, where there are two
                  "lockstep_spin_s": spin_s},
