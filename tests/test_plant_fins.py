@@ -59,7 +59,8 @@ def fly(plants, seconds, dt=0.01, current=(0.1, -0.05, 0.0)):
 @pytest.mark.parametrize("version", [2, 3])
 def test_fmu_equals_the_python_plant_with_fins_stall_servos_propeller_and_buoyancy(fmus, version):
     td = ThrusterDynamics(0.05, (5.0, 0.0, 0.0))  # a lag the stabilising moments survive
-    py, fmu = pair(REMUS.plant_actuators, td, version, fmus[version])
+    act = replace(REMUS.plant_actuators, net_buoyancy_n=3.3, thrust_max_n=7.5)  # the file's are 0, 10 N
+    py, fmu = pair(act, td, version, fmus[version])
     try:
         worst = fly((py, fmu), 60.0)
         assert worst <= 1e-9, worst
