@@ -135,7 +135,7 @@ def test_the_propeller_limit_and_the_buoyancy():
     m11, d11 = REMUS.plant.m11, REMUS.plant.d11
     assert p.state[5] == pytest.approx(10.0 / d11 * (1 - math.exp(-2.0 * d11 / m11)), rel=1e-9)
     # at rest, level: the heave acceleration is B - W alone, upwards
-    d = derivatives((0.0,) * 10, 0.0, 0.0, 0.0, REMUS.plant, actuators=act)
+    d = derivatives((0.0,) * 10, 0.0, 0.0, 0.0, REMUS.plant, actuators=replace(act, net_buoyancy_n=3.3))
     assert d[7] == pytest.approx(-3.3 / REMUS.plant.m33, rel=1e-12) and d[5] == 0.0
 
 
