@@ -219,6 +219,18 @@ static void rk4_step(const AuvModel *m, double *s, const double *f3, const doubl
     for (i = 0; i < AUV_NSTATES; i++) s[i] = s[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]);
 }
 
+/* An actuator's output f one sub-step of hs later (law.plant.follow): the first-order lag towards
+ * the held command (lag_gain, 1: none), then at most rate * hs of change (rate 0: no limit). */
+static double follow(double f, double cmd, double lag_gain, double rate, double hs) {
+    double next = lag_gain == 1.0 ? cmd : f + lag_gain * (cmd - f);
+    if (rate > 0.0) {
+        const double max_change = rate * hs;
+        if (next > f + max_change) next = f + max_change;
+        if (next < f - max_change) next = f - max_change;
+    }
+    return next;
+}
+
 /* The acting forces f3 one sub-step of hs later: the exact response of the first-order lag to the
  * held command (gain = 1 - exp(-hs / T), or 1 without a lag), then at most rate * hs of change.
  * Without a lag and a limit the result is the command itself, bit for bit. */
@@ -228,13 +240,7 @@ static void thruster_update(const AuvModel *m, double *f3, double lag_gain, doub
     for (int i = 0; i < 3; i++) {
         const double rate = p[AUV_VR_RATE0 + i];
         const double cmd = i == 0 && lim > 0.0 ? clip(p[AUV_VR_tau_u], lim) : p[AUV_VR_tau_u + i];
-        double next = lag_gain == 1.0 ? cmd : f3[i] + lag_gain * (cmd - f3[i]);
-        if (rate > 0.0) {
-            const double max_change = rate * hs;
-            if (next > f3[i] + max_change) next = f3[i] + max_change;
-            if (next < f3[i] - max_change) next = f3[i] - max_change;
-        }
-        f3[i] = next;
+        f3[i] = follow(f3[i], cmd, lag_gain, rate, hs);
     }
 }
 
@@ -244,14 +250,7 @@ static void servo_update(const AuvModel *m, double *angles, double lag_gain, dou
     const double rate = m->v[AUV_VR_fin_rate_limit];
     for (int k = 0; k < AUV_NFINS; k++) {
         const double *fin = &m->v[AUV_VR_FIN0 + AUV_FIN_STRIDE * k];
-        const double cmd = clip(fin[AUV_FIN_CMD], fin[AUV_FIN_MAX]), f = angles[k];
-        double next = lag_gain == 1.0 ? cmd : f + lag_gain * (cmd - f);
-        if (rate > 0.0) {
-            const double max_change = rate * hs;
-            if (next > f + max_change) next = f + max_change;
-            if (next < f - max_change) next = f - max_change;
-        }
-        angles[k] = next;
+        angles[k] = follow(angles[k], clip(fin[AUV_FIN_CMD], fin[AUV_FIN_MAX]), lag_gain, rate, hs);
     }
 }
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from math import atan2, cos, exp, pi, sin, tanh
 
+import numpy as np
 from numba import njit
 
 # plant / nominal parameter columns (VehicleParams field order)
@@ -26,6 +27,11 @@ W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP, W_THRUST, W_TLAG, W_TRA
 # ... and the bound of the "converged" settle time [m] (after the 3 rate-limit columns)
 W_CONV = 20
 N_WORLD = 21
+# the true plant's actuators (autopilot/core/plant_actuators.py, PlantActuators.rows): fin row
+# columns and settings row columns; the paper's plant has none (compile-time constants of plant_step)
+F_X, F_LY, F_LZ, F_LIFT, F_SLOPE, F_MAX = range(6)
+A_STALL, A_SHARP, A_CN90, A_SERVO_T, A_SERVO_RATE, A_THRUST_MAX, A_BUOY = range(7)
+_NO_FINS, _NO_ANGLES, _NO_SETTINGS = np.zeros((0, 6)), np.zeros(0), np.zeros(7)
 
 
 @njit(cache=True)
@@ -114,20 +120,35 @@ def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
     """The plant over one communication step ``dt`` [s]: ``n`` RK4 sub-steps of ``dt / n`` with the
     forces and current held; ``s`` advanced in place, ``wk`` a (5, 10) work array."""
     h = dt / n
+    for _ in range(n):
+        _rk4_substep(s, tu, tq, tr, _NO_ANGLES, _NO_FINS, _NO_SETTINGS, p, cn, ce, cd, h, wk)
+
+
+@njit(cache=True)
+def _rate(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out):
+    """:func:`plant_rate`, or with fins or buoyancy :func:`plant_rate_actuated`."""
+    if fins.shape[0] == 0 and a[A_BUOY] == 0.0:
+        plant_rate(s, tu, tq, tr, p, cn, ce, cd, out)
+    else:
+        plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out)
+
+
+@njit(cache=True)
+def _rk4_substep(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, h, wk):
+    """One RK4 step ``h`` [s] of :func:`_rate` with the forces, fins and current held, ``s`` in place."""
     h2 = 0.5 * h
     k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
-    for _ in range(n):
-        plant_rate(s, tu, tq, tr, p, cn, ce, cd, k1)
-        for j in range(10):
-            tmp[j] = s[j] + h2 * k1[j]
-        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k2)
-        for j in range(10):
-            tmp[j] = s[j] + h2 * k2[j]
-        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k3)
-        for j in range(10):
-            tmp[j] = s[j] + h * k3[j]
-        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k4)
-        _rk4_combine(s, h, k1, k2, k3, k4)
+    _rate(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k1)
+    for j in range(10):
+        tmp[j] = s[j] + h2 * k1[j]
+    _rate(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k2)
+    for j in range(10):
+        tmp[j] = s[j] + h2 * k2[j]
+    _rate(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k3)
+    for j in range(10):
+        tmp[j] = s[j] + h * k3[j]
+    _rate(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k4)
+    _rk4_combine(s, h, k1, k2, k3, k4)
 
 
 @njit(cache=True)
@@ -161,15 +182,21 @@ def thruster_update(forces, command, rate_limit, lag_gain, h):
     T)``, 1 for none) towards the held command, then at most ``rate * h`` of change (``rate`` 0: no
     limit). The same arithmetic, in the same order, as ``thruster_update`` in ``plant_fmu/model.c``."""
     for j in range(3):
-        f, cmd, rate = forces[j], command[j], rate_limit[j]
-        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
-        if rate > 0.0:
-            step = rate * h
-            if nxt > f + step:
-                nxt = f + step
-            if nxt < f - step:
-                nxt = f - step
-        forces[j] = nxt
+        forces[j] = follow(forces[j], command[j], lag_gain, rate_limit[j], h)
+
+
+@njit(cache=True)
+def follow(f, cmd, lag_gain, rate, h):
+    """An actuator's output ``f`` one sub-step ``h`` [s] later: the first-order lag towards the held
+    command ``cmd`` (``lag_gain``, 1: none), then at most ``rate * h`` of change (``rate`` 0: no limit)."""
+    nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
+    if rate > 0.0:
+        step = rate * h
+        if nxt > f + step:
+            nxt = f + step
+        if nxt < f - step:
+            nxt = f - step
+    return nxt
 
 
 @njit(cache=True)
@@ -183,9 +210,6 @@ def plant_step_thrusters(s, forces, command, rate_limit, lag_gain, p, cn, ce, cd
 
 
 # --- the true plant's actuators (autopilot/core/plant_actuators.py): fins, propeller limit, buoyancy ---
-# fin row columns and settings row columns (PlantActuators.rows)
-F_X, F_LY, F_LZ, F_LIFT, F_SLOPE, F_MAX = range(6)
-A_STALL, A_SHARP, A_CN90, A_SERVO_T, A_SERVO_RATE, A_THRUST_MAX, A_BUOY = range(7)
 
 
 @njit(cache=True)
@@ -237,16 +261,7 @@ def servo_update(angles, command, fins, a, lag_gain, h):
     rate = a[A_SERVO_RATE]
     for k in range(angles.shape[0]):
         lim = fins[k, F_MAX]
-        cmd = min(max(command[k], -lim), lim)
-        f = angles[k]
-        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
-        if rate > 0.0:
-            step = rate * h
-            if nxt > f + step:
-                nxt = f + step
-            if nxt < f - step:
-                nxt = f - step
-        angles[k] = nxt
+        angles[k] = follow(angles[k], min(max(command[k], -lim), lim), lag_gain, rate, h)
 
 
 @njit(cache=True)
@@ -257,23 +272,10 @@ def plant_step_actuated(s, forces, command, rate_limit, lag_gain, angles, fin_cm
     their servos (:func:`servo_update`), held over the sub-step; the fins' lift and the buoyancy in
     the right-hand side (:func:`plant_rate_actuated`), integrated by RK4."""
     h = dt / n
-    h2 = 0.5 * h
-    k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
     lim = a[A_THRUST_MAX]
     if lim > 0.0:
         command[0] = min(max(command[0], -lim), lim)
     for _ in range(n):
         thruster_update(forces, command, rate_limit, lag_gain, h)
         servo_update(angles, fin_cmd, fins, a, servo_gain, h)
-        tu, tq, tr = forces[0], forces[1], forces[2]
-        plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k1)
-        for j in range(10):
-            tmp[j] = s[j] + h2 * k1[j]
-        plant_rate_actuated(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k2)
-        for j in range(10):
-            tmp[j] = s[j] + h2 * k2[j]
-        plant_rate_actuated(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k3)
-        for j in range(10):
-            tmp[j] = s[j] + h * k3[j]
-        plant_rate_actuated(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k4)
-        _rk4_combine(s, h, k1, k2, k3, k4)
+        _rk4_substep(s, forces[0], forces[1], forces[2], angles, fins, a, p, cn, ce, cd, h, wk)
