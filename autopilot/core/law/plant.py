@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from math import atan2, cos, exp, pi, sin, tanh
 
-import numpy as np
 from numba import njit
 
 # plant / nominal parameter columns (VehicleParams field order)
@@ -28,10 +27,9 @@ W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP, W_THRUST, W_TLAG, W_TRA
 W_CONV = 20
 N_WORLD = 21
 # the true plant's actuators (autopilot/core/plant_actuators.py, PlantActuators.rows): fin row
-# columns and settings row columns; the paper's plant has none (compile-time constants of plant_step)
+# columns and settings row columns
 F_X, F_LY, F_LZ, F_LIFT, F_SLOPE, F_MAX = range(6)
 A_STALL, A_SHARP, A_CN90, A_SERVO_T, A_SERVO_RATE, A_THRUST_MAX, A_BUOY = range(7)
-_NO_FINS, _NO_ANGLES, _NO_SETTINGS = np.zeros((0, 6)), np.zeros(0), np.zeros(7)
 
 
 @njit(cache=True)
@@ -120,34 +118,35 @@ def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
     """The plant over one communication step ``dt`` [s]: ``n`` RK4 sub-steps of ``dt / n`` with the
     forces and current held; ``s`` advanced in place, ``wk`` a (5, 10) work array."""
     h = dt / n
+    unused = wk[0, :0]  # the paper's plant reads no fin: empty views stand for them
     for _ in range(n):
-        _rk4_substep(s, tu, tq, tr, _NO_ANGLES, _NO_FINS, _NO_SETTINGS, p, cn, ce, cd, h, wk)
+        _rk4_substep(s, tu, tq, tr, False, unused, wk[:0, :6], unused, p, cn, ce, cd, h, wk)
 
 
 @njit(cache=True)
-def _rate(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out):
-    """:func:`plant_rate`, or with fins or buoyancy :func:`plant_rate_actuated`."""
-    if fins.shape[0] == 0 and a[A_BUOY] == 0.0:
-        plant_rate(s, tu, tq, tr, p, cn, ce, cd, out)
-    else:
+def _rate(s, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, out):
+    """:func:`plant_rate_actuated` when ``actuated``, else :func:`plant_rate`."""
+    if actuated:
         plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out)
+    else:
+        plant_rate(s, tu, tq, tr, p, cn, ce, cd, out)
 
 
 @njit(cache=True)
-def _rk4_substep(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, h, wk):
+def _rk4_substep(s, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, h, wk):
     """One RK4 step ``h`` [s] of :func:`_rate` with the forces, fins and current held, ``s`` in place."""
     h2 = 0.5 * h
     k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
-    _rate(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k1)
+    _rate(s, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k1)
     for j in range(10):
         tmp[j] = s[j] + h2 * k1[j]
-    _rate(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k2)
+    _rate(tmp, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k2)
     for j in range(10):
         tmp[j] = s[j] + h2 * k2[j]
-    _rate(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k3)
+    _rate(tmp, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k3)
     for j in range(10):
         tmp[j] = s[j] + h * k3[j]
-    _rate(tmp, tu, tq, tr, angles, fins, a, p, cn, ce, cd, k4)
+    _rate(tmp, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k4)
     _rk4_combine(s, h, k1, k2, k3, k4)
 
 
@@ -278,4 +277,4 @@ def plant_step_actuated(s, forces, command, rate_limit, lag_gain, angles, fin_cm
     for _ in range(n):
         thruster_update(forces, command, rate_limit, lag_gain, h)
         servo_update(angles, fin_cmd, fins, a, servo_gain, h)
-        _rk4_substep(s, forces[0], forces[1], forces[2], angles, fins, a, p, cn, ce, cd, h, wk)
+        _rk4_substep(s, forces[0], forces[1], forces[2], True, angles, fins, a, p, cn, ce, cd, h, wk)
