@@ -30,7 +30,8 @@ from autopilot.core.virtual_controls import wrap_angle
 
 from .loop_shared import REFERENCE_MAX_STEP_S, STEADY_FRACTION, through_actuators
 from .ocean import Current
-from .scenarios import Scenario, get_scenario, with_overrides
+from .scenarios import Scenario, get_scenario, on_vehicle, with_overrides
+from .vehicle_runs import fin_summary, fly_finned_plant, load, vehicle_arguments
 
 PLANTS = ("python", "fmu")
 #: ``run_scenario(simulator=...)``: the compiled loop where it covers the run, or always the Python loop.
@@ -58,20 +59,24 @@ class SimResult:
     current_estimates: list[tuple[float, float, float]] = field(default_factory=list)
     summary: dict[str, Any] = field(default_factory=dict)
     waypoint_events: list[tuple[float, str, int]] = field(default_factory=list)
+    #: the plant's fin deflections [rad] per step (a vehicle with fins in its plant)
+    fin_angles: list[tuple[float, ...]] = field(default_factory=list)
 
 
-def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2, thrusters=None):
-    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`): the thrusters' lag and rate limit."""
+def make_plant(kind: str, scenario: Scenario, max_step: float = 0.0025, fmi_version: int = 2, thrusters=None,
+               actuators=None):
+    """The plant; ``thrusters`` (a :class:`plant_fmu.plant.ThrusterDynamics`): the thrusters' lag and rate
+    limit; ``actuators`` (:class:`~autopilot.core.plant_actuators.PlantActuators`): fins, thrust limit, buoyancy."""
     if kind == "python":
         if thrusters is not None and not thrusters.is_off:
             return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step,
-                               thrusters.time_constant_s, thrusters.rate_limit)
-        return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step)
+                               thrusters.time_constant_s, thrusters.rate_limit, actuators=actuators)
+        return PythonPlant(scenario.plant, scenario.vehicle_initial_state, max_step, actuators=actuators)
     if kind == "fmu":
         from plant_fmu.plant import FmuPlant
 
         return FmuPlant(scenario.plant, scenario.vehicle_initial_state, max_step=max_step, fmi_version=fmi_version,
-                        thrusters=thrusters)
+                        thrusters=thrusters, actuators=actuators)
     raise ConfigError(f"plant: expected one of {', '.join(PLANTS)}, got {kind!r}")
 
 
@@ -96,6 +101,8 @@ def run_scenario(
     initial_estimates=None,
     simulator: str = "auto",
     converged_below_m: float = 0.1,
+    vehicle=None,
+    plant_actuators=None,
 ) -> SimResult:
     """Fly ``scenario`` in closed loop and return the time series and ``summary`` (SI units).
 
@@ -103,19 +110,33 @@ def run_scenario(
     :class:`autopilot.sim.navigation_errors.NavigationErrors` (or ``None``: perfect navigation);
     ``thrusters`` a :class:`plant_fmu.plant.ThrusterDynamics` (FMU plant only); ``initial_estimates``
     the controller's starting estimates per channel (default ``estimate_factor`` x nominal);
-    ``converged_below_m`` [m] the bound of the summary's ``settle_time_converged_s``.
+    ``converged_below_m`` [m] the bound of the summary's ``settle_time_converged_s``; ``vehicle`` a
+    vehicle file's name or path or a :class:`autopilot.vehicle_files.Vehicle`: its nominal model,
+    true plant and plant actuators, layout, gains and guidance fly the scenario (:func:`on_vehicle`)
+    where the arguments do not say otherwise; ``plant_actuators`` a
+    :class:`~autopilot.core.plant_actuators.PlantActuators` (fins, thrust limit, buoyancy: the
+    scalar loop flies those).
     ``simulator``: ``"auto"`` flies the run with the compiled loop of :mod:`autopilot.sim.batch`
     when it covers the options (the same time series and summary, bit for bit, several times
     faster), else with the loop below; ``"scalar"`` always with the loop below."""
     if simulator not in SIMULATORS:
         raise ConfigError(f"simulator: expected one of {', '.join(SIMULATORS)}, got {simulator!r}")
+    if vehicle is not None:
+        vehicle = load(vehicle)
+        scenario = on_vehicle(get_scenario(scenario) if isinstance(scenario, str) else scenario, vehicle)
+        args = vehicle_arguments(vehicle, actuator_limits)
+        layout, gains = layout or args["layout"], gains or args["gains"]
+        thrusters = thrusters if thrusters is not None else args["thrusters"]
+        actuator_aware = args["actuator_aware"] if actuator_aware is None else actuator_aware
+        plant_actuators = plant_actuators if plant_actuators is not None else args["plant_actuators"]
     if simulator == "auto":
         batched = run_batched(dict(
             scenario=scenario, controller=controller, plant=plant, rate_hz=rate_hz, duration=duration,
             estimate_factor=estimate_factor, gains=gains, record_estimates=record_estimates, progress=progress,
             derivative_mode=derivative_mode, current=current, actuator_limits=actuator_limits, layout=layout,
             nav_errors=nav_errors, current_compensation=current_compensation, actuator_aware=actuator_aware,
-            thrusters=thrusters, initial_estimates=initial_estimates, converged_below_m=converged_below_m))
+            thrusters=thrusters, initial_estimates=initial_estimates, converged_below_m=converged_below_m,
+            plant_actuators=plant_actuators))
         if batched is not None:
             return batched
     sc = get_scenario(scenario) if isinstance(scenario, str) else scenario
@@ -133,8 +154,9 @@ def run_scenario(
                            current_compensation=current_compensation, initial_estimates=initial_estimates,
                            actuators=layout if actuator_aware else None)
     reference = sc.make_reference(max_step=REFERENCE_MAX_STEP_S)
-    vehicle = make_plant(plant, sc, thrusters=thrusters)
+    vehicle = make_plant(plant, sc, thrusters=thrusters, actuators=plant_actuators)
     actuators = layout if actuator_limits else None
+    fins = bool(getattr(vehicle, "fin_angles", ()))  # the plant's own fins take the fin commands
     if nav_errors is not None:
         nav_errors.reset(dt)
     res = SimResult(sc)
@@ -149,7 +171,12 @@ def run_scenario(
             out = ctrl.step(nav, ref, dt)
             tau = (out.tau_u, out.tau_q, out.tau_r)
             applied = tau
-            if actuators is not None:
+            if fins:
+                applied, saturated = fly_finned_plant(vehicle, actuators, tau, nav, state, sc.current.ned(t),
+                                                      ctrl.allocation_for(actuators, tau, nav[5]) if actuators else None)
+                res.saturated_steps += saturated
+                res.fin_angles.append(vehicle.fin_angles)
+            elif actuators is not None:
                 applied, saturated = through_actuators(actuators, tau, nav[5], state[5], ctrl.allocation_for(actuators, tau, nav[5]))
                 res.saturated_steps += saturated
             res.t.append(t)
@@ -165,7 +192,8 @@ def run_scenario(
                 res.current_estimates.append(ctrl.current_ned)
             if tracks_waypoints:
                 res.waypoint_events += [(t, kind, i) for kind, i in reference.update_vehicle_progress(nav[:3])]
-            vehicle.set_inputs(applied, sc.current.ned(t))
+            if not fins:
+                vehicle.set_inputs(applied, sc.current.ned(t))
             state = vehicle.step(dt)
             ref = reference.step(dt)
             if progress is not None and k % 100 == 0:
@@ -201,6 +229,8 @@ def finish_summary(res: SimResult, controller: str, plant: str, rate_hz: float, 
     res.summary["thruster_dynamics"] = None if thrusters is None else {
         "time_constant_s": thrusters.time_constant_s, "rate_limit": list(thrusters.rate_limit)}
     res.summary.update(controller_summary(ctrl, res))
+    if res.fin_angles:
+        res.summary.update(fin_summary(res.fin_angles, 1.0 / rate_hz))
 
 
 def run_batched(arguments: dict[str, Any]) -> SimResult | None:

@@ -7,7 +7,7 @@ row ``w`` the ocean current (``W_*``). The state is ``(x, y, z, theta, psi, u, v
 
 from __future__ import annotations
 
-from math import cos, pi, sin, tanh
+from math import atan2, cos, exp, pi, sin, tanh
 
 from numba import njit
 
@@ -26,6 +26,10 @@ W_VAR, W_SPEED, W_DIR, W_PERIOD, W_SPEED_AMP, W_DIR_AMP, W_THRUST, W_TLAG, W_TRA
 # ... and the bound of the "converged" settle time [m] (after the 3 rate-limit columns)
 W_CONV = 20
 N_WORLD = 21
+# the true plant's actuators (autopilot/core/plant_actuators.py, PlantActuators.rows): fin row
+# columns and settings row columns
+F_X, F_LY, F_LZ, F_LIFT, F_SLOPE, F_MAX = range(6)
+A_STALL, A_SHARP, A_CN90, A_SERVO_T, A_SERVO_RATE, A_THRUST_MAX, A_BUOY = range(7)
 
 
 @njit(cache=True)
@@ -114,20 +118,36 @@ def plant_step(s, tu, tq, tr, p, cn, ce, cd, dt, n, wk):
     """The plant over one communication step ``dt`` [s]: ``n`` RK4 sub-steps of ``dt / n`` with the
     forces and current held; ``s`` advanced in place, ``wk`` a (5, 10) work array."""
     h = dt / n
+    unused = wk[0, :0]  # the paper's plant reads no fin: empty views stand for them
+    for _ in range(n):
+        _rk4_substep(s, tu, tq, tr, False, unused, wk[:0, :6], unused, p, cn, ce, cd, h, wk)
+
+
+@njit(cache=True)
+def _rate(s, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, out):
+    """:func:`plant_rate_actuated` when ``actuated``, else :func:`plant_rate`."""
+    if actuated:
+        plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out)
+    else:
+        plant_rate(s, tu, tq, tr, p, cn, ce, cd, out)
+
+
+@njit(cache=True)
+def _rk4_substep(s, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, h, wk):
+    """One RK4 step ``h`` [s] of :func:`_rate` with the forces, fins and current held, ``s`` in place."""
     h2 = 0.5 * h
     k1, k2, k3, k4, tmp = wk[0], wk[1], wk[2], wk[3], wk[4]
-    for _ in range(n):
-        plant_rate(s, tu, tq, tr, p, cn, ce, cd, k1)
-        for j in range(10):
-            tmp[j] = s[j] + h2 * k1[j]
-        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k2)
-        for j in range(10):
-            tmp[j] = s[j] + h2 * k2[j]
-        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k3)
-        for j in range(10):
-            tmp[j] = s[j] + h * k3[j]
-        plant_rate(tmp, tu, tq, tr, p, cn, ce, cd, k4)
-        _rk4_combine(s, h, k1, k2, k3, k4)
+    _rate(s, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k1)
+    for j in range(10):
+        tmp[j] = s[j] + h2 * k1[j]
+    _rate(tmp, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k2)
+    for j in range(10):
+        tmp[j] = s[j] + h2 * k2[j]
+    _rate(tmp, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k3)
+    for j in range(10):
+        tmp[j] = s[j] + h * k3[j]
+    _rate(tmp, tu, tq, tr, actuated, angles, fins, a, p, cn, ce, cd, k4)
+    _rk4_combine(s, h, k1, k2, k3, k4)
 
 
 @njit(cache=True)
@@ -161,15 +181,21 @@ def thruster_update(forces, command, rate_limit, lag_gain, h):
     T)``, 1 for none) towards the held command, then at most ``rate * h`` of change (``rate`` 0: no
     limit). The same arithmetic, in the same order, as ``thruster_update`` in ``plant_fmu/model.c``."""
     for j in range(3):
-        f, cmd, rate = forces[j], command[j], rate_limit[j]
-        nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
-        if rate > 0.0:
-            step = rate * h
-            if nxt > f + step:
-                nxt = f + step
-            if nxt < f - step:
-                nxt = f - step
-        forces[j] = nxt
+        forces[j] = follow(forces[j], command[j], lag_gain, rate_limit[j], h)
+
+
+@njit(cache=True)
+def follow(f, cmd, lag_gain, rate, h):
+    """An actuator's output ``f`` one sub-step ``h`` [s] later: the first-order lag towards the held
+    command ``cmd`` (``lag_gain``, 1: none), then at most ``rate * h`` of change (``rate`` 0: no limit)."""
+    nxt = cmd if lag_gain == 1.0 else f + lag_gain * (cmd - f)
+    if rate > 0.0:
+        step = rate * h
+        if nxt > f + step:
+            nxt = f + step
+        if nxt < f - step:
+            nxt = f - step
+    return nxt
 
 
 @njit(cache=True)
@@ -180,3 +206,75 @@ def plant_step_thrusters(s, forces, command, rate_limit, lag_gain, p, cn, ce, cd
     for _ in range(n):
         thruster_update(forces, command, rate_limit, lag_gain, h)
         plant_step(s, forces[0], forces[1], forces[2], p, cn, ce, cd, h, 1, wk)
+
+
+# --- the true plant's actuators (autopilot/core/plant_actuators.py): fins, propeller limit, buoyancy ---
+
+
+@njit(cache=True)
+def lift_curve(alpha, a0, m, cn):
+    """The normalised lift ``s(alpha)`` [rad] for the stall angle ``a0`` [rad]: ``alpha`` below
+    it, blended (Beard & McLain 2012, eq. 4.10, sharpness ``m`` [1/rad]) into the flat plate's
+    normal-force lift ``cn sin(alpha) cos(alpha)`` beyond it (``cn = C_N90 / C_La`` [rad])."""
+    e1 = exp(-m * (alpha - a0))
+    e2 = exp(m * (alpha + a0))
+    sigma = (1.0 + e1 + e2) / ((1.0 + e1) * (1.0 + e2))
+    return (1.0 - sigma) * alpha + sigma * cn * sin(alpha) * cos(alpha)
+
+
+@njit(cache=True)
+def fin_moments(s, angles, fins, a):
+    """``(M, N)`` [N m] of the fins at deflections ``angles`` [rad] in state ``s`` (speed-squared
+    lift; with stall, the increment of the lift curve at the fin's flow angle)."""
+    u, v, w, q, r = s[5], s[6], s[7], s[8], s[9]
+    uu = u * abs(u)
+    mq = 0.0
+    nr = 0.0
+    for k in range(fins.shape[0]):
+        x, ly, lz = fins[k, F_X], fins[k, F_LY], fins[k, F_LZ]
+        d = angles[k]
+        if a[A_STALL] > 0.0:
+            alpha = atan2(-(ly * (v + x * r) + lz * (w - x * q)), abs(u))
+            a0, m, cn = a[A_STALL], a[A_SHARP], a[A_CN90] / fins[k, F_SLOPE]
+            d = lift_curve(d + alpha, a0, m, cn) - lift_curve(alpha, a0, m, cn)
+        lift = fins[k, F_LIFT] * uu * d
+        mq = mq - x * lz * lift
+        nr = nr + x * ly * lift
+    return mq, nr
+
+
+@njit(cache=True)
+def plant_rate_actuated(s, tu, tq, tr, angles, fins, a, p, cn, ce, cd, out):
+    """:func:`plant_rate` with the fins' moments and the net buoyancy ``B - W`` added to the forces."""
+    mq, nr = fin_moments(s, angles, fins, a)
+    buoy = a[A_BUOY]
+    plant_rate(s, tu + buoy * sin(s[3]), tq + mq, tr + nr, p, cn, ce, cd, out)
+    out[7] = out[7] - buoy * cos(s[3]) / p[M33]
+
+
+@njit(cache=True)
+def servo_update(angles, command, fins, a, lag_gain, h):
+    """The fins' deflections one sub-step ``h`` [s] later, in place: the command clipped to each
+    fin's travel, the servo's lag (``lag_gain = 1 - exp(-h / T)``, 1 for none), then at most
+    ``rate * h`` of change (rate 0: none)."""
+    rate = a[A_SERVO_RATE]
+    for k in range(angles.shape[0]):
+        lim = fins[k, F_MAX]
+        angles[k] = follow(angles[k], min(max(command[k], -lim), lim), lag_gain, rate, h)
+
+
+@njit(cache=True)
+def plant_step_actuated(s, forces, command, rate_limit, lag_gain, angles, fin_cmd, fins, a, servo_gain, p,
+                        cn, ce, cd, dt, n, wk):
+    """The plant over ``dt`` [s] with the true actuators: per sub-step the thrusters' forces follow
+    the command (surge clipped to the propeller's limit; :func:`thruster_update`) and the fins
+    their servos (:func:`servo_update`), held over the sub-step; the fins' lift and the buoyancy in
+    the right-hand side (:func:`plant_rate_actuated`), integrated by RK4."""
+    h = dt / n
+    lim = a[A_THRUST_MAX]
+    if lim > 0.0:
+        command[0] = min(max(command[0], -lim), lim)
+    for _ in range(n):
+        thruster_update(forces, command, rate_limit, lag_gain, h)
+        servo_update(angles, fin_cmd, fins, a, servo_gain, h)
+        _rk4_substep(s, forces[0], forces[1], forces[2], True, angles, fins, a, p, cn, ce, cd, h, wk)
