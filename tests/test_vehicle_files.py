@@ -113,6 +113,14 @@ def test_not_a_vehicle_file(tmp_path):
         load_vehicle(path)
 
 
+def test_vehicle_paper_in_a_daemon_config_keeps_the_shipped_gains():
+    """paper.yaml leaves d0, d1 to each tool: `vehicle: paper` flies the daemon's 2.4 m/s / 0.6."""
+    shipped = load_config().gains
+    assert (shipped.d0, shipped.d1) == (2.4, 0.6)
+    assert load_config(overrides={"vehicle": "paper"}).gains == shipped
+    assert load_vehicle("paper").gains == ControllerGains()  # the harness's: the paper's figures
+
+
 def test_the_daemon_config_selects_a_vehicle_and_the_users_keys_win(tmp_path):
     cfg = write(tmp_path, {"vehicle": "remus100", "guidance": {"cruise_speed_mps": 1.2}}, "daemon.yaml")
     c = load_config(cfg)

@@ -48,9 +48,12 @@ actuators:
     - {name: bow_lateral, position: [2.0, 0.0, 0.0], direction: [0.0, 1.0, 0.0], min_thrust: -4000.0, max_thrust: 4000.0}
     - {name: stern_lateral, position: [-2.0, 0.0, 0.0], direction: [0.0, 1.0, 0.0], min_thrust: -4000.0, max_thrust: 4000.0}
 
-# The controller's vehicle-dependent gains (spec F; the paper's values).
+# The controller's vehicle-dependent gains (spec F; the paper's values). d0 and d1 are not set here:
+# each tool keeps its own (the harness and campaigns the paper's 0.8 m/s and 0.4; the daemon's
+# default config ships 2.4 m/s and 0.6, chosen by the shipped controller's robustness study), so
+# `vehicle: paper` in a daemon config does not undo them.
 controller:
-  gains: {d0: 0.8, d1: 0.4, d2: 0.4, c1: 2.0, c2: 2.0, rho_u: 5.0, rho_q: 5.0, rho_r: 5.0, gamma_a: 0.001}
+  gains: {d2: 0.4, c1: 2.0, c2: 2.0, rho_u: 5.0, rho_q: 5.0, rho_r: 5.0, gamma_a: 0.001}
 
 # Waypoint guidance speeds and turns that suit the vehicle (the daemon's GUI_* defaults).
 guidance:
