@@ -10,7 +10,7 @@ import pytest
 
 from autopilot import parameters as P
 
-REQUIRED = {"CTL_D0": 0.8, "CTL_D1": 0.4, "CTL_D2": 0.4, "CTL_C1": 2, "CTL_C2": 2, "CTL_RHO_U": 5,
+REQUIRED = {"CTL_D0": 2.4, "CTL_D1": 0.6, "CTL_D2": 0.4, "CTL_C1": 2, "CTL_C2": 2, "CTL_RHO_U": 5,
             "CTL_RHO_Q": 5, "CTL_RHO_R": 5, "CTL_GAMMA_A": 1e-3, "GUI_CRUISE_SPD": 1.5, "GUI_LOOKAHEAD": 8,
             "GUI_ACC_RAD": 4, "GUI_R_MAX": 0.12, "GUI_THETA_MAX": 0.35, "LIM_DEPTH_MAX": 100,
             "LIM_PITCH_MAX": 0.8, "FS_NAV_TMO": 0.5, "FS_GCS_TMO": 5, "FS_SP_TMO": 1}
@@ -56,7 +56,7 @@ def test_persistence_and_bad_file(tmp_path):
     assert s2.get("GUI_LOOKAHEAD") == 8.0 and s2.get("FS_SP_ACTION") == 2.0
     assert len(s2.load_warnings) == 2
     (tmp_path / "params.json").write_text("garbage")
-    assert P.ParameterStore(tmp_path).get("CTL_D0") == 0.8
+    assert P.ParameterStore(tmp_path).get("CTL_D0") == 2.4
 
 
 def test_subscribe_and_concurrent_readers(tmp_path):

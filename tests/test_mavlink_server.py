@@ -179,7 +179,7 @@ def test_parameters_list_read_set_and_refusals(gcs):
     got = {m.param_id: m for m in gcs.collect(["PARAM_VALUE"], 1.0)}
     assert set(got) == {p.name for p in PARAMETERS}
     assert all(m.param_count == len(PARAMETERS) for m in got.values())
-    assert got["CTL_D0"].param_value == pytest.approx(0.8) and got["GUI_ACC_RAD"].param_value == 4.0
+    assert got["CTL_D0"].param_value == pytest.approx(2.4) and got["GUI_ACC_RAD"].param_value == 4.0
     assert sorted(m.param_index for m in got.values()) == list(range(len(PARAMETERS)))
     gcs.mav.param_request_read_send(1, 1, b"", got["FS_SP_TMO"].param_index)
     assert _param(gcs, "FS_SP_TMO").param_value == 1.0

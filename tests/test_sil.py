@@ -38,7 +38,8 @@ def test_lockstep_paper_run_is_deterministic(paper_sil):
 
 def test_daemon_run_matches_in_process_within_can_resolution(paper_sil):
     base, a, _ = paper_sil
-    ref = run_scenario("paper", plant="fmu", duration=40.0, record_estimates=False)
+    # the daemon flies actuator-aware within its actuators' limits (the shipped default): so does this
+    ref = run_scenario("paper", plant="fmu", duration=40.0, actuator_limits=True, record_estimates=False)
     rows = _rows(base / "a" / "timeseries.csv")
     assert len(rows) == len(ref.states)
     gap = max(math.dist([float(r[k]) for k in ("x", "y", "z")], s[:3]) for r, s in zip(rows, ref.states))

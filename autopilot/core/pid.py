@@ -19,6 +19,7 @@ from .controller import (
 )
 from .dynamics import params_row
 from .law import pid as law
+from .law.torque import CHANNELS
 from .law import step as tick
 from .params import VehicleParams
 from .pid_gains import PidSettings, pid_gains_row
@@ -123,6 +124,13 @@ class PidController:
     def estimates(self) -> dict[str, tuple[float, ...]]:
         return {"surge": tuple(self.surge.theta_hat), "pitch": tuple(self.pitch.theta_hat),
                 "yaw": tuple(self.yaw.theta_hat)}
+
+    def estimate_lists(self) -> tuple[list[float], list[float], list[float]]:
+        """The surge, pitch and yaw parameter vectors the PID flies (the nominal ones) as new lists,
+        as :meth:`AdaptiveController.estimate_lists` gives its estimates to the flight log."""
+        e = self._est.tolist()
+        (a, b), (c, d), (f, g) = CHANNELS
+        return e[a:b], e[c:d], e[f:g]
 
 
 def gains_row_default() -> np.ndarray:
