@@ -393,17 +393,9 @@ class AdaptiveController:
         layout has a closed form), the freeze of the channels they cannot reproduce, the adaptation."""
         demand = (out.tau_u, out.tau_q, out.tau_r)
         achieved, frozen = self._achieved, self._frozen
-        if self.actuators is None:
-            achieved[:] = demand
-            frozen[:] = 0.0
-        else:
-            lin = self._linear
-            how = tick.ALLOC_SOLVER if lin is None else tick.allocate_decoupled(*demand, *lin, achieved)
-            if how == tick.ALLOC_SOLVER:
-                res = allocate(self.actuators, demand, u)
-                self._last_allocation = (demand, u, res)
-                achieved[:] = res.achieved
-            tick.freeze_flags(self._out[:3], achieved, frozen)  # out[:3]: this step's demand
+        solved = produce_and_freeze(self.actuators, self._linear, demand, u, self._out[:3], achieved, frozen)
+        if solved is not None:
+            self._last_allocation = (demand, u, solved)
         if braked:  # the surge law's torque was overridden: its gradient no longer describes tau_u
             frozen[0] = 1.0
             self.steering_priority_steps += 1
@@ -467,6 +459,26 @@ class AdaptiveController:
 def _no_layout() -> tuple[np.ndarray, ...]:
     """The allocation arrays controller_tick is given without actuators (typed as a layout's, never read)."""
     return np.zeros((0, 3)), np.zeros((6, 0)), np.zeros(0), np.zeros(0), np.zeros(0, dtype=np.int64)
+
+
+def produce_and_freeze(actuators: ActuatorLayout | None, linear, demand: tuple[float, float, float], u: float,
+                       demand_row: np.ndarray, achieved: np.ndarray, frozen: np.ndarray):
+    """The second half of a two-call tick, shared by both controller kinds: ``achieved`` = what the
+    actuators produce of ``demand`` (all of it without actuators; the compiled closed form where
+    ``linear`` has one, else the active-set solver at surge speed ``u`` [m/s]) and ``frozen`` = the
+    channels they cannot reproduce (``demand_row``: the demand as the compiled freeze reads it).
+    Returns the solver's :class:`AllocationResult` when it decided, else None."""
+    if actuators is None:
+        achieved[:] = demand
+        frozen[:] = 0.0
+        return None
+    solved = None
+    how = tick.ALLOC_SOLVER if linear is None else tick.allocate_decoupled(*demand, *linear, achieved)
+    if how == tick.ALLOC_SOLVER:
+        solved = allocate(actuators, demand, u)
+        achieved[:] = solved.achieved
+    tick.freeze_flags(demand_row, achieved, frozen)
+    return solved
 
 
 def _linear_arrays(layout: ActuatorLayout | None):

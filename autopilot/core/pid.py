@@ -13,14 +13,15 @@ from typing import Sequence
 
 import numpy as np
 
-from .allocation import ActuatorLayout, allocate
+from .allocation import ActuatorLayout
 from .controller import (
-    ControlOutput, ReferenceSample, _inputs, _linear_arrays, _refusal, gains_row, true_parameter_vectors,
+    ControlOutput, ReferenceSample, _inputs, _linear_arrays, _refusal, gains_row, produce_and_freeze,
+    true_parameter_vectors,
 )
 from .dynamics import params_row
 from .law import pid as law
-from .law.torque import CHANNELS
 from .law import step as tick
+from .law.torque import CHANNELS
 from .params import VehicleParams
 from .pid_gains import PidSettings, pid_gains_row
 
@@ -84,15 +85,9 @@ class PidController:
         it could not reproduce, and the integrals of the others."""
         demand = (out.tau_u, out.tau_q, out.tau_r)
         frozen = self._frozen
-        frozen[:] = 0.0
-        if self.actuators is not None:
-            lin, achieved = self._linear, self._achieved
-            how = tick.ALLOC_SOLVER if lin is None else tick.allocate_decoupled(*demand, *lin, achieved)
-            if how == tick.ALLOC_SOLVER:
-                res = allocate(self.actuators, demand, u)
-                self._last_allocation = (demand, u, res)
-                achieved[:] = res.achieved
-            tick.freeze_flags(self._out[:3], achieved, frozen)
+        solved = produce_and_freeze(self.actuators, self._linear, demand, u, self._out[:3], self._achieved, frozen)
+        if solved is not None:
+            self._last_allocation = (demand, u, solved)
         self.frozen_steps += law.pid_finish(frozen, dt, self.pid_mem)
 
     def evaluate(self, state: Sequence[float], ref: ReferenceSample) -> ControlOutput:
